@@ -1,0 +1,85 @@
+"""Plain data shared by the FSP front end, the GR(1) engine and the checker.
+
+An LTS is explicit: states are 0..n-1, state 0 is initial unless ``initial`` says
+otherwise, and ``ERROR`` (-1) is the single LTSA error state, which has no
+successors. Transitions are kept per state as ``{label: [targets]}`` so that a
+nondeterministic process can be represented (and refused where MTSA refuses it).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+ERROR = -1
+TAU = "tau"
+
+
+@dataclass
+class LTS:
+    """A labelled transition system over an explicit alphabet."""
+
+    name: str
+    alphabet: frozenset[str]
+    trans: list[dict[str, list[int]]]
+    initial: int = 0
+
+    @property
+    def n_states(self) -> int:
+        """Number of states, ERROR excluded."""
+        return len(self.trans)
+
+    def edges(self):
+        """Yield every transition as ``(source, label, target)``."""
+        for s, out in enumerate(self.trans):
+            for label, targets in out.items():
+                for t in targets:
+                    yield s, label, t
+
+    def is_deterministic(self) -> bool:
+        """True when no state has two targets for one label and no tau moves."""
+        return all(
+            len(ts) == 1 and label != TAU for out in self.trans for label, ts in out.items()
+        )
+
+
+@dataclass(frozen=True)
+class Fluent:
+    """``fluent NAME = <initiating, terminating> initially v`` after expansion."""
+
+    name: str
+    initiating: frozenset[str]
+    terminating: frozenset[str]
+    initially: bool = False
+
+
+# Propositional formulas over fluents (liveness and assumption asserts) are tuples:
+#   ("true",) ("false",) ("fluent", name) ("not", f) ("and", f, g) ("or", f, g)
+#   ("implies", f, g) ("iff", f, g)
+Formula = tuple
+
+
+@dataclass
+class Goal:
+    """One GR(1) assumption or guarantee: []<> formula, named as in the spec."""
+
+    name: str
+    formula: Formula
+
+
+@dataclass
+class SynthesisProblem:
+    """What a ``controller ||C = (E)~{S}.`` composite asks, ready for a game solver.
+
+    ``plant`` is E composed with every safety item of S (reachable part; it may
+    reach ERROR). ``fluents`` holds every fluent the goal formulas mention. The
+    goal lists keep the spec order, which MTSA's controller depends on.
+    """
+
+    name: str
+    plant: LTS
+    controllable: frozenset[str]
+    assumptions: list[Goal]
+    guarantees: list[Goal]
+    fluents: dict[str, Fluent]
+    safety_names: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)

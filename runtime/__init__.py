@@ -1,0 +1,1 @@
+"""iterplan runtime: plan interpreter and hybrid control layer (iterator, sorter, motion planner)."""

@@ -1,0 +1,1 @@
+"""Data package: the Jinja building blocks that patterns compose into MTSA specs."""
