@@ -1,0 +1,317 @@
+"""Compile a validated task into an MTSA spec (``NAME.lts``) and a plan (``NAME.plan.json``).
+
+The spec is rendered from the pattern's top template and the shared blocks in
+``templates/``; the plan is everything the runtime needs besides the
+controller: which hybrid-layer operation each label stands for, the workspace,
+regions, sensors, vehicle and iterator settings, and the spec's hash, so that a
+controller can be matched to the spec it was synthesised from.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import jinja2
+
+from . import __version__
+from .errors import TaskError
+from .patterns import template_text
+from .task import Task, load_task_file
+
+PLAN_FORMAT = "iterplan-plan/1"
+CONTROLLER_COMPOSITE = "C"
+ITERATOR_LABELS = {
+    "has_next": ("c", "has_next"), "yes_next": ("u", "yes_next"), "no_next": ("u", "no_next"),
+    "remove_next": ("c", "remove_next"), "reset_iterator": ("c", "reset"),
+}
+
+
+@dataclass
+class SensorLabels:
+    """How one sensor is spelled in the spec."""
+
+    role: str
+    about: str
+    stem: str
+    doc: str
+    process: str
+    indexed: bool = False
+    range: str = ""
+    count: int = 0
+
+    @property
+    def query(self) -> str:
+        """The query label (controllable)."""
+        return f"is_next_{self.stem}" if self.about == "next" else self.stem
+
+    @property
+    def yes(self) -> str:
+        """The positive answer (uncontrollable)."""
+        return f"yes_next_{self.stem}" if self.about == "next" else f"yes_{self.stem}"
+
+    @property
+    def no(self) -> str:
+        """The negative answer (uncontrollable)."""
+        return f"no_next_{self.stem}" if self.about == "next" else f"no_{self.stem}"
+
+    def query_fsp(self, i: str) -> str:
+        """The indexed query label, as FSP text."""
+        return f"{self.query}[{i}]"
+
+    def yes_fsp(self, i: str) -> str:
+        """The indexed positive answer, as FSP text."""
+        return f"{self.yes}[{i}]"
+
+    def no_fsp(self, i: str) -> str:
+        """The indexed negative answer, as FSP text."""
+        return f"{self.no}[{i}]"
+
+    @property
+    def query_set(self) -> str:
+        """Every query label of this sensor, as an FSP action (set) expression."""
+        return f"{self.query}[{self.range}]" if self.indexed else self.query
+
+    def fsp_labels(self) -> tuple[str, list[str]]:
+        """(controllable, uncontrollable) labels as FSP set members."""
+        if self.indexed:
+            r = self.range
+            return f"{self.query}[{r}]", [f"{self.yes}[{r}]", f"{self.no}[{r}]"]
+        return self.query, [self.yes, self.no]
+
+    def bindings(self) -> dict[str, dict]:
+        """Expanded label -> hybrid-layer binding."""
+        out = {}
+        names = [(f".{i}", f"{self.role}.{i}") for i in range(1, self.count + 1)] if self.indexed \
+            else [("", self.role)]
+        for suffix, sensor in names:
+            for answer, label in (("query", self.query), ("yes", self.yes), ("no", self.no)):
+                out[label + suffix] = {"kind": "sensor", "sensor": sensor, "about": self.about,
+                                       "answer": answer}
+        return out
+
+
+@dataclass
+class Vocabulary:
+    """Every label of a task's spec, with its controllability and binding."""
+
+    sensors: dict[str, SensorLabels]
+    actions: list[str]
+    photo: str | None
+    end: str
+    controllable: list[str] = field(default_factory=list)
+    uncontrollable: list[str] = field(default_factory=list)
+    constants: list[dict] = field(default_factory=list)
+    ranges: list[dict] = field(default_factory=list)
+    bindings: dict[str, dict] = field(default_factory=dict)
+
+
+@dataclass
+class CompiledTask:
+    """The compiler's output: spec text and plan, plus what the CLI reports."""
+
+    name: str
+    spec_text: str
+    plan: dict
+    controller_name: str = CONTROLLER_COMPOSITE
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def spec_sha256(self) -> str:
+        """SHA-256 of the spec text (UTF-8)."""
+        return hashlib.sha256(self.spec_text.encode("utf-8")).hexdigest()
+
+    def write(self, outdir: str | Path) -> tuple[Path, Path]:
+        """Write NAME.lts and NAME.plan.json into ``outdir``; return their paths."""
+        out = Path(outdir)
+        out.mkdir(parents=True, exist_ok=True)
+        spec_path, plan_path = out / f"{self.name}.lts", out / f"{self.name}.plan.json"
+        spec_path.write_text(self.spec_text, encoding="utf-8")
+        plan_path.write_text(json.dumps(self.plan, indent=1, sort_keys=False) + "\n", encoding="utf-8")
+        return spec_path, plan_path
+
+
+def compile_task_file(path: str | Path) -> CompiledTask:
+    """Load, validate and compile a task file."""
+    return compile_task(load_task_file(path))
+
+
+def compile_task(task: Task) -> CompiledTask:
+    """Render the spec and build the plan of a validated task."""
+    vocab = vocabulary(task)
+    spec = render_spec(task, vocab)
+    compiled = CompiledTask(task.name, spec, {}, warnings=list(task.warnings))
+    compiled.plan = build_plan(task, vocab, compiled.spec_sha256)
+    return compiled
+
+
+def end_of(task: Task) -> str:
+    """How the mission ends: none, land or loiter."""
+    if task.pattern.end != "parameter":
+        return task.pattern.end
+    return (task.doc.get("parameters") or {}).get(
+        "end", task.pattern.parameters["properties"]["end"].get("default", "land"))
+
+
+def vocabulary(task: Task) -> Vocabulary:
+    """Work out every label of the spec from the pattern and the task's sensors."""
+    pattern, doc = task.pattern, task.doc
+    params = doc.get("parameters") or {}
+    sensors: dict[str, SensorLabels] = {}
+    ranges, constants = [], []
+    for role, need in pattern.sensors.items():
+        given = (doc.get("sensors") or {}).get(role, {})
+        stem = given.get("label", need.label)
+        s = SensorLabels(role, need.about, stem, need.doc, f"{role.upper()}_SENSOR")
+        if need.indexed_by:
+            n = len(params[need.indexed_by])
+            constants.append({"name": "N", "value": n})
+            ranges.append({"name": "L", "low": 1, "high": "N"})
+            s.indexed, s.range, s.count = True, "L", n
+        sensors[role] = s
+    end = end_of(task)
+    v = Vocabulary(sensors, list(pattern.actions), pattern.photo_action, end,
+                   constants=constants, ranges=ranges)
+    ctrl = ["takeoff", "has_next", "remove_next", "reset_iterator", "go_next"]
+    unc = ["airborne", "yes_next", "no_next", "arrived"]
+    b = v.bindings
+    for label, (kind, op) in ITERATOR_LABELS.items():
+        b[label] = {"kind": "iterator", "op": op}
+    b["takeoff"] = {"kind": "capability", "op": "takeoff", "mode": doc["vehicle"].get("takeoff", "automatic")}
+    b["airborne"] = {"kind": "capability", "op": "takeoff_done"}
+    b["go_next"] = {"kind": "capability", "op": "go_next"}
+    b["arrived"] = {"kind": "capability", "op": "arrived"}
+    for label, extra in pattern.extra_labels.items():
+        (ctrl if extra.get("controllable", True) else unc).append(label)
+        b[label] = dict(extra.get("binding") or {"kind": "capability", "op": label})
+    for s in sensors.values():
+        c, u = s.fsp_labels()
+        ctrl.append(c)
+        unc.extend(u)
+        b.update(s.bindings())
+    for a in pattern.actions:
+        ctrl.append(a)
+        b[a] = {"kind": "action", "action": a, **((doc.get("actions") or {}).get(a) or {})}
+    if end == "land":
+        ctrl += ["land", "end_mission"]
+        unc.append("landed")
+        b["land"] = {"kind": "capability", "op": "land", "mode": doc["vehicle"].get("landing", "automatic")}
+        b["landed"] = {"kind": "capability", "op": "land_done"}
+    elif end == "loiter":
+        ctrl += ["loiter", "end_mission"]
+        b["loiter"] = {"kind": "capability", "op": "loiter"}
+    if end != "none":
+        b["end_mission"] = {"kind": "end"}
+    v.controllable, v.uncontrollable = ctrl, unc
+    return v
+
+
+def _environment() -> jinja2.Environment:
+    # Templates are package data (importlib.resources), so the same code works
+    # from a wheel, an editable install or a zip.
+    def load(name: str):
+        try:
+            return template_text(name)
+        except (FileNotFoundError, IsADirectoryError):
+            return None
+
+    return jinja2.Environment(loader=jinja2.FunctionLoader(load), undefined=jinja2.StrictUndefined,
+                              keep_trailing_newline=True, autoescape=False)
+
+
+def render_spec(task: Task, vocab: Vocabulary) -> str:
+    """Render the pattern's top template into FSP text (deterministic: same task, same bytes)."""
+    env = _environment()
+    try:
+        template = env.get_template(task.pattern.template)
+        text = template.render(task=task.doc, pattern=task.pattern, v=vocab,
+                               goals=_goals(task, vocab), params=_params(task),
+                               version=__version__)
+    except jinja2.TemplateError as err:
+        raise TaskError(f"pattern {task.pattern.name}: template {task.pattern.template} failed: {err}") from None
+    return _tidy(text)
+
+
+def _params(task: Task) -> dict:
+    props = task.pattern.parameters.get("properties") or {}
+    defaults = {k: v["default"] for k, v in props.items() if "default" in v}
+    return {**defaults, **(task.doc.get("parameters") or {})}
+
+
+def _goals(task: Task, vocab: Vocabulary) -> dict:
+    goals = {k: list(v) for k, v in task.pattern.goals.items()}
+    n = next((s.count for s in vocab.sensors.values() if s.indexed), 0)
+    # Indexed goals ("VISIT[i]") expand to one goal per location, in order.
+    for key, names in goals.items():
+        goals[key] = [g.replace("[i]", f"_{i}") for g in names
+                      for i in (range(1, n + 1) if "[i]" in g else [None])]
+    return goals
+
+
+def _tidy(text: str) -> str:
+    # Collapse the blank runs that Jinja leaves where blocks render empty, so the
+    # spec reads as if written by hand, and end with exactly one newline.
+    lines = [line.rstrip() for line in text.splitlines()]
+    out: list[str] = []
+    for line in lines:
+        if line == "" and (not out or out[-1] == ""):
+            continue
+        out.append(line)
+    while out and out[-1] == "":
+        out.pop()
+    return "\n".join(out) + "\n"
+
+
+def build_plan(task: Task, vocab: Vocabulary, spec_sha256: str) -> dict:
+    """Everything the runtime needs besides the controller, as JSON-ready data."""
+    doc = task.doc
+    vehicle = dict(doc["vehicle"])
+    vehicle.setdefault("takeoff", "automatic")
+    vehicle.setdefault("landing", "automatic")
+    vehicle.setdefault("acceptance_radius", task.workspace.grid.cell_size / 2)
+    iterator = dict(doc.get("iterator") or {})
+    iterator.setdefault("sorter", "distance")
+    iterator.setdefault("arrival", "free")
+    iterator.setdefault("words", "csc")
+    return {
+        "format": PLAN_FORMAT,
+        "name": task.name,
+        "pattern": task.pattern.name,
+        "description": doc.get("description", ""),
+        "spec": f"{task.name}.lts",
+        "spec_sha256": spec_sha256,
+        "controller_composite": CONTROLLER_COMPOSITE,
+        "end": vocab.end,
+        "labels": dict(sorted(vocab.bindings.items())),
+        "workspace": task.workspace.to_json(),
+        "regions": {name: r.to_json() for name, r in task.regions.items()},
+        "no_fly": list(doc.get("no_fly") or []),
+        "sensors": _plan_sensors(task, vocab),
+        "actions": {a: dict((doc.get("actions") or {}).get(a) or {}) for a in task.pattern.actions},
+        "vehicle": vehicle,
+        "iterator": iterator,
+        "parameters": _params(task),
+    }
+
+
+def _plan_sensors(task: Task, vocab: Vocabulary) -> dict:
+    out = {}
+    given = task.doc.get("sensors") or {}
+    params = _params(task)
+    for role, s in vocab.sensors.items():
+        if s.indexed:
+            cells = params[task.pattern.sensors[role].indexed_by]
+            for i, cell in enumerate(cells, start=1):
+                out[f"{role}.{i}"] = {"about": s.about, "source": "cells", "cells": [list(cell)],
+                                      "labels": {"query": f"{s.query}.{i}", "yes": f"{s.yes}.{i}",
+                                                 "no": f"{s.no}.{i}"}}
+            continue
+        spec = dict(given[role])
+        about = spec.pop("about")
+        spec.pop("label", None)
+        source = next(k for k in ("region", "adjacent_to", "scenario", "hook") if k in spec)
+        out[role] = {"about": about, "source": source, **spec,
+                     "labels": {"query": s.query, "yes": s.yes, "no": s.no}}
+    return out
