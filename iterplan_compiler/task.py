@@ -21,6 +21,7 @@ import jsonschema
 import numpy as np
 
 from .errors import TaskError
+from .mtsa_words import KEYWORDS
 from .geometry import Grid, bounding_grid, points_in_polygon
 from .patterns import Pattern, load_pattern, pattern_names
 from .yamlsource import Located, load_yaml_file, load_yaml_text
@@ -31,16 +32,19 @@ class Region:
     """A named cell set, kept as the user described it (never listed when large)."""
 
     name: str
-    kind: str  # rect, cells, polygon, all
+    kind: str  # rect, cells, polygon, all, union
     rows: tuple[int, int] | None = None
     cols: tuple[int, int] | None = None
     cells: list[tuple[int, int]] | None = None
     ring: list[tuple[float, float]] | None = None  # (lat, lon)
+    members: list[str] | None = None
     count: int = 0
 
     def to_json(self) -> dict:
         """The region as it is written into plan.json."""
         out: dict = {"kind": self.kind, "count": self.count}
+        if self.kind == "union":
+            out["members"] = list(self.members)
         if self.kind == "rect":
             out.update(rows=list(self.rows), cols=list(self.cols))
         elif self.kind == "cells":
@@ -124,8 +128,15 @@ def validate(src: Located, base: Path) -> Task:
     pattern = _pattern_of(src, doc)
     _check_schema(src, pattern.parameters, doc.get("parameters", {}), ("parameters",))
     workspace = _workspace(src, doc["workspace"], base)
-    regions = {name: _region(src, name, spec, workspace, base)
-               for name, spec in (doc.get("regions") or {}).items()}
+    regions: dict[str, Region] = {}
+    specs = doc.get("regions") or {}
+    for name, spec in specs.items():
+        if "union" not in spec:
+            regions[name] = _region(src, name, spec, workspace, base)
+    for name, spec in specs.items():
+        if "union" in spec:
+            regions[name] = _union(src, name, spec["union"], regions, specs, workspace)
+    regions = {name: regions[name] for name in specs}
     task = Task(src.file, doc, pattern, workspace, regions)
     _check_references(src, task)
     _check_pattern_rules(src, task)
@@ -275,6 +286,53 @@ def _region(src: Located, name: str, spec: dict, ws: Workspace, base: Path) -> R
     return Region(name, "polygon", ring=ring, count=count)
 
 
+def _union(src: Located, name: str, members: list[str], regions: dict[str, Region], specs: dict,
+           ws: Workspace) -> Region:
+    path = ("regions", name, "union")
+    for i, m in enumerate(members):
+        if m not in specs:
+            raise src.error(f"unknown region '{m}' (regions: {', '.join(specs)})", path + (i,))
+        if m not in regions:
+            raise src.error(f"region '{m}' is itself a union: expected plain regions", path + (i,))
+    count = _union_count(ws, [regions[m] for m in members])
+    return Region(name, "union", members=list(members), count=count)
+
+
+def _union_count(ws: Workspace, parts: list[Region]) -> int:
+    """Cells in a union of regions, counted on a mask over their bounding box."""
+    if any(p.kind == "all" for p in parts):
+        return ws.locations
+    g = ws.grid
+    boxes = [_bbox(g, p) for p in parts]
+    r0, c0 = min(b[0] for b in boxes), min(b[2] for b in boxes)
+    r1, c1 = max(b[1] for b in boxes), max(b[3] for b in boxes)
+    mask = np.zeros((r1 - r0 + 1, c1 - c0 + 1), dtype=bool)
+    for p in parts:
+        if p.kind == "rect":
+            mask[p.rows[0] - r0:p.rows[1] - r0 + 1, p.cols[0] - c0:p.cols[1] - c0 + 1] = True
+        elif p.kind == "cells":
+            cells = np.asarray(p.cells)
+            mask[cells[:, 0] - r0, cells[:, 1] - c0] = True
+        else:
+            rr, cc = np.mgrid[r0:r1 + 1, c0:c1 + 1]
+            mask |= _cells_in_ring(g, p.ring, rr.ravel(), cc.ravel()).reshape(mask.shape)
+    if ws.ring:
+        rr, cc = np.mgrid[r0:r1 + 1, c0:c1 + 1]
+        mask &= _cells_in_ring(g, ws.ring, rr.ravel(), cc.ravel()).reshape(mask.shape)
+    return int(mask.sum())
+
+
+def _bbox(g: Grid, p: Region) -> tuple[int, int, int, int]:
+    if p.kind == "rect":
+        return p.rows[0], p.rows[1], p.cols[0], p.cols[1]
+    if p.kind == "cells":
+        rows, cols = [c[0] for c in p.cells], [c[1] for c in p.cells]
+        return min(rows), max(rows), min(cols), max(cols)
+    rr, rc = _ring_local(g, p.ring)
+    return (max(0, math.floor(float(np.min(rr)))), min(g.rows - 1, math.ceil(float(np.max(rr)))),
+            max(0, math.floor(float(np.min(rc)))), min(g.cols - 1, math.ceil(float(np.max(rc)))))
+
+
 def _check_cells_inside(src: Located, cells, ws: Workspace, path: tuple) -> None:
     arr = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
     ok = ws.contains_cells(arr)
@@ -418,6 +476,9 @@ def _check_sensor(src: Located, task: Task, role: str, spec: dict, need) -> None
         raise src.error(f"expected exactly one source for a sensor about {need.about}: "
                         f"{', '.join(allowed)}", path)
     kind = sources[0]
+    if spec.get("label") in KEYWORDS:
+        raise src.error(f"label '{spec['label']}' is a word MTSA reserves; expected another label stem",
+                        path + ("label",))
     if kind == "region" and spec["region"] not in task.regions:
         raise src.error(f"unknown region '{spec['region']}' (regions: {', '.join(task.regions) or 'none'})",
                         path + ("region",))

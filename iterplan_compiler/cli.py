@@ -1,0 +1,111 @@
+"""The ``iterplan`` command line.
+
+Each command is a small function; bad input of any kind ends in one message
+(file:line:column where there is one) and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import click
+
+from . import __version__
+from .errors import TaskError
+
+
+class InputError(click.ClickException):
+    """Bad input: printed as ``error: ...`` with exit code 2."""
+
+    exit_code = 2
+
+    def show(self, file=None) -> None:
+        """Print the message alone: the location is already in it."""
+        click.echo(f"error: {self.format_message()}", err=True)
+
+
+def fail(err: Exception) -> InputError:
+    """Turn a located input error into the CLI's exit-2 error."""
+    return InputError(str(err))
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="iterplan")
+def main() -> None:
+    """Iterator-based temporal logic task planning for UAVs.
+
+    task.yaml -> spec (.lts) -> controller -> simulated or real flight.
+    """
+
+
+@main.command("compile")
+@click.argument("task", type=click.Path(dir_okay=False, path_type=Path))
+@click.option("-o", "--output", "outdir", type=click.Path(file_okay=False, path_type=Path), default=Path("."),
+              show_default=True, help="Directory for NAME.lts and NAME.plan.json.")
+def compile_cmd(task: Path, outdir: Path) -> None:
+    """Compile TASK.yaml into an MTSA spec (NAME.lts) and a plan (NAME.plan.json)."""
+    from .compile import compile_task_file
+
+    try:
+        compiled = compile_task_file(task)
+    except TaskError as err:
+        raise fail(err) from None
+    _warn(compiled.warnings)
+    spec, plan = compiled.write(outdir)
+    click.echo(f"compiled {compiled.name} ({compiled.plan['pattern']}, "
+               f"{compiled.plan['workspace']['locations']} locations): {spec} {plan}")
+
+
+@main.command("validate")
+@click.argument("task", type=click.Path(dir_okay=False, path_type=Path))
+def validate_cmd(task: Path) -> None:
+    """Check TASK.yaml without writing anything."""
+    from .compile import compile_task_file
+
+    try:
+        compiled = compile_task_file(task)
+    except TaskError as err:
+        raise fail(err) from None
+    _warn(compiled.warnings)
+    click.echo(f"{task}: valid {compiled.plan['pattern']} task '{compiled.name}' "
+               f"({compiled.plan['workspace']['locations']} locations)")
+
+
+@main.command("patterns")
+@click.argument("name", required=False)
+def patterns_cmd(name: str | None) -> None:
+    """List the task patterns, or show pattern NAME with its parameters."""
+    from .patterns import describe, load_pattern, pattern_names
+
+    if name is None:
+        for n in pattern_names():
+            click.echo(f"{n:<16} {load_pattern(n).summary}")
+        return
+    try:
+        pattern = load_pattern(name)
+    except KeyError:
+        raise InputError(f"unknown pattern '{name}' (expected one of: {', '.join(pattern_names())})") from None
+    click.echo(describe(pattern))
+
+
+def _warn(warnings: list[str]) -> None:
+    for w in warnings:
+        click.echo(w, err=True)
+
+
+def _register_optional_commands() -> None:
+    # Synthesis and checking live in their own module; each stage registers its
+    # commands here so the CLI stays one group.
+    try:
+        from .synth_commands import check, synth
+    except ImportError:
+        return
+    main.add_command(synth)
+    main.add_command(check)
+
+
+_register_optional_commands()
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
