@@ -72,7 +72,7 @@ class SensorLabels:
     @property
     def query_set(self) -> str:
         """Every query label of this sensor, as an FSP action (set) expression."""
-        return f"{self.query}[{self.range}]" if self.indexed else self.query
+        return f"{self.query}[i:{self.range}]" if self.indexed else self.query
 
     def fsp_labels(self) -> tuple[str, list[str]]:
         """(controllable, uncontrollable) labels as FSP set members."""
