@@ -112,9 +112,11 @@ def bounding_grid(ring_lat, ring_lon, cell_size: float, heading: float = 90.0) -
     probe = Grid(lat0, lon0, cell_size, 1, 1, heading)
     east, north = probe.to_local(ring_lat, ring_lon)
     row, col = probe.to_grid(east, north)
-    r0, c0 = math.floor(float(np.min(row))), math.floor(float(np.min(col)))
-    rows = max(1, math.ceil(float(np.max(row))) - r0)
-    cols = max(1, math.ceil(float(np.max(col))) - c0)
+    # A vertex on a cell boundary must not add a row of empty cells through rounding.
+    eps = 1e-9
+    r0, c0 = math.floor(float(np.min(row)) + eps), math.floor(float(np.min(col)) + eps)
+    rows = max(1, math.ceil(float(np.max(row)) - eps) - r0)
+    cols = max(1, math.ceil(float(np.max(col)) - eps) - c0)
     u_col, u_row = probe.axes()
     corner = (c0 * u_col + r0 * u_row) * cell_size
     lat, lon = probe.to_latlon(corner[0], corner[1])

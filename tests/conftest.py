@@ -1,0 +1,34 @@
+"""Shared fixtures: the shipped tasks, the conformance vectors, a CLI runner."""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+TASKS = REPO / "tasks"
+SHARED = REPO.parent / "shared"
+
+
+def iterplan_exe() -> str:
+    """The installed console script (beside the interpreter running the tests)."""
+    exe = Path(sys.executable).parent / "iterplan"
+    return str(exe) if exe.exists() else shutil.which("iterplan")
+
+
+@pytest.fixture
+def run_cli():
+    """Run the real ``iterplan`` console script; return (exit code, stdout, stderr)."""
+    def run(*args, cwd=None):
+        proc = subprocess.run([iterplan_exe(), *map(str, args)], capture_output=True, text=True, cwd=cwd)
+        return proc.returncode, proc.stdout, proc.stderr
+    return run
+
+
+def shipped_tasks() -> list[Path]:
+    """Every task file in tasks/."""
+    return sorted(TASKS.glob("*.yaml"))
