@@ -103,6 +103,9 @@ def _register_optional_commands() -> None:
         return
     main.add_command(synth)
     main.add_command(check)
+    from .sim_commands import sim
+
+    main.add_command(sim)
 
 
 _register_optional_commands()

@@ -293,7 +293,19 @@ def build_plan(task: Task, vocab: Vocabulary, spec_sha256: str) -> dict:
         "vehicle": vehicle,
         "iterator": iterator,
         "parameters": _params(task),
+        "done": _done(task),
+        "ideal": task.pattern.sim.get("ideal"),
     }
+
+
+def _done(task: Task) -> dict:
+    """When `iterplan sim --until done` stops: the n-th occurrence of a label."""
+    spec = dict(task.pattern.sim.get("done") or {"label": "end_mission", "count": 1})
+    count = spec.get("count", 1)
+    if isinstance(count, str):
+        env = jinja2.Environment(undefined=jinja2.StrictUndefined)
+        count = env.compile_expression(count)(parameters=_params(task), task=task.doc)
+    return {"label": spec["label"], "count": int(count), "doc": spec.get("doc", "")}
 
 
 def _plan_sensors(task: Task, vocab: Vocabulary) -> dict:

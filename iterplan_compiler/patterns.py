@@ -48,6 +48,7 @@ class Pattern:
     checks: list[dict] = field(default_factory=list)
     photo_action: str | None = None
     extra_labels: dict[str, dict] = field(default_factory=dict)
+    sim: dict = field(default_factory=dict)
     source: str = ""
 
 
@@ -89,6 +90,7 @@ def parse_pattern(doc: dict, text: str = "") -> Pattern:
         checks=list(doc.get("checks") or []),
         photo_action=doc.get("photo_action"),
         extra_labels=dict(doc.get("extra_labels") or {}),
+        sim=dict(doc.get("sim") or {}),
         source=text,
     )
 

@@ -25,6 +25,9 @@ parameters:
       enum: [land, loiter]
       default: land
       description: what the UAV does once every cell is covered
+sim:
+  done: {label: end_mission, count: 1, doc: the mission ends}
+  ideal: cover
 goals:
   safety: [PHI1, PHI2, ONCE, END_WHEN_DONE, ASK_ONCE, GO_ONLY_IF_YES, GO_ONCE, PHOTO_ONCE]
   assumption: [FINITE]

@@ -25,6 +25,8 @@ parameters:
   type: object
   additionalProperties: false
   properties: {}
+sim:
+  done: {label: no_next, count: 1, doc: one pass over every location}
 goals:
   safety: [PHI1, PHI2, PHI3, PHI4, ASK_ONCE, GO_ONLY_IF_YES, GO_ONCE]
   assumption: [NEMO_LEAVES]

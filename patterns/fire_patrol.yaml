@@ -25,6 +25,9 @@ parameters:
   type: object
   additionalProperties: false
   properties: {}
+sim:
+  # `iterplan sim --until done`: one patrol of the whole workspace.
+  done: {label: no_next, count: 1, doc: one pass over every location}
 goals:
   safety: [PHI1, PHI2]
   liveness: [PHI0]

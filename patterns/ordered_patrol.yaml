@@ -41,6 +41,10 @@ checks:
   - when: "parameters.locations | length > 4"
     path: parameters.locations
     warning: "{{ parameters.locations | length }} ordered locations: synthesis grows as 2^n in the number of ordered locations (paper, section V-C)"
+sim:
+  # One loop: arrive at location 1, then 2 .. n, then at 1 again.
+  done: {label: arrived, count: "parameters.locations | length + 1", doc: one loop of the patrol}
+  ideal: loop
 goals:
   safety: [ORDER, PHI1, PHI2, RESET_AFTER_VISIT, RESET_ONLY_AFTER_VISIT, ASK_ONCE, GO_ONLY_IF_YES, GO_ONCE, PHOTO_ONCE]
   assumption: ["FAIR[i]"]

@@ -36,6 +36,8 @@ parameters:
       enum: [land, loiter]
       default: land
       description: what the UAV does once the map is complete
+sim:
+  done: {label: end_mission, count: 1, doc: the mission ends}
 goals:
   safety: [SEARCH, ASK_TARGET_ONCE, SWITCH, SWITCH_WHEN_FOUND, SWITCH_ONCE, MAP, MAP_ARRIVED, MAP_ONLY,
            ONE_MAP_PASS, END_WHEN_MAPPED, ASK_ONCE, GO_ONLY_IF_YES, GO_ONCE, PHOTO_ONCE]

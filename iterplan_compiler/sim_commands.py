@@ -1,0 +1,122 @@
+"""``iterplan sim``: a whole mission in accelerated time, before flying it."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import click
+
+from .errors import TaskError
+
+
+class RunFailed(click.ClickException):
+    """The mission stopped on a monitor violation or an error (exit 1)."""
+
+    exit_code = 1
+
+
+def parse_until(value: str) -> float | None:
+    """'done' -> None (the pattern's end), '600' or '10m' or '2h' -> seconds."""
+    if value == "done":
+        return None
+    units = {"s": 1, "m": 60, "h": 3600}
+    try:
+        if value[-1] in units:
+            return float(value[:-1]) * units[value[-1]]
+        return float(value)
+    except (ValueError, IndexError):
+        raise click.BadParameter(f"expected 'done' or a mission time such as 600, 10m, 2h; got {value!r}") from None
+
+
+class Progress:
+    """A one-line progress display on stderr, at most a few updates a second."""
+
+    def __init__(self, total: int, enabled: bool):
+        self.total, self.enabled, self.last = total, enabled, 0.0
+
+    def __call__(self, interp) -> None:
+        if not self.enabled:
+            return
+        now = time.perf_counter()
+        if now - self.last < 0.2:
+            return
+        self.last = now
+        done = interp.layer.iterator.done_count
+        t = interp.vehicle.now()
+        bar = int(30 * done / max(1, self.total))
+        sys.stderr.write(f"\r[{'#' * bar}{'.' * (30 - bar)}] {done}/{self.total} locations  "
+                         f"t={t / 60:6.1f} min  events={interp.events}  photos={len(interp.layer.stats.photos)}")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\n")
+
+
+@click.command("sim")
+@click.argument("target", metavar="TASK.yaml|DIR", type=click.Path(path_type=Path))
+@click.option("--seed", type=int, default=None, help="Seed for simulated sensors and the random sorter "
+              "(default: the task's).")
+@click.option("--until", "until", default="done", show_default=True,
+              help="'done' (the pattern's end, e.g. one pass or one loop) or a mission time: 600, 10m, 2h.")
+@click.option("--cpu-scale", type=float, default=1.0, show_default=True,
+              help="Multiply the runtime's own computing time, to emulate a slower onboard computer.")
+@click.option("--no-skip", is_flag=True, help="Process every location one by one (the paper's runtime).")
+@click.option("-o", "--output", "rundir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Run directory (default: runs/NAME).")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet) -> None:
+    """Simulate a mission of TASK.yaml (or a compiled DIR) in accelerated time."""
+    from .cli import InputError
+    from .prepare import PrepareError, prepare
+
+    limit = parse_until(until)
+    name = target.stem if target.is_file() else target.name
+    rundir = rundir or Path("runs") / name
+    try:
+        plan_path, ctrl_path, notes = prepare(target, rundir)
+    except (TaskError, PrepareError) as err:
+        raise InputError(str(err)) from None
+    except Exception as err:  # FspError and friends: located input errors
+        if hasattr(err, "line"):
+            raise InputError(str(err)) from None
+        raise
+    for n in notes:
+        click.echo(n, err=True)
+    from runtime.controller import Controller, PlanError
+    from runtime.mission import run_mission
+    from runtime.simvehicle import SimError, SimVehicle
+    from runtime.vehicle import Pose
+    from runtime.workspace import Locations, home_pose
+
+    try:
+        plan = json.loads(plan_path.read_text())
+        controller = Controller.load(ctrl_path)
+    except (OSError, json.JSONDecodeError, PlanError) as err:
+        raise InputError(str(err)) from None
+    locations = Locations.from_plan(plan)
+    v = plan["vehicle"]
+    vehicle = SimVehicle(Pose(*home_pose(plan)), float(v["speed"]), float(v["min_turn_radius"]),
+                         float(v["altitude"]))
+    progress = Progress(locations.n, enabled=not quiet and sys.stderr.isatty())
+    try:
+        result = run_mission(plan, controller, vehicle, rundir, seed=seed, until=limit, cpu_scale=cpu_scale,
+                             progress=progress, skip_fast=not no_skip, locations=locations)
+    except SimError as err:
+        progress.close()
+        raise RunFailed(str(err)) from None
+    progress.close()
+    s = result.summary
+    click.echo(f"{s['task']}: {result.outcome.reason} ({result.outcome.message}) after "
+               f"{s['mission_time'] / 60:.1f} min of mission time, {s['distance'] / 1000:.2f} km, "
+               f"{s['go_next']} go_next, {s['photos']} photos, {s['locations_processed']} locations processed")
+    if "overhead_percent" in s:
+        click.echo(f"  {s['measured']}: {s['measured_time']:.0f} s; ideal {s['ideal_time']:.0f} s "
+                   f"({s['ideal_method']}): overhead {s['overhead_percent']:.1f}%")
+    click.echo(f"  runtime CPU {s['runtime_cpu_seconds']:.3f} s, longest sort {s['longest_sort_seconds'] * 1000:.1f} ms;"
+               f" wrote {rundir}/events.jsonl, track.geojson, track.png, summary.json")
+    if result.outcome.reason in ("violation", "error"):
+        raise RunFailed(result.outcome.message)

@@ -1,0 +1,241 @@
+"""The hybrid control layer (paper section IV, Fig. 1): what each plan label does.
+
+The interpreter hands every controllable label to this layer; the layer calls
+the iterator, the sorter, the sensors, the motion planner or the vehicle, and
+queues the uncontrollable answers (``yes_next``, ``no_next_in_p``, ``yes_fire``,
+...). Vehicle events (``airborne``, ``arrived``, ``landed``) come from the vehicle
+when they happen. Which label means what comes from the plan's label binding,
+so the layer knows no pattern.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .iterator import Iterator
+from .motion import arrival_headings, plan_path
+from .sensors import build_sensors
+from .sorters import make_sorter
+from .workspace import Locations, home_pose
+
+
+class LayerError(Exception):
+    """The hybrid layer cannot carry out a label (a bad binding, a refused target)."""
+
+
+@dataclass
+class LayerStats:
+    """What the summary reports about the runtime's own work."""
+
+    go_next: int = 0
+    sorts: int = 0
+    longest_sort: float = 0.0
+    sort_seconds: float = 0.0
+    photos: list[dict] = field(default_factory=list)
+    arrivals: list[dict] = field(default_factory=list)
+    skipped: int = 0
+    skip_runs: int = 0
+
+
+class HybridLayer:
+    """Iterator, sorter, sensors, motion planner and actuators behind the plan's labels."""
+
+    def __init__(self, plan: dict, vehicle, *, seed: int | None = None, locations: Locations | None = None,
+                 geofence=None, on_photo=None):
+        self.plan = plan
+        self.vehicle = vehicle
+        self.labels = plan["labels"]
+        self.locations = locations or Locations.from_plan(plan)
+        self.sensors = build_sensors(plan, self.locations, seed=seed)
+        self.geofence = geofence
+        self.on_photo = on_photo
+        v = plan["vehicle"]
+        self.rho = float(v["min_turn_radius"])
+        self.acceptance = float(v.get("acceptance_radius", self.locations.grid.cell_size / 2))
+        it = plan["iterator"]
+        self.words = it.get("words", "csc")
+        self.arrival = arrival_headings(it.get("arrival", "free"), self.locations.grid.heading)
+        self.sorter = self._make_sorter(it, seed)
+        self.iterator = Iterator(self.locations.n, self.sorter, self._pose_tuple(), lazy=True)
+        self.events: deque[str] = deque()
+        self.stats = LayerStats()
+        self.target: int | None = None   # location the UAV was sent to (the iterator's next)
+        self.done = False
+        self.home = home_pose(plan)
+        self.takeoff_time: float | None = None
+
+    # ---- construction ------------------------------------------------------
+
+    def _make_sorter(self, it: dict, seed: int | None):
+        name = it.get("sorter", "distance")
+        loc = self.locations
+        if name == "distance":
+            heading, both_ways = self.arrival, False
+            if isinstance(heading, tuple):  # a grid axis: either way along it
+                heading, both_ways = heading[0], True
+            return make_sorter("distance", x=loc.x, y=loc.y, rho=self.rho, arrival_heading=heading,
+                               bidirectional=both_ways, words="all" if self.words == "dubins" else "csc")
+        if name == "euclidean":
+            return make_sorter("euclidean", x=loc.x, y=loc.y)
+        if name == "random":
+            return make_sorter("random", seed=it.get("seed", 0) if seed is None else seed)
+        if name == "given":
+            order = np.asarray([loc.index_of_cell(r, c) for r, c in it.get("order", [])], dtype=np.int64)
+            return make_sorter("given", order=order, n_locations=loc.n)
+        if name == "last":
+            yes = np.zeros(loc.n, dtype=bool)
+            for s in self.sensors.values():
+                if s.about == "next" and getattr(s, "static", True) and getattr(s, "mask", None) is not None:
+                    yes |= s.mask
+            # Within each group by id: the paper's deliberately inefficient order.
+            return make_sorter("last", yes_mask=yes)
+        raise LayerError(f"unknown sorter '{name}'")
+
+    def _pose_tuple(self):
+        p = self.vehicle.pose()
+        return (p.x, p.y, p.heading)
+
+    # ---- the labels ----------------------------------------------------------
+
+    def execute(self, label: str) -> None:
+        """Carry out controllable ``label``; its answers, if any, are queued in ``events``."""
+        b = self.labels.get(label)
+        if b is None:
+            raise LayerError(f"label '{label}' has no binding in the plan")
+        kind = b["kind"]
+        if kind == "iterator":
+            self._iterator(b["op"], label)
+        elif kind == "sensor":
+            self._sense(b)
+        elif kind == "action":
+            self._act(label, b)
+        elif kind == "capability":
+            self._capability(b["op"])
+        elif kind == "end":
+            self.done = True
+        else:
+            raise LayerError(f"label '{label}': unknown binding kind '{kind}'")
+
+    def _iterator(self, op: str, label: str) -> None:
+        it = self.iterator
+        if op == "has_next":
+            self.events.append("yes_next" if it.has_next() else "no_next")
+        elif op == "remove_next":
+            it.remove_next()
+        elif op == "reset":
+            it.reset(self._pose_tuple())
+        else:
+            raise LayerError(f"unknown iterator operation '{op}'")
+
+    def _sense(self, b: dict) -> None:
+        sensor = self.sensors[b["sensor"]]
+        if b["about"] == "next":
+            where = self.iterator.next
+        else:
+            where = self.target
+        if where is None:
+            raise LayerError(f"sensor '{b['sensor']}' asked with no location")
+        yes = bool(sensor.answer(where, self.vehicle.now()))
+        self.events.append(self._answer_label(b["sensor"], "yes" if yes else "no"))
+
+    def _answer_label(self, sensor: str, answer: str) -> str:
+        entry = self.plan["sensors"][sensor]["labels"]
+        return entry[answer]
+
+    def _act(self, label: str, b: dict) -> None:
+        self.vehicle.photo()
+        p = self.vehicle.pose()
+        lat, lon = self.locations.latlon(p.x, p.y)
+        where = self.target
+        row, col = self.locations.row_col(where) if where is not None else (None, None)
+        record = {"t": self.vehicle.now(), "action": label, "index": where, "row": row, "col": col,
+                  "lat": lat, "lon": lon, "x": p.x, "y": p.y, "heading": p.heading}
+        self.stats.photos.append(record)
+        if self.on_photo:
+            self.on_photo(record)
+
+    def _capability(self, op: str) -> None:
+        v = self.vehicle
+        if op == "takeoff":
+            v.takeoff()
+        elif op == "go_next":
+            self._go_next()
+        elif op == "land":
+            v.land()
+        elif op == "loiter":
+            v.loiter()
+        else:
+            raise LayerError(f"unknown capability '{op}'")
+
+    def _go_next(self) -> None:
+        target = self.iterator.next
+        if target is None:
+            raise LayerError("go_next with no next location")
+        xy = (float(self.locations.x[target]), float(self.locations.y[target]))
+        if self.geofence is not None and not self.geofence.contains_xy(*xy):
+            raise LayerError(f"refusing go_next: location {self.locations.row_col(target)} is outside the geofence")
+        path = plan_path(self.vehicle.pose(), xy, self.rho, self.arrival, words=self.words)
+        self.target = target
+        self.stats.go_next += 1
+        self.vehicle.go(path, xy, self.acceptance)
+        # Sort while the UAV flies, on the pose it will have on arrival (paper IV).
+        t0 = time.perf_counter()
+        end = path.end_pose
+        self.iterator.resort((end.x, end.y, end.heading))
+        dt = time.perf_counter() - t0
+        self.stats.sorts += 1
+        self.stats.sort_seconds += dt
+        self.stats.longest_sort = max(self.stats.longest_sort, dt)
+
+    def record_event(self, label: str) -> None:
+        """Note the vehicle events the summary needs."""
+        b = self.labels.get(label, {})
+        if b.get("op") == "takeoff_done":
+            self.takeoff_time = self.vehicle.now()
+        elif b.get("op") == "arrived":
+            self.record_arrival()
+
+    def regions_mask(self, name: str) -> np.ndarray:
+        """Mask of a named region of the plan (for the track picture)."""
+        return self.locations.region_mask(self.plan["regions"][name], self.plan["regions"])
+
+    def record_arrival(self) -> None:
+        """Note where and when the UAV arrived (for the track and summary)."""
+        p = self.vehicle.pose()
+        lat, lon = self.locations.latlon(p.x, p.y)
+        row, col = self.locations.row_col(self.target) if self.target is not None else (None, None)
+        self.stats.arrivals.append({"t": self.vehicle.now(), "index": self.target, "row": row, "col": col,
+                                    "lat": lat, "lon": lon})
+
+    # ---- skipping ------------------------------------------------------------
+
+    def next_sensor_masks(self) -> dict[str, np.ndarray]:
+        """Boolean masks of every next-location sensor, by sensor name (for skipping)."""
+        return {name: s.mask for name, s in self.sensors.items()
+                if s.about == "next" and getattr(s, "mask", None) is not None}
+
+    def skip(self, mask: np.ndarray) -> tuple[int, int, int]:
+        """Remove the run of upcoming locations in ``mask`` (Iterator.skip_run)."""
+        count, first, last = self.iterator.skip_run(mask)
+        self.stats.skipped += count
+        self.stats.skip_runs += 1 if count else 0
+        return count, first, last
+
+    def location_info(self, index: int | None) -> dict | None:
+        """Row, column and lat/lon of a location index, for the log."""
+        if index is None or index < 0:
+            return None
+        r, c = self.locations.row_col(index)
+        lat, lon = self.locations.latlon(float(self.locations.x[index]), float(self.locations.y[index]))
+        return {"index": int(index), "row": int(r), "col": int(c), "lat": round(float(lat), 7),
+                "lon": round(float(lon), 7)}
+
+
+def heading_bearing(heading: float) -> float:
+    """ENU heading (rad, CCW from east) to a compass bearing in degrees."""
+    return (90.0 - math.degrees(heading)) % 360.0

@@ -1,0 +1,147 @@
+"""One mission end to end: plan + controller + vehicle -> run directory.
+
+This is what ``iterplan sim`` (and, with a MAVLink vehicle, ``iterplan fly``)
+runs. The run directory receives ``events.jsonl`` as the mission goes, then
+``track.geojson``, ``track.png`` and ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+from .controller import Controller, PlanError
+from .ideal import ideal_distance
+from .interpreter import Interpreter, Outcome
+from .layer import HybridLayer, LayerError
+from .log import EventLog, pose_record
+from .outputs import track_geojson, track_png, write_json
+from .workspace import Locations
+
+
+@dataclass
+class RunResult:
+    """What a run produced."""
+
+    outcome: Outcome
+    summary: dict
+    rundir: Path
+
+
+def check_match(plan: dict, controller: Controller) -> None:
+    """The controller must come from the plan's spec (same hash), or the labels may mean nothing."""
+    if controller.spec_sha256 and plan.get("spec_sha256") and controller.spec_sha256 != plan["spec_sha256"]:
+        raise PlanError("the controller was synthesised from another spec than the plan's "
+                        f"(controller spec {controller.spec_sha256[:12]}, plan spec {plan['spec_sha256'][:12]}): "
+                        "synthesise it again")
+
+
+def done_condition(plan: dict):
+    """The predicate that ends `--until done` for this pattern."""
+    done = plan.get("done") or {"label": "end_mission", "count": 1}
+    label, count = done["label"], int(done["count"])
+    return lambda taken, counts: taken == label and counts.get(label, 0) >= count
+
+
+def run_mission(plan: dict, controller: Controller, vehicle, rundir: str | Path, *, seed: int | None = None,
+                until: float | None = None, cpu_scale: float = 1.0, progress=None, skip_fast: bool = True,
+                locations: Locations | None = None, geofence=None) -> RunResult:
+    """Run the plan on ``vehicle`` and write the run's outputs into ``rundir``."""
+    rundir = Path(rundir)
+    rundir.mkdir(parents=True, exist_ok=True)
+    check_match(plan, controller)
+    locations = locations or Locations.from_plan(plan)
+    layer = HybridLayer(plan, vehicle, seed=seed, locations=locations, geofence=geofence)
+    log = EventLog(rundir / "events.jsonl",
+                   lambda: pose_record(locations.latlon, vehicle.pose().x, vehicle.pose().y,
+                                       vehicle.altitude, vehicle.pose().heading))
+    start_pose = vehicle.pose()
+    start = type(start_pose)(start_pose.x, start_pose.y, start_pose.heading)
+    log.note(vehicle.now(), start=plan["name"], pattern=plan["pattern"], locations=locations.n, seed=seed,
+             cpu_scale=cpu_scale)
+    interp = Interpreter(controller, layer, log, cpu_scale=cpu_scale, skip_fast=skip_fast,
+                         done=done_condition(plan) if until is None else None)
+    wall0 = time.perf_counter()
+    try:
+        outcome = interp.run(until=until, progress=progress)
+    except (LayerError, PlanError) as err:
+        vehicle.safe_state(str(err))
+        log.error(vehicle.now(), str(err), interp.monitor.state)
+        outcome = Outcome("error", str(err), interp.monitor.state)
+    wall = time.perf_counter() - wall0
+    log.note(vehicle.now(), end=outcome.reason, message=outcome.message, state=outcome.state)
+    log.close()
+    summary = summarise(plan, layer, interp, vehicle, locations, start, outcome, wall)
+    write_outputs(rundir, plan, layer, vehicle, locations, start, summary)
+    return RunResult(outcome, summary, rundir)
+
+
+def summarise(plan, layer, interp, vehicle, locations, start, outcome, wall) -> dict:
+    """The numbers a user looks at first (summary.json)."""
+    speed = float(plan["vehicle"]["speed"])
+    arrivals = layer.stats.arrivals
+    summary = {
+        "task": plan["name"], "pattern": plan["pattern"], "outcome": outcome.reason, "message": outcome.message,
+        "mission_time": round(vehicle.now(), 2),
+        "distance": round(getattr(vehicle, "distance", 0.0), 1),
+        "locations": locations.n,
+        "locations_processed": int(layer.iterator.done_count),
+        "locations_skipped_in_bulk": layer.stats.skipped,
+        "bulk_skips": layer.stats.skip_runs,
+        "go_next": layer.stats.go_next,
+        "arrivals": len(arrivals),
+        "photos": len(layer.stats.photos),
+        "plan_events": interp.events,
+        "controller_state": interp.monitor.state,
+        "runtime_cpu_seconds": round(interp.cpu_seconds, 4),
+        "cpu_scale": interp.cpu_scale,
+        "longest_sort_seconds": round(layer.stats.longest_sort, 5),
+        "sorts": layer.stats.sorts,
+        "wall_seconds": round(wall, 3),
+    }
+    ideal = ideal_distance(plan, locations, (start.x, start.y), layer.next_sensor_masks())
+    if ideal is not None:
+        distance, method = ideal
+        window = _measured_window(plan, interp, arrivals)
+        summary["ideal_distance"] = round(distance, 1)
+        summary["ideal_method"] = method + f"; at {speed} m/s"
+        if window is not None and distance > 0:
+            t0, t1, what = window
+            ideal_time = distance / speed
+            summary["measured"] = what
+            summary["measured_time"] = round(t1 - t0, 2)
+            summary["ideal_time"] = round(ideal_time, 2)
+            summary["overhead_percent"] = round(100.0 * ((t1 - t0) - ideal_time) / ideal_time, 2)
+    return summary
+
+
+def _measured_window(plan, interp, arrivals):
+    if plan.get("ideal") == "loop":
+        n = len(plan["parameters"]["locations"])
+        if len(arrivals) >= n + 1:
+            return arrivals[0]["t"], arrivals[n]["t"], f"arrival at location 1 to the next arrival there ({n} legs)"
+        return None
+    if plan.get("ideal") == "cover":
+        if arrivals and interp.layer.takeoff_time is not None:
+            return interp.layer.takeoff_time, arrivals[-1]["t"], "airborne to the last covered cell"
+    return None
+
+
+def write_outputs(rundir: Path, plan, layer, vehicle, locations, start, summary) -> None:
+    """track.geojson, track.png and summary.json."""
+    track = getattr(vehicle, "track", [])
+    write_json(rundir / "track.geojson",
+               track_geojson(track, locations.latlon, layer.stats.photos, layer.stats.arrivals, start))
+    masks = {name: layer.regions_mask(name) for name in plan.get("regions", {})} or layer.next_sensor_masks()
+    track_png(rundir / "track.png", plan, locations, masks, track, layer.stats.photos, start,
+              f"{plan['name']} ({plan['pattern']}): {summary['mission_time'] / 60:.1f} min, "
+              f"{summary['photos']} photos")
+    write_json(rundir / "summary.json", summary)
+
+
+def minutes(seconds: float) -> str:
+    """12.5 -> '0:12'."""
+    m, s = divmod(int(math.floor(seconds)), 60)
+    return f"{m}:{s:02d}"

@@ -1,0 +1,148 @@
+"""The vehicle of the fast simulator: the fixed-wing model on a mission clock.
+
+It plays the part an autopilot plays in flight: it takes off, flies the motion
+planner's path, reports ``airborne``, ``arrived`` and ``landed`` when they
+happen, and keeps flying while the plan thinks. ``spend(seconds)`` is how the
+interpreter charges its own computing time: the UAV flies on meanwhile, as it
+does under a slow onboard computer. Time is simulated, so a three-hour mission
+runs in seconds.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from collections import deque
+
+from .motion import ArrivalDetector, plan_path
+from .vehicle import FixedWingModel, Pose
+
+
+class SimError(Exception):
+    """The simulation cannot go on (for example nothing will ever happen)."""
+
+
+class SimVehicle:
+    """A simulated fixed-wing UAV driven through the runtime's vehicle interface."""
+
+    def __init__(self, home: Pose, speed: float, min_turn_radius: float, altitude: float, *,
+                 dt: float = 0.1, climb_rate: float = 5.0, track_every: float = 1.0, max_wait: float = 6 * 3600):
+        self.home = home
+        self.rho = float(min_turn_radius)
+        self.cruise_altitude = float(altitude)
+        self.model = FixedWingModel(copy.copy(home), speed, min_turn_radius, 0.0, climb_rate)
+        self.dt = float(dt)
+        self.events: deque[str] = deque()
+        self.phase = "ground"          # ground, takeoff, flying, landing, landed
+        self.detector = None
+        self.t = 0.0
+        self._carry = 0.0
+        self.track: list[tuple[float, float, float, float, float]] = []   # t, x, y, alt, heading
+        self.track_every = float(track_every)
+        self._next_sample = 0.0
+        self.max_wait = float(max_wait)
+        self.distance = 0.0
+        self.messages: list[tuple[float, str]] = []
+
+    # ---- the vehicle interface the layer and the interpreter use ------------------
+
+    def now(self) -> float:
+        """Mission time, seconds."""
+        return self.t
+
+    def pose(self) -> Pose:
+        """Where the UAV is (on the ground: home)."""
+        return self.model.pose
+
+    @property
+    def altitude(self) -> float:
+        """Height above home, metres."""
+        return self.model.altitude
+
+    def takeoff(self) -> None:
+        """Automatic take-off along the home heading to the cruise altitude."""
+        self.phase = "takeoff"
+        self.model.t = self.t
+        self.model.fly_heading(self.home.heading)
+        self.model.set_altitude(self.cruise_altitude)
+
+    def go(self, path, target, radius: float) -> None:
+        """Fly the planned path; ``arrived`` when passing within ``radius`` of the target."""
+        self.model.follow(path.waypoints)
+        self.detector = ArrivalDetector(target, radius)
+
+    def land(self) -> None:
+        """Fly home, then descend; ``landed`` on touchdown."""
+        path = plan_path(self.model.pose, (self.home.x, self.home.y), self.rho, None)
+        self.model.follow(path.waypoints)
+        self.detector = ArrivalDetector((self.home.x, self.home.y), max(self.rho, 25.0))
+        self.phase = "landing"
+
+    def loiter(self) -> None:
+        """Circle where the UAV is."""
+        p = self.model.pose
+        self.model.loiter((p.x, p.y), self.rho * 1.5)
+
+    def photo(self) -> None:
+        """The simulated camera needs nothing from the airframe."""
+
+    def safe_state(self, why: str) -> None:
+        """Stop acting on the plan: loiter where the UAV is."""
+        self.messages.append((self.t, f"safe state (loiter): {why}"))
+        if self.phase not in ("ground", "landed"):
+            self.loiter()
+
+    def spend(self, seconds: float) -> None:
+        """The runtime computed for ``seconds``: the UAV flies on meanwhile."""
+        self._carry += seconds
+        if self._carry >= self.dt:
+            whole = self._carry - (self._carry % self.dt)
+            self._carry -= whole
+            self._advance(whole)
+
+    def wait_event(self) -> None:
+        """Let time pass until the vehicle has an event for the plan."""
+        waited = 0.0
+        while not self.events:
+            if waited > self.max_wait:
+                raise SimError(f"no vehicle event in {self.max_wait:.0f} s of mission time "
+                               f"(phase {self.phase}): the plan waits for something that cannot happen")
+            self._advance(self.dt * 10, stop_on_event=True)
+            waited += self.dt * 10
+
+    # ---- simulation ------------------------------------------------------------------
+
+    def _advance(self, duration: float, stop_on_event: bool = False) -> None:
+        if self.phase in ("ground", "landed"):
+            self.t += duration
+            return
+        steps = max(1, int(round(duration / self.dt)))
+        m = self.model
+        for _ in range(steps):
+            prev = Pose(m.pose.x, m.pose.y, m.pose.heading)
+            m.step(self.dt)
+            self.t += self.dt
+            self.distance += math.hypot(m.pose.x - prev.x, m.pose.y - prev.y)
+            self._check(prev)
+            if self.t >= self._next_sample:
+                self.track.append((self.t, m.pose.x, m.pose.y, m.altitude, m.pose.heading))
+                self._next_sample = self.t + self.track_every
+            if stop_on_event and self.events:
+                return
+
+    def _check(self, prev: Pose) -> None:
+        m = self.model
+        if self.phase == "takeoff" and m.altitude >= self.cruise_altitude - 0.5:
+            self.phase = "flying"
+            self.events.append("airborne")
+        elif self.detector is not None and self.detector.update(prev, m.pose):
+            self.detector = None
+            if self.phase == "landing":
+                m.loiter((self.home.x, self.home.y), self.rho * 1.5)
+                m.set_altitude(0.0)
+                self.phase = "descending"
+            else:
+                self.events.append("arrived")
+        elif self.phase == "descending" and m.altitude <= 0.5:
+            self.phase = "landed"
+            self.events.append("landed")
