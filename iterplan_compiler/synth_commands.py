@@ -18,9 +18,12 @@ YAML_SUFFIXES = (".yaml", ".yml")
 
 
 class BadInput(click.ClickException):
-    """Bad input: printed as ``Error: ...`` on stderr, exit code 2."""
+    """Bad input: printed as ``error: ...`` on stderr, exit code 2."""
 
     exit_code = 2
+
+    def show(self, file=None) -> None:
+        click.echo(f"error: {self.format_message()}", err=True)
 
 
 class _Loaded:
@@ -59,10 +62,14 @@ def _load(path_str: str) -> _Loaded:
             from .compile import compile_task_file
         except ImportError as exc:
             raise BadInput(f"{path}: task compilation is not available: {exc}") from exc
+        from .errors import TaskError
+
         try:
             task = compile_task_file(path)
-        except (FspError, ValueError, OSError) as exc:
+        except (TaskError, FspError, ValueError, OSError) as exc:
             raise BadInput(str(exc)) from exc
+        for warning in getattr(task, "warnings", None) or []:
+            click.echo(f"warning: {warning}", err=True)
         text = task.spec_text
         try:
             spec = _load_text(load_spec, text, f"{path.stem}.lts")

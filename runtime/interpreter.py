@@ -57,7 +57,8 @@ class Interpreter:
         self.events = 0
         self.loops = find_skip_loops(controller, layer.labels, lambda s, o: choose(controller, s, o)) \
             if skip_fast else {}
-        self._mask_cache: dict[int, object] = {}
+        self._mask_cache: dict[tuple, object] = {}
+        self.until: float | None = None
 
     # ---- one step --------------------------------------------------------------
 
@@ -87,7 +88,7 @@ class Interpreter:
             self._charge(t0)
             return label
         self._charge(t0)
-        self.vehicle.wait_event()
+        self.vehicle.wait_event(self.until)
         return None
 
     def _take(self, label: str) -> None:
@@ -99,21 +100,25 @@ class Interpreter:
 
     def _where(self, label: str):
         b = self.layer.labels.get(label, {})
-        if b.get("kind") == "sensor" and b.get("about") == "next" or b.get("kind") == "iterator":
+        if (b.get("kind") == "sensor" and b.get("about") == "next" or b.get("kind") == "iterator"
+                or b.get("op") == "go_next"):
             return self.layer.location_info(self.layer.iterator.next)
         return self.layer.location_info(self.layer.target)
 
     def _skip(self, loop, t0) -> bool:
         masks = self.layer.next_sensor_masks()
         n = self.layer.locations.n
-        dynamic = any(getattr(s, "dynamic", False) for s in self.layer.sensors.values())
-        mask = None if dynamic else self._mask_cache.get(loop.state)
+        # Static masks never change; the adjacency map of search and map grows,
+        # so the cached skip mask is keyed by the sensors' versions.
+        key = (loop.state, tuple(getattr(getattr(s, "target_map", None), "version", 0)
+                                 for s in self.layer.sensors.values()))
+        mask = self._mask_cache.get(key)
         if mask is None:
             mask = loop.mask(masks, n)
             if mask is None:
                 return False
-            if not dynamic:
-                self._mask_cache[loop.state] = mask
+            self._mask_cache = {k: v for k, v in self._mask_cache.items() if k[1] == key[1]}
+            self._mask_cache[key] = mask
         it = self.layer.iterator
         if it.next is None or not mask[it.next]:
             return False
@@ -142,6 +147,7 @@ class Interpreter:
 
     def run(self, until: float | None = None, progress=None) -> Outcome:
         """Step until the plan ends, the mission clock passes ``until``, or something fails."""
+        self.until = until
         while True:
             if self.layer.done:
                 return Outcome("done", "the plan ended the mission", self.monitor.state)

@@ -68,6 +68,7 @@ class HybridLayer:
         self.done = False
         self.home = home_pose(plan)
         self.takeoff_time: float | None = None
+        self._last_sense: dict[str, tuple[int, float]] = {}
 
     # ---- construction ------------------------------------------------------
 
@@ -140,8 +141,23 @@ class HybridLayer:
             where = self.target
         if where is None:
             raise LayerError(f"sensor '{b['sensor']}' asked with no location")
+        if b["about"] == "current":
+            self._pace(b["sensor"], where)
         yes = bool(sensor.answer(where, self.vehicle.now()))
         self.events.append(self._answer_label(b["sensor"], "yes" if yes else "no"))
+
+    def _pace(self, name: str, where: int) -> None:
+        # Asking again at the same location (Find Nemo's "stay until it is gone"):
+        # circle the location and let the sensor's period pass, as a real
+        # camera-based sensor would, instead of asking a thousand times a second.
+        last = self._last_sense.get(name)
+        if last is not None and last[0] == where:
+            if last[0] != getattr(self, "_circling", None):
+                self.vehicle.circle((float(self.locations.x[where]), float(self.locations.y[where])))
+                self._circling = where
+            period = float(self.plan["sensors"][name].get("period", 2.0))
+            self.vehicle.wait(max(0.0, period - (self.vehicle.now() - last[1])))
+        self._last_sense[name] = (where, self.vehicle.now())
 
     def _answer_label(self, sensor: str, answer: str) -> str:
         entry = self.plan["sensors"][sensor]["labels"]

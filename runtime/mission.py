@@ -71,6 +71,8 @@ def run_mission(plan: dict, controller: Controller, vehicle, rundir: str | Path,
         log.error(vehicle.now(), str(err), interp.monitor.state)
         outcome = Outcome("error", str(err), interp.monitor.state)
     wall = time.perf_counter() - wall0
+    if hasattr(vehicle, "finish"):
+        vehicle.finish()
     log.note(vehicle.now(), end=outcome.reason, message=outcome.message, state=outcome.state)
     log.close()
     summary = summarise(plan, layer, interp, vehicle, locations, start, outcome, wall)
@@ -137,7 +139,7 @@ def write_outputs(rundir: Path, plan, layer, vehicle, locations, start, summary)
     masks = {name: layer.regions_mask(name) for name in plan.get("regions", {})} or layer.next_sensor_masks()
     track_png(rundir / "track.png", plan, locations, masks, track, layer.stats.photos, start,
               f"{plan['name']} ({plan['pattern']}): {summary['mission_time'] / 60:.1f} min, "
-              f"{summary['photos']} photos")
+              f"{summary['photos']} photo{'s' if summary['photos'] != 1 else ''}")
     write_json(rundir / "summary.json", summary)
 
 

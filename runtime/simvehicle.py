@@ -68,7 +68,8 @@ class SimVehicle:
 
     def go(self, path, target, radius: float) -> None:
         """Fly the planned path; ``arrived`` when passing within ``radius`` of the target."""
-        self.model.follow(path.waypoints)
+        # Past the target, hold the arrival heading (not the last short chord's).
+        self.model.follow(path.extended(3 * self.rho))
         self.detector = ArrivalDetector(target, radius)
 
     def land(self) -> None:
@@ -82,6 +83,14 @@ class SimVehicle:
         """Circle where the UAV is."""
         p = self.model.pose
         self.model.loiter((p.x, p.y), self.rho * 1.5)
+
+    def circle(self, centre) -> None:
+        """Circle a point (staying at a location while a sensor is asked again)."""
+        self.model.loiter(centre, self.rho * 1.5)
+
+    def wait(self, seconds: float) -> None:
+        """Let ``seconds`` of mission time pass, flying on."""
+        self._advance(seconds)
 
     def photo(self) -> None:
         """The simulated camera needs nothing from the airframe."""
@@ -100,15 +109,22 @@ class SimVehicle:
             self._carry -= whole
             self._advance(whole)
 
-    def wait_event(self) -> None:
-        """Let time pass until the vehicle has an event for the plan."""
+    def wait_event(self, deadline: float | None = None) -> None:
+        """Let time pass until the vehicle has an event for the plan (or ``deadline``)."""
         waited = 0.0
         while not self.events:
+            if deadline is not None and self.t >= deadline:
+                return
             if waited > self.max_wait:
                 raise SimError(f"no vehicle event in {self.max_wait:.0f} s of mission time "
                                f"(phase {self.phase}): the plan waits for something that cannot happen")
             self._advance(self.dt * 10, stop_on_event=True)
             waited += self.dt * 10
+
+    def finish(self) -> None:
+        """Record the last pose, so the drawn track ends where the UAV is."""
+        m = self.model
+        self.track.append((self.t, m.pose.x, m.pose.y, m.altitude, m.pose.heading))
 
     # ---- simulation ------------------------------------------------------------------
 

@@ -21,8 +21,8 @@ sensors:
     scenario:
       cells: [[105, 155], [190, 255]]   # where Nemo can be, one per island
       initially_present: true
-      disappear_rate: 0.01              # per second: in sight for 100 s on average
-      appear_rate: 0.002                # per second: back after 500 s on average
+      disappear_rate: 0.004             # per second: in sight for 250 s on average
+      appear_rate: 0.01                 # per second: back after 100 s on average
       seed: 7
 actions:
   take_photo: {camera: mavlink}

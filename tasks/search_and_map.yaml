@@ -13,7 +13,7 @@ workspace:
 sensors:
   target:
     about: current
-    scenario: {cells: [[62, 30], [62, 31]]}   # seen from these two cells
+    scenario: {cells: [[62, 17], [62, 18]]}   # seen from these two cells, west of the pad
   adjacent: {about: next, adjacent_to: target}
 actions:
   take_photo: {camera: mavlink}

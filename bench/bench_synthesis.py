@@ -1,0 +1,140 @@
+#!/usr/bin/env python3
+"""Benchmark of the builtin GR(1) engine (a script, not a test).
+
+Prints Markdown tables of synthesis time for
+  * every MTSA conformance vector with a controller composite;
+  * Fire Patrol with k extra location sensors (each must be read once per
+    iteration: one more guarantee and a doubling of the plant per sensor);
+  * an ordered patrol of 1..8 locations written programmatically as FSP.
+
+Times are wall-clock seconds of ``solve`` (game construction, ranks, controller)
+on a SynthesisProblem already built by the FSP front end; front-end time is shown
+separately.  Usage: ``python bench/bench_synthesis.py [--max-sensors K] [--repeat R]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from pathlib import Path
+
+from iterplan_compiler.fsp import load_spec, load_spec_file
+from iterplan_compiler.synthesis import minimise, solve
+
+VECTORS = Path(__file__).resolve().parents[2] / "shared" / "mtsa-conformance"
+FIREPATROL = VECTORS / "firepatrol.lts"
+
+
+def firepatrol_with_sensors(k: int) -> str:
+    """firepatrol.lts plus k location sensors read (controllably) once per iteration."""
+    text = FIREPATROL.read_text()
+    head, tail = text.split("fluent MustPatrol", 1)
+    extra_sets = "".join(f"set S{i}C = {{ask{i}}}\nset S{i}U = {{yes{i}, no{i}}}\n" for i in range(k))
+    ctrl = ", ".join(["Controllable"] + [f"S{i}C" for i in range(k)])
+    unc = ", ".join(["Uncontrollable"] + [f"S{i}U" for i in range(k)])
+    head = head.replace("set Act = {Controllable, Uncontrollable}",
+                        f"{extra_sets}set AllC = {{{ctrl}}}\nset Act = {{{ctrl}, {unc}}}")
+    procs = "".join(
+        f"SENSOR{i} = (ask{i} -> (yes{i} -> SENSOR{i} | no{i} -> SENSOR{i})).\n"
+        f"ONCE{i} = (ask{i} -> DONE | removeNext -> ONCE{i} | reset -> ONCE{i}),\n"
+        f"    DONE = (removeNext -> ONCE{i} | reset -> ONCE{i}).\n"
+        for i in range(k))
+    env_parts = "".join(f" || SENSOR{i} || ONCE{i}" for i in range(k))
+    head = head.replace("|| GO_ONLY_WHEN_YNEXT).", f"|| GO_ONLY_WHEN_YNEXT{env_parts}).")
+    head = head.replace("||ENV =", procs + "||ENV =")
+    fluents = "".join(f"fluent Read{i} = <{{yes{i}, no{i}}}, hasNext>\n" for i in range(k))
+    tail = "fluent MustPatrol" + tail
+    tail = tail.replace("controllable = {Controllable}", "controllable = {AllC}")
+    if k:
+        tail = tail.replace("liveness = {PHI0}", "liveness = {PHI0, " + ", ".join(f"Read{i}" for i in range(k)) + "}")
+    return head + fluents + tail
+
+
+def ordered_patrol(n: int) -> str:
+    """Visit locations 1..n in order, forever; arrival and a low-battery alarm are uncontrollable.
+
+    The assumption []<>Arrived stops the environment from raising the alarm forever.
+    """
+    return f"""
+const N = {n}
+range L = 1..N
+set Controllable = {{go[L], land, takeoff}}
+UAV = FLY, FLY = (go[i:L] -> arrive[i] -> FLY | lowBattery -> land -> takeoff -> FLY).
+ALARM = (lowBattery -> takeoff -> ALARM).
+||ENV = (UAV || ALARM).
+fluent Arrived = <arrive[L], {{go[L], lowBattery}}>
+property ORDER = O[1], O[i:L] = (arrive[i] -> O[i % N + 1]).
+fluent AtLast = <arrive[N], go[L]>
+assert DONE = AtLast
+assert ARRIVES = Arrived
+controllerSpec S = {{
+    safety = {{ORDER}}
+    assumption = {{ARRIVES}}
+    liveness = {{DONE}}
+    controllable = {{Controllable}}
+}}
+controller ||C = (ENV)~{{S}}.
+"""
+
+
+def timed(fn, repeat: int):
+    best = None
+    out = None
+    for _ in range(repeat):
+        t = time.perf_counter()
+        out = fn()
+        dt = time.perf_counter() - t
+        best = dt if best is None else min(best, dt)
+    return out, best
+
+
+def row(label, spec_loader, name, repeat):
+    spec, t_front = timed(spec_loader, 1)
+    problem, t_prob = timed(lambda: spec.synthesis_problem(name), 1)
+    result, t_solve = timed(lambda: solve(problem), repeat)
+    ctrl = result.controller
+    small = minimise(ctrl).n_states if ctrl is not None else "-"
+    return (f"| {label} | {result.verdict} | {result.stats['plant_states']} | {result.stats['game_states']} "
+            f"| {ctrl.n_states if ctrl else '-'} | {small} | {t_front + t_prob:.3f} | {t_solve * 1000:.1f} |")
+
+
+HEADER = ("| spec | verdict | plant states | game states | controller | minimal | front end (s) | solve (ms) |\n"
+          "|---|---|---:|---:|---:|---:|---:|---:|")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--max-sensors", type=int, default=6)
+    ap.add_argument("--max-locations", type=int, default=8)
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+
+    print("## Conformance vectors\n")
+    print(HEADER)
+    for path in sorted(VECTORS.glob("*.lts")):
+        try:
+            spec = load_spec_file(path)
+        except Exception:  # the error vectors
+            continue
+        for name, comp in spec.composites.items():
+            if comp.kind == "controller":
+                try:
+                    print(row(f"{path.stem} {name}", lambda: load_spec_file(path), name, args.repeat))
+                except Exception as exc:  # the error vectors fail in synthesis_problem
+                    print(f"| {path.stem} {name} | error: {type(exc).__name__} | | | | | | |")
+
+    print("\n## Fire Patrol with k extra location sensors\n")
+    print(HEADER)
+    for k in range(args.max_sensors + 1):
+        text = firepatrol_with_sensors(k)
+        print(row(f"firepatrol+{k}", lambda: load_spec(text), "C", 1 if k > 3 else args.repeat), flush=True)
+
+    print("\n## Ordered patrol of n locations\n")
+    print(HEADER)
+    for n in range(1, args.max_locations + 1):
+        text = ordered_patrol(n)
+        print(row(f"ordered-{n}", lambda: load_spec(text), "C", args.repeat), flush=True)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,294 @@
+"""LTSA operations on explicit LTSs: composition, relabelling, hiding,
+property completion, reachability, determinisation and minimisation.
+
+ERROR (-1) is the single error state; it has no successors. tau never synchronises.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+from ..lts import ERROR, LTS, TAU
+
+
+def reachable(lts: LTS) -> LTS:
+    """Keep only the states reachable from the initial one, renumbered in BFS order."""
+    if lts.initial == ERROR:
+        return LTS(lts.name, lts.alphabet, [], ERROR)
+    order = {lts.initial: 0}
+    queue = deque([lts.initial])
+    new_trans: list[dict[str, list[int]]] = []
+    while queue:
+        s = queue.popleft()
+        out = {}
+        for label, targets in lts.trans[s].items():
+            mapped = []
+            for t in targets:
+                if t != ERROR and t not in order:
+                    order[t] = len(order)
+                    queue.append(t)
+                mapped.append(order[t] if t != ERROR else ERROR)
+            out[label] = mapped
+        new_trans.append(out)
+    return LTS(lts.name, lts.alphabet, new_trans, 0)
+
+
+def compose(machines: list[LTS], name: str) -> LTS:
+    """LTSA parallel composition (reachable part): shared labels synchronise,
+    others interleave, tau never synchronises, any ERROR component gives ERROR."""
+    alphabet = frozenset().union(*(m.alphabet for m in machines)) if machines else frozenset()
+    if len(machines) == 1:
+        m = machines[0]
+        return LTS(name, m.alphabet, m.trans, m.initial)
+    init = tuple(m.initial for m in machines)
+    if ERROR in init:
+        return LTS(name, alphabet, [], ERROR)
+    owners: dict[str, tuple[int, ...]] = {}
+    for i, m in enumerate(machines):
+        for a in m.alphabet:
+            owners[a] = owners.get(a, ()) + (i,)
+    tables = [m.trans for m in machines]
+    # Per component and state: the moves this component is responsible for. A shared
+    # label is handled by its first owner, which checks the other owners.
+    moves = []
+    for i, m in enumerate(machines):
+        rows = []
+        for row in m.trans:
+            items = []
+            for a, tgts in row.items():
+                if a == TAU:
+                    items.append((TAU, tgts, None))
+                    continue
+                own = owners.get(a, (i,))
+                if own[0] == i:
+                    items.append((a, tgts, own[1:]))
+            rows.append(items)
+        moves.append(rows)
+    index = {init: 0}
+    states = [init]
+    trans: list[dict[str, list[int]]] = []
+    n = len(machines)
+    k = 0
+    while k < len(states):
+        st = states[k]
+        k += 1
+        out: dict[str, list[int]] = {}
+        for i in range(n):
+            for a, tgts, others in moves[i][st[i]]:
+                if others:
+                    combos = [st[:i] + (t,) + st[i + 1:] for t in tgts]
+                    for j in others:
+                        tj = tables[j][st[j]].get(a)
+                        if not tj:
+                            combos = None
+                            break
+                        combos = [c[:j] + (t,) + c[j + 1:] for c in combos for t in tj]
+                    if combos is None:
+                        continue
+                else:
+                    combos = [st[:i] + (t,) + st[i + 1:] for t in tgts]
+                lst = out.get(a)
+                if lst is None:
+                    lst = out[a] = []
+                for c in combos:
+                    if ERROR in c:
+                        t = ERROR
+                    else:
+                        t = index.get(c)
+                        if t is None:
+                            t = index[c] = len(states)
+                            states.append(c)
+                    if t not in lst:
+                        lst.append(t)
+        trans.append(out)
+    return LTS(name, alphabet, trans, 0)
+
+
+def prefix_match(label: str, pattern: str) -> bool:
+    """LTSA prefix matching: ``a`` matches ``a`` and ``a.x...``."""
+    return label == pattern or label.startswith(pattern + ".")
+
+
+def relabel(lts: LTS, pairs: list[tuple[str, str]]) -> LTS:
+    """Apply ``/{new/old, ...}``: every label with prefix ``old`` gets prefix ``new``.
+    An old label mapped to several new ones gives one transition per new label."""
+    def images(label: str) -> list[str]:
+        if label == TAU:
+            return [label]
+        out = []
+        for new, old in pairs:
+            if prefix_match(label, old):
+                out.append(new + label[len(old):])
+        return out or [label]
+
+    cache = {a: images(a) for a in lts.alphabet}
+    trans = []
+    for row in lts.trans:
+        out: dict[str, list[int]] = {}
+        for a, tgts in row.items():
+            for b in cache.get(a) or images(a):
+                lst = out.setdefault(b, [])
+                lst.extend(t for t in tgts if t not in lst)
+        trans.append(out)
+    alphabet = frozenset(b for a in lts.alphabet for b in cache[a])
+    return LTS(lts.name, alphabet, trans, lts.initial)
+
+
+def hide(lts: LTS, patterns: list[str], expose: bool = False) -> LTS:
+    """``\\{S}`` (hide S) or ``@{S}`` (keep only S): hidden labels become tau
+    and leave the alphabet. Matching is by LTSA prefix."""
+    def hidden(a: str) -> bool:
+        hit = any(prefix_match(a, p) for p in patterns)
+        return hit != expose
+
+    gone = {a for a in lts.alphabet if hidden(a)}
+    if not gone:
+        return lts
+    trans = []
+    for row in lts.trans:
+        out: dict[str, list[int]] = {}
+        for a, tgts in row.items():
+            b = TAU if a in gone else a
+            lst = out.setdefault(b, [])
+            lst.extend(t for t in tgts if t not in lst)
+        trans.append(out)
+    return LTS(lts.name, lts.alphabet - gone, trans, lts.initial)
+
+
+def make_property(lts: LTS) -> LTS:
+    """``property P``: every alphabet action not enabled in a state leads to ERROR."""
+    trans = []
+    for row in lts.trans:
+        out = {a: list(t) for a, t in row.items()}
+        for a in lts.alphabet:
+            if a not in out:
+                out[a] = [ERROR]
+        trans.append(out)
+    return LTS(lts.name, lts.alphabet, trans, lts.initial)
+
+
+def remove_errors(lts: LTS) -> LTS:
+    """Drop every transition into ERROR (MTSA ``removeErrors`` for constraints)."""
+    trans = []
+    for row in lts.trans:
+        out = {}
+        for a, tgts in row.items():
+            kept = [t for t in tgts if t != ERROR]
+            if kept:
+                out[a] = kept
+        trans.append(out)
+    return reachable(LTS(lts.name, lts.alphabet, trans, lts.initial))
+
+
+def has_tau(lts: LTS) -> bool:
+    return any(TAU in row for row in lts.trans)
+
+
+def is_deterministic(lts: LTS) -> bool:
+    """No tau and at most one target per label in every state."""
+    return all(len(t) == 1 and a != TAU for row in lts.trans for a, t in row.items())
+
+
+def determinise(lts: LTS) -> LTS:
+    """Subset construction over tau closures; a subset holding ERROR is ERROR."""
+    def closure(states):
+        stack, seen = list(states), set(states)
+        while stack:
+            s = stack.pop()
+            if s == ERROR:
+                continue
+            for t in lts.trans[s].get(TAU, ()):
+                if t not in seen:
+                    seen.add(t)
+                    stack.append(t)
+        return frozenset(seen)
+
+    if lts.initial == ERROR:
+        return lts
+    start = closure([lts.initial])
+    if ERROR in start:
+        return LTS(lts.name, lts.alphabet, [], ERROR)
+    index = {start: 0}
+    subsets = [start]
+    trans = []
+    k = 0
+    while k < len(subsets):
+        cur = subsets[k]
+        k += 1
+        moves: dict[str, set[int]] = {}
+        for s in cur:
+            for a, tgts in lts.trans[s].items():
+                if a != TAU:
+                    moves.setdefault(a, set()).update(tgts)
+        out = {}
+        for a in sorted(moves):
+            sub = closure(moves[a])
+            if ERROR in sub:
+                out[a] = [ERROR]
+                continue
+            if sub not in index:
+                index[sub] = len(subsets)
+                subsets.append(sub)
+            out[a] = [index[sub]]
+        trans.append(out)
+    return LTS(lts.name, lts.alphabet, trans, 0)
+
+
+def minimise(lts: LTS) -> LTS:
+    """Strong bisimulation minimisation (partition refinement by signatures).
+    For a deterministic LTS this is the minimal automaton of its traces
+    (with ERROR kept as its own class). tau is treated as an ordinary label:
+    callers refuse ``minimal`` on LTSs with tau."""
+    lts = reachable(lts)
+    n = lts.n_states
+    if n == 0:
+        return lts
+    block = [0] * n
+    count = 1
+    while True:
+        sigs: dict[tuple, int] = {}
+        new_block = [0] * n
+        for s in range(n):
+            sig = (block[s], tuple(sorted(
+                (a, tuple(sorted({-1 if t == ERROR else block[t] for t in tgts})))
+                for a, tgts in lts.trans[s].items())))
+            new_block[s] = sigs.setdefault(sig, len(sigs))
+        if len(sigs) == count:
+            break
+        block, count = new_block, len(sigs)
+    # Renumber so that the initial state's block is 0 and the rest follow BFS order.
+    trans: list[dict[str, list[int]]] = [dict() for _ in range(count)]
+    rep = {}
+    for s in range(n):
+        rep.setdefault(block[s], s)
+    for b, s in rep.items():
+        trans[b] = {a: sorted({ERROR if t == ERROR else block[t] for t in tgts})
+                    for a, tgts in lts.trans[s].items()}
+    return reachable(LTS(lts.name, lts.alphabet, trans, block[lts.initial]))
+
+
+def prefix_labels(lts: LTS, prefix: str) -> LTS:
+    """Process labelling ``p:P``: every label ``a`` becomes ``p.a`` (tau stays)."""
+    return relabel_fn(lts, lambda a: [a if a == TAU else f"{prefix}.{a}"])
+
+
+def share_labels(lts: LTS, prefixes: list[str]) -> LTS:
+    """Process sharing ``{a,b}::P``: every transition ``x`` becomes ``a.x`` and ``b.x``."""
+    return relabel_fn(lts, lambda a: [a] if a == TAU else [f"{p}.{a}" for p in prefixes])
+
+
+def relabel_fn(lts: LTS, images) -> LTS:
+    cache = {a: images(a) for a in lts.alphabet}
+    trans = []
+    for row in lts.trans:
+        out: dict[str, list[int]] = {}
+        for a, tgts in row.items():
+            for b in cache[a] if a in cache else images(a):
+                lst = out.setdefault(b, [])
+                lst.extend(t for t in tgts if t not in lst)
+        trans.append(out)
+    return LTS(lts.name, frozenset(b for a in lts.alphabet for b in cache[a]), trans, lts.initial)
+
+
+def renamed(lts: LTS, name: str) -> LTS:
+    return LTS(name, lts.alphabet, lts.trans, lts.initial)

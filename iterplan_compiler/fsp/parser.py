@@ -1,0 +1,116 @@
+"""Text -> lark parse tree, with MTSA-like error messages."""
+
+from __future__ import annotations
+
+import re
+from functools import lru_cache
+from pathlib import Path
+
+import lark
+from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
+
+from .errors import FspError
+
+GRAMMAR = Path(__file__).with_name("fsp.lark")
+
+# Readable names for the grammar's terminals in "expected ..." messages.
+_TOKEN_NAMES = {
+    "UPPER": "a name (upper case)", "LOWER": "an action label (lower case)", "INT": "a number",
+    "RPAR": "')'", "LPAR": "'('", "RBRACE": "'}'", "LBRACE": "'{'", "RSQB": "']'", "LSQB": "'['",
+    "COMMA": "','", "DOT": "'.'", "EQUAL": "'='", "COLON": "':'", "ARROW": "'->'", "IFF": "'<->'",
+    "LTL_UW": "'U' or 'W'", "LTL_X": "'X'", "VBAR": "'|'", "SEMICOLON": "';'", "MORETHAN": "'>'",
+    "LESSTHAN": "'<'", "PLUS": "'+'", "SLASH": "'/'", "BACKSLASH": "'\\'", "TILDE": "'~'",
+    "CMP_OP": "a comparison", "ADD_OP": "'+' or '-'", "MUL_OP": "'*', '/' or '%'",
+    "PREFIX_KW": "a prefix keyword", "AT": "'@'", "QUOTED": "a quoted label", "$END": "end of file",
+    "STOP": "STOP", "END": "END", "ERROR": "ERROR",
+}
+_LTL_BINARY = {"ARROW", "IFF", "LTL_UW"}
+
+
+@lru_cache(maxsize=1)
+def _parser() -> lark.Lark:
+    return lark.Lark(GRAMMAR.read_text(), parser="lalr", propagate_positions=True,
+                     maybe_placeholders=False)
+
+
+def parse(text: str, filename: str = "<spec>") -> lark.Tree:
+    """Parse a whole spec; every syntax error becomes an FspError."""
+    _refuse_question_marks(text, filename)
+    try:
+        return _parser().parse(text)
+    except UnexpectedInput as exc:
+        raise _translate(exc, text, filename) from None
+
+
+def _refuse_question_marks(text: str, filename: str) -> None:
+    # MTSA lexes `?` as part of an identifier and then treats the label as an MTS
+    # "maybe" transition; iterplan only does the LTS (GR(1)) path.
+    stripped = re.sub(r"/\*.*?\*/", lambda m: re.sub(r"[^\n]", " ", m.group()), text, flags=re.S)
+    stripped = re.sub(r"//[^\n]*", "", stripped)
+    for lineno, line in enumerate(stripped.split("\n"), 1):
+        m = re.search(r"[A-Za-z0-9_]\?|\?[A-Za-z_]", line)
+        if m:
+            word = re.search(r"[A-Za-z0-9_?.]*\?[A-Za-z0-9_?]*", line[max(0, m.start() - 40):])
+            label = word.group() if word else "?"
+            raise FspError(
+                f"'?' in the label '{label}' is not supported: MTSA reads any label containing '?' "
+                "as an MTS maybe transition and then solves the MTS control problem. "
+                "Spell the action without '?', e.g. has.next or hasNext",
+                lineno, m.start() + 2, filename)
+
+
+def _describe(expected) -> str:
+    patterns = {t.name: t.pattern for t in _parser().terminals}
+    names = set()
+    for t in expected:
+        if t in _TOKEN_NAMES:
+            names.add(_TOKEN_NAMES[t])
+        elif t in patterns and patterns[t].type == "str":
+            names.add(repr(patterns[t].value))
+        elif not t.startswith("__"):
+            names.add(t)
+    names = sorted(names)
+    return ", ".join(names) if names else "something else"
+
+
+def _translate(exc: UnexpectedInput, text: str, filename: str) -> FspError:
+    line, col = getattr(exc, "line", None), getattr(exc, "column", None)
+    if isinstance(exc, UnexpectedCharacters):
+        char = text[exc.pos_in_stream] if exc.pos_in_stream < len(text) else "?"
+        return FspError(f"unexpected character {char!r}", line, col, filename)
+    if isinstance(exc, UnexpectedEOF):
+        return FspError(f"unexpected end of file, expected {_describe(exc.expected)}",
+                        line if line and line > 0 else None, None, filename)
+    assert isinstance(exc, UnexpectedToken)
+    tok = exc.token
+    expected = set(exc.expected)
+    if tok.type == "$END":
+        return FspError(f"unexpected end of file, expected {_describe(expected)}",
+                        None, None, filename)
+    shown = repr(str(tok))
+    if tok.type in _LTL_BINARY and "RPAR" in expected:
+        return FspError(
+            f") expected to end LTL expression (at {shown}): MTSA allows at most one of "
+            "-> <-> U W per parenthesis level, so parenthesise, e.g. [](p -> (!a W q))",
+            line, col, filename)
+    if tok.type in _LTL_BINARY | {"AND", "OROR", "__ANON_5"} or str(tok) in ("&&", "||", "->", "<->", "U", "W"):
+        if "RPAR" not in expected and _looks_like_formula_top(text, tok):
+            return FspError(
+                f"unexpected {shown}: the top of an FLTL formula is a unary term, so a binary "
+                "formula must be parenthesised, e.g. assert A = (F1 && F2) "
+                "(MTSA: process identifier expected)", line, col, filename)
+    if tok.type == "COMMA" and expected <= {"LOWER", "RBRACE"}:
+        return FspError("unexpected ',': controllerSpec entries are separated by whitespace, "
+                        "not commas (MTSA: Controller symbol expected)", line, col, filename)
+    if tok.type == "UPPER" and str(tok) in ("True", "False", "TRUE", "FALSE"):
+        pass
+    return FspError(f"unexpected {shown}, expected {_describe(expected)}", line, col, filename)
+
+
+def _looks_like_formula_top(text: str, tok) -> bool:
+    # Is the offending token on a definition that starts with an FLTL keyword?
+    start = text.rfind("\n", 0, tok.start_pos)
+    head = text[:tok.start_pos]
+    last = max(head.rfind(k) for k in ("assert", "ltl_property", "constraint"))
+    others = max(head.rfind(k) for k in ("fluent", "controllerSpec", "||", "set ", "const "))
+    return last > others or (start >= 0 and last > start)

@@ -1,0 +1,146 @@
+"""Entry points of the builtin GR(1) engine.
+
+``solve`` answers a ``controller`` (or ``heuristic``) composite exactly as MTSA's
+GR(1) path does (docs/mtsa-semantics.md §1 steps 5-8); ``check_compatibility``
+answers a ``checkCompatibility`` composite (§6.5); ``solve_composite`` dispatches
+on a front-end spec's composite kind, including plain ``minimal ||X = C.``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+
+from ..lts import LTS, SynthesisProblem
+from .counterplay import CounterPlay, explain
+from .errors import SynthesisError
+from .game import Game, build_game
+from .gr1 import INF, solve_ranks
+from .minimise import minimise
+from .strategy import build_controller
+
+
+@dataclass
+class SynthesisResult:
+    """Outcome of one composite.
+
+    ``verdict`` is "realizable"/"unrealizable" for controllers, "compatible"/
+    "incompatible" for checkCompatibility and "process" for plain composites.
+    """
+
+    name: str
+    verdict: str
+    controller: LTS | None
+    controllable: frozenset[str]
+    stats: dict = field(default_factory=dict)
+    failing_goal: str | None = None
+    counterplay: CounterPlay | None = None
+    warnings: list[str] = field(default_factory=list)
+    backend: str = "builtin"
+
+    @property
+    def realizable(self) -> bool:
+        return self.verdict == "realizable"
+
+
+def _stats(problem: SynthesisProblem, game: Game, started: float) -> dict:
+    return {
+        "plant_states": problem.plant.n_states,
+        "game_states": game.n,
+        "seconds": round(time.perf_counter() - started, 6),
+    }
+
+
+def solve(problem: SynthesisProblem, explain_failure: bool = True) -> SynthesisResult:
+    """Solve the GR(1) problem as MTSA does; build its controller when realizable."""
+    started = time.perf_counter()
+    game = build_game(problem)
+    ranks = solve_ranks(game)
+    warnings = list(problem.warnings) + _game_warnings(problem, game)
+    if ranks.winning(game.init):
+        controller, _ = build_controller(game, ranks, problem.name)
+        return SynthesisResult(
+            problem.name, "realizable", controller, frozenset(problem.controllable),
+            _stats(problem, game, started), warnings=warnings,
+        )
+    stats = _stats(problem, game, started)
+    play = explain(game, ranks, list(problem.safety_names)) if explain_failure else None
+    return SynthesisResult(
+        problem.name, "unrealizable", None, frozenset(problem.controllable), stats,
+        failing_goal=play.failing if play else None, counterplay=play, warnings=warnings,
+    )
+
+
+def _game_warnings(problem: SynthesisProblem, game: Game) -> list[str]:
+    out = []
+    if game.free_actions:
+        out.append(
+            "goal-fluent actions not in the plant alphabet are free moves everywhere (MTSA t8 "
+            "behaviour): " + ", ".join(sorted(game.free_actions))
+        )
+    missing = sorted(problem.controllable - game.alphabet)
+    if missing:
+        out.append("controllable actions not in the plant: " + ", ".join(missing))
+    return out
+
+
+def check_compatibility(problem: SynthesisProblem) -> SynthesisResult:
+    """§6.5: the assumptions are compatible iff with guarantee FALSE every reachable
+    game state is losing, i.e. the controller can force an assumption violation nowhere."""
+    started = time.perf_counter()
+    game = build_game(replace(problem, guarantees=[]))
+    game = replace(game, guarantees=[[False] * game.n], guarantee_names=["FALSE"])
+    ranks = solve_ranks(game)
+    seen = {game.init}
+    stack = [game.init]
+    while stack:
+        s = stack.pop()
+        for _, t in game.out[s]:
+            if t not in seen:
+                seen.add(t)
+                stack.append(t)
+    bad = sorted(s for s in seen if ranks.r[0][s] != INF)
+    result = SynthesisResult(
+        problem.name, "compatible" if not bad else "incompatible", None,
+        frozenset(problem.controllable), _stats(problem, game, started),
+    )
+    if bad:
+        result.failing_goal = (
+            f"assumptions can be violated by the controller from {len(bad)} reachable game "
+            f"state(s), e.g. plant state {game.plant_state[bad[0]]}"
+        )
+    return result
+
+
+def solve_composite(spec, name: str, cache: dict | None = None) -> SynthesisResult:
+    """Answer composite ``name`` of a front-end spec (``iterplan_compiler.fsp``)."""
+    cache = {} if cache is None else cache
+    if name in cache:
+        return cache[name]
+    composite = spec.composites[name]
+    kind = composite.kind
+    prefixes = set(getattr(composite, "prefixes", ()) or ())
+    if kind in ("controller", "heuristic"):
+        result = solve(spec.synthesis_problem(name))
+    elif kind == "checkCompatibility":
+        result = check_compatibility(spec.synthesis_problem(name))
+    elif kind == "plain":
+
+        def resolve(controller_name: str) -> LTS:
+            sub = solve_composite(spec, controller_name, cache)
+            if sub.controller is None:
+                raise SynthesisError(f"{name} uses {controller_name}, which is {sub.verdict}")
+            return sub.controller
+
+        started = time.perf_counter()
+        lts = spec.compose(name, resolve)
+        if "minimal" in prefixes:
+            lts = minimise(lts, name)
+        result = SynthesisResult(
+            name, "process", lts, frozenset(),
+            {"plant_states": lts.n_states, "game_states": 0, "seconds": time.perf_counter() - started},
+        )
+    else:
+        raise SynthesisError(f"composite {name}: unknown kind {kind!r}")
+    cache[name] = result
+    return result

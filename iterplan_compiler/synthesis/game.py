@@ -1,0 +1,203 @@
+"""The GR(1) game graph that MTSA solves for a deterministic plant.
+
+References (docs/mtsa-semantics.md):
+  §4.2  embedding: plant || one 2-state LTS per goal fluent, reachable part
+        (``ControllerUtils.embedFluents``), including the t8 pitfall: an action of a
+        goal fluent outside the plant alphabet is a free move of the fluent LTS, so
+        it becomes a self-move of the plant at every non-ERROR state;
+  §5.1  env/controller partition (``GRGameBuilder.initialiseSuccessors``): a state
+        with an enabled uncontrollable action is an environment state whose game
+        successors are its uncontrollable targets only; otherwise it is a controller
+        state; a state without transitions (STOP, ERROR) is a dead end;
+  §4.1  A_i / G_j as state sets, in spec order; no assumptions -> A_1 = all states,
+        no liveness -> G_1 = all states.
+
+A game state is (plant state, valuation of the goal fluents as a bitmask); the
+single ERROR state of the product is one game state with no successors.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+from ..lts import ERROR, TAU, Formula, SynthesisProblem
+from .errors import SynthesisError
+from .formula import compile_formula, formula_fluents
+
+
+@dataclass
+class Game:
+    """Explicit game graph; states are 0..n-1 and ``init`` is the initial state."""
+
+    init: int
+    plant_state: list[int]  # ERROR for the error state
+    valuation: list[int]  # goal-fluent bitmask, bit k = fluent_names[k]
+    out: list[list[tuple[str, int]]]  # labelled edges, sorted by label
+    succ: list[list[int]]  # game successors (labels abstracted away)
+    pred: list[list[int]]
+    is_env: list[bool]
+    assumptions: list[list[bool]]  # A_i membership, spec order (at least one)
+    guarantees: list[list[bool]]  # G_j membership, spec order (at least one)
+    assumption_names: list[str]
+    guarantee_names: list[str]
+    alphabet: frozenset[str]
+    controllable: frozenset[str]
+    fluent_names: list[str]
+    error: int | None = None  # game index of ERROR when reachable
+    free_actions: frozenset[str] = field(default_factory=frozenset)
+
+    @property
+    def n(self) -> int:
+        return len(self.out)
+
+    def is_dead(self, s: int) -> bool:
+        return not self.succ[s]
+
+
+def goal_fluents(problem: SynthesisProblem) -> list[str]:
+    """Names of the fluents that occur in assumptions or guarantees, first-use order."""
+    names: list[str] = []
+    for goal in [*problem.assumptions, *problem.guarantees]:
+        for f in formula_fluents(goal.formula):
+            if f not in problem.fluents:
+                raise SynthesisError(f"goal {goal.name}: undefined fluent {f!r}")
+            if f not in names:
+                names.append(f)
+    return names
+
+
+def _check_plant(problem: SynthesisProblem) -> None:
+    plant = problem.plant
+    for s, outs in enumerate(plant.trans):
+        for label, targets in outs.items():
+            if label == TAU:
+                raise SynthesisError(
+                    f"plant of {problem.name} has a tau move at state {s}: MTSA would use "
+                    "a partial-information algorithm (not supported)"
+                )
+            if len(targets) != 1:
+                raise SynthesisError(
+                    f"plant of {problem.name} is nondeterministic at state {s} on {label!r}: "
+                    "MTSA would use a different algorithm (not supported)"
+                )
+
+
+def build_game(problem: SynthesisProblem) -> Game:
+    """Embed the goal fluents into the plant and partition the game (§4.2, §5.1)."""
+    _check_plant(problem)
+    plant = problem.plant
+    names = goal_fluents(problem)
+    fluents = [problem.fluents[f] for f in names]
+    for fl in fluents:
+        if fl.initiating & fl.terminating:
+            raise SynthesisError(f"fluent {fl.name}: initiating and terminating sets intersect")
+
+    fluent_actions = frozenset().union(*(fl.initiating | fl.terminating for fl in fluents))
+    free = frozenset(fluent_actions - plant.alphabet)
+    alphabet = frozenset(plant.alphabet | free)
+    set_mask = {a: 0 for a in alphabet}
+    clr_mask = {a: 0 for a in alphabet}
+    for k, fl in enumerate(fluents):
+        for a in fl.initiating:
+            set_mask[a] |= 1 << k
+        for a in fl.terminating:
+            clr_mask[a] |= 1 << k
+    keep_mask = {a: ~clr_mask[a] for a in alphabet}
+    init_val = sum(1 << k for k, fl in enumerate(fluents) if fl.initially)
+    free_sorted = sorted(free)
+
+    ids: dict[tuple[int, int], int] = {}
+    plant_state: list[int] = []
+    valuation: list[int] = []
+    out: list[list[tuple[str, int]]] = []
+    error_id: list[int | None] = [None]
+
+    def intern(p: int, v: int) -> int:
+        if p == ERROR:
+            if error_id[0] is None:
+                error_id[0] = new(ERROR, 0)
+            return error_id[0]
+        key = (p, v)
+        g = ids.get(key)
+        if g is None:
+            g = ids[key] = new(p, v)
+            queue.append(g)
+        return g
+
+    def new(p: int, v: int) -> int:
+        plant_state.append(p)
+        valuation.append(v)
+        out.append([])
+        return len(out) - 1
+
+    queue: deque[int] = deque()
+    init = intern(plant.initial, init_val)
+    while queue:
+        g = queue.popleft()
+        p, v = plant_state[g], valuation[g]
+        edges = []
+        for label, (t,) in plant.trans[p].items():
+            edges.append((label, intern(t, (v & keep_mask[label]) | set_mask[label])))
+        for label in free_sorted:
+            edges.append((label, intern(p, (v & keep_mask[label]) | set_mask[label])))
+        edges.sort()
+        out[g] = edges
+
+    controllable = frozenset(problem.controllable)
+    n = len(out)
+    succ: list[list[int]] = []
+    is_env: list[bool] = []
+    for g in range(n):
+        unc = [t for a, t in out[g] if a not in controllable]
+        if unc:
+            is_env.append(True)
+            succ.append(sorted(set(unc)))
+        else:
+            is_env.append(False)
+            succ.append(sorted({t for _, t in out[g]}))
+    pred: list[list[int]] = [[] for _ in range(n)]
+    for g in range(n):
+        for t in succ[g]:
+            pred[t].append(g)
+
+    def membership(goals, default_name) -> tuple[list[list[bool]], list[str]]:
+        if not goals:
+            return [[True] * n], [default_name]
+        sets = []
+        for goal in goals:
+            sets.append(_evaluate(goal.formula, names, valuation))
+        return sets, [goal.name for goal in goals]
+
+    a_sets, a_names = membership(problem.assumptions, "TRUE")
+    g_sets, g_names = membership(problem.guarantees, "TRUE")
+    return Game(
+        init=init,
+        plant_state=plant_state,
+        valuation=valuation,
+        out=out,
+        succ=succ,
+        pred=pred,
+        is_env=is_env,
+        assumptions=a_sets,
+        guarantees=g_sets,
+        assumption_names=a_names,
+        guarantee_names=g_names,
+        alphabet=alphabet,
+        controllable=controllable,
+        fluent_names=names,
+        error=error_id[0],
+        free_actions=free,
+    )
+
+
+def _evaluate(formula: Formula, names: list[str], valuation: list[int]) -> list[bool]:
+    fn = compile_formula(formula, {f: k for k, f in enumerate(names)})
+    cache: dict[int, bool] = {}
+    result = []
+    for v in valuation:
+        b = cache.get(v)
+        if b is None:
+            b = cache[v] = fn(v)
+        result.append(b)
+    return result

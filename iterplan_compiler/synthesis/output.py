@@ -1,0 +1,166 @@
+"""Controller files: ``NAME.controller.json`` / ``.lts`` / ``.dot``, and the JSON reader.
+
+JSON format ``iterplan-controller/1``::
+
+    {"format": "iterplan-controller/1", "verdict": ..., "spec_sha256": ..., "backend": ...,
+     "controller": {"initial": 0, "states": N, "alphabet": [sorted], "controllable": [sorted],
+                    "transitions": [[src, label, dst], ...]},
+     "stats": {"plant_states": ..., "game_states": ..., "seconds": ...}}
+
+``controller`` is null for an unrealizable verdict.  States are renumbered
+breadth-first from the initial state (labels sorted), so the files are canonical.
+The ``.lts`` file is an FSP process that MTSA loads; the ``.dot`` file draws
+controllable edges solid and uncontrollable ones dashed (the paper's Fig. 2).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from pathlib import Path
+
+from ..lts import ERROR, LTS
+from .minimise import reachable
+
+FORMAT = "iterplan-controller/1"
+
+
+class ControllerFileError(ValueError):
+    """A controller JSON file that does not follow ``iterplan-controller/1``."""
+
+
+def sha256_of(path: str | Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def controller_dict(lts: LTS, controllable) -> dict:
+    """The ``controller`` object of the JSON format (canonical numbering)."""
+    lts = reachable(lts)
+    alphabet = sorted(lts.alphabet)
+    return {
+        "initial": 0,
+        "states": lts.n_states,
+        "alphabet": alphabet,
+        "controllable": sorted(a for a in alphabet if a in controllable),
+        "transitions": [[s, a, t] for s, out in enumerate(lts.trans) for a in sorted(out) for t in out[a]],
+    }
+
+
+def result_document(result, spec_sha256: str, backend: str | None = None) -> dict:
+    """The whole JSON document for a SynthesisResult."""
+    stats = result.stats or {}
+    return {
+        "format": FORMAT,
+        "verdict": result.verdict,
+        "spec_sha256": spec_sha256,
+        "backend": backend or getattr(result, "backend", "builtin"),
+        "controller": None if result.controller is None else controller_dict(result.controller, result.controllable),
+        "stats": {k: stats.get(k) for k in ("plant_states", "game_states", "seconds")},
+    }
+
+
+def dump_document(doc: dict) -> str:
+    """JSON text of a controller document, one transition per line."""
+    controller = doc.get("controller")
+    if not controller:
+        return json.dumps(doc, indent=1) + "\n"
+    head = {k: v for k, v in controller.items() if k != "transitions"}
+    body = ",\n".join("   " + json.dumps(t) for t in controller["transitions"])
+    inner = json.dumps(head, indent=1)[:-2].replace("\n", "\n ")
+    inner += ',\n  "transitions": [\n' + body + "\n  ]\n }"
+    text = json.dumps({**doc, "controller": "@@C@@"}, indent=1)
+    return text.replace('"@@C@@"', inner) + "\n"
+
+
+def read_controller(path: str | Path) -> tuple[LTS, frozenset[str], dict]:
+    """Read a controller JSON file: (LTS, controllable labels, whole document)."""
+    try:
+        doc = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ControllerFileError(f"{path}: cannot read controller JSON: {exc}") from exc
+    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
+        raise ControllerFileError(f"{path}: not an {FORMAT} file")
+    c = doc.get("controller")
+    if not isinstance(c, dict):
+        raise ControllerFileError(f"{path}: no controller (verdict {doc.get('verdict')!r})")
+    try:
+        n = int(c["states"])
+        alphabet = frozenset(c["alphabet"])
+        trans: list[dict[str, list[int]]] = [{} for _ in range(n)]
+        for src, label, dst in c["transitions"]:
+            if not (0 <= src < n and (0 <= dst < n or dst == ERROR)) or label not in alphabet:
+                raise ControllerFileError(f"{path}: bad transition {[src, label, dst]}")
+            trans[src].setdefault(label, []).append(dst)
+        initial = int(c.get("initial", 0))
+        if not 0 <= initial < n:
+            raise ControllerFileError(f"{path}: bad initial state {initial}")
+        lts = LTS(name=Path(path).name.split(".")[0], alphabet=alphabet, trans=trans, initial=initial)
+        return lts, frozenset(c.get("controllable", [])), doc
+    except (KeyError, TypeError, ValueError) as exc:
+        if isinstance(exc, ControllerFileError):
+            raise
+        raise ControllerFileError(f"{path}: malformed controller: {exc}") from exc
+
+
+def process_name(name: str) -> str:
+    """An FSP process identifier (upper-case first letter) derived from ``name``."""
+    ident = re.sub(r"[^A-Za-z0-9_]", "_", name) or "C"
+    if not ident[0].isupper():
+        ident = "C_" + ident if not ident[0].isalpha() else ident[0].upper() + ident[1:]
+    return ident
+
+
+def to_fsp(lts: LTS, name: str) -> str:
+    """An MTSA-loadable FSP process with the controller's traces and alphabet."""
+    lts = reachable(lts)
+    proc = process_name(name)
+    lines = [f"{proc} = Q0"]
+    for s, out in enumerate(lts.trans):
+        choices = [f"{a} -> {'ERROR' if t == ERROR else f'Q{t}'}" for a in sorted(out) for t in out[a]]
+        body = "(" + "\n\t  | ".join(choices) + ")" if choices else "STOP"
+        lines.append(f"Q{s}\t= {body}")
+    used = {a for out in lts.trans for a in out}
+    text = ",\n".join(lines)
+    if set(lts.alphabet) - used:
+        text += "\n\t+{" + ", ".join(sorted(lts.alphabet)) + "}"
+    return text + ".\n"
+
+
+def to_dot(lts: LTS, name: str, controllable) -> str:
+    """Graphviz drawing: controllable edges solid, uncontrollable edges dashed."""
+    lts = reachable(lts)
+    out = [f'digraph "{name}" {{', "  rankdir=LR;", "  node [shape=circle];", "  0 [style=bold];"]
+    for s, trans in enumerate(lts.trans):
+        for a in sorted(trans):
+            for t in trans[a]:
+                style = "solid" if a in controllable else "dashed"
+                dst = "ERROR" if t == ERROR else str(t)
+                out.append(f'  {s} -> {dst} [label="{a}", style={style}];')
+    out.append("}")
+    return "\n".join(out) + "\n"
+
+
+def write_controller_files(result, out_dir: str | Path, name: str, spec_sha256: str,
+                           backend: str | None = None, controller: LTS | None = None) -> list[Path]:
+    """Write NAME.controller.json (always) and .lts/.dot (when there is a controller)."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    if controller is not None:
+        from dataclasses import replace
+
+        result = replace(result, controller=controller)
+    doc = result_document(result, spec_sha256, backend)
+    written = []
+    path = out_dir / f"{name}.controller.json"
+    path.write_text(dump_document(doc))
+    written.append(path)
+    if result.controller is not None:
+        path = out_dir / f"{name}.controller.lts"
+        path.write_text(f"// controller {name} ({doc['backend']}), spec sha256 {spec_sha256}\n"
+                        + to_fsp(result.controller, name))
+        written.append(path)
+        path = out_dir / f"{name}.controller.dot"
+        path.write_text(to_dot(result.controller, name, result.controllable))
+        written.append(path)
+    return written

@@ -1,0 +1,67 @@
+"""MTSA's controller construction from the GR(1) ranks.
+
+References (docs/mtsa-semantics.md §6.1-6.2): ``GRGameSolver.buildStrategy``,
+``isBetterThan``, ``getNextGuaranteeStrategy``, ``GameStrategyToMTSBuilder.buildMTSFrom``.
+
+Strategy states are (game state s, guarantee index j being pursued); the memory
+advances cyclically when leaving a state of G_j.  Every uncontrollable successor is
+kept; a controllable successor is kept when it respects the ranks (also in mixed
+states, which MTSA offers although it never relies on them).  Then every game edge
+whose *target* is kept is copied, whatever its label, and only the part reachable
+from (init, 1) is returned.  The plant is deterministic, so the result is too.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+from ..lts import LTS
+from .gr1 import INF, Ranks
+from .game import Game
+
+
+def kept_successors(game: Game, ranks: Ranks, s: int, j: int) -> set[int]:
+    """Game successors of s that the strategy keeps while pursuing guarantee j."""
+    n_g = len(game.guarantees)
+    in_goal = game.guarantees[j][s]
+    nxt = (j + 1) % n_g if in_goal else j
+    r_s = ranks.r[j][s]
+    kept: set[int] = set()
+    for label, t in game.out[s]:
+        if label not in game.controllable:
+            kept.add(t)
+        elif in_goal:
+            if ranks.r[nxt][t] != INF:
+                kept.add(t)
+        else:
+            r_t = ranks.r[j][t]
+            if r_t < r_s or (r_t == r_s and not game.assumptions[ranks.watched(r_s)][s]):
+                kept.add(t)
+    return kept
+
+
+def build_controller(game: Game, ranks: Ranks, name: str) -> tuple[LTS, list[tuple[int, int]]]:
+    """The controller LTS and, per controller state, its (game state, guarantee) pair."""
+    n_g = len(game.guarantees)
+    start = (game.init, 0)
+    index = {start: 0}
+    memory = [start]
+    trans: list[dict[str, list[int]]] = [{}]
+    queue = deque([start])
+    while queue:
+        s, j = queue.popleft()
+        src = index[(s, j)]
+        nxt = (j + 1) % n_g if game.guarantees[j][s] else j
+        kept = kept_successors(game, ranks, s, j)
+        for label, t in game.out[s]:  # sorted by label: stable numbering
+            if t not in kept:
+                continue
+            key = (t, nxt)
+            dst = index.get(key)
+            if dst is None:
+                dst = index[key] = len(memory)
+                memory.append(key)
+                trans.append({})
+                queue.append(key)
+            trans[src][label] = [dst]
+    return LTS(name=name, alphabet=game.alphabet, trans=trans, initial=0), memory

@@ -1,0 +1,306 @@
+"""The geofence of a flight: the workspace to stay in, the no-fly regions to stay out of.
+
+The inclusion polygon is the workspace outline (the grid's rectangle, or the
+polygon workspace's ring) pushed outwards by a margin: a fixed-wing turning at
+an edge cell swings up to two turn radii beyond it, and a fence that cut every
+such turn would only make the autopilot's fence action fire. When home (and the
+landing approach) lies outside that, the inclusion polygon becomes the convex
+hull of the buffered outline and a circle of the margin round each of those
+points, so the aircraft can take off and land inside its own fence.
+
+Exclusions come from ``plan["no_fly"]`` (region names): a rect is its outline,
+``cells`` become one rectangle per run of consecutive cells in a row (far fewer
+vertices than one square per cell, the same area), a polygon is its ring, a
+union contributes its members.
+
+Everything is held in the plan's local ENU frame (metres about the grid
+origin, ``Grid.to_local``) for the hard checks, and converted to lat/lon for
+the MAVLink fence items and QGroundControl's ``.plan`` file.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from iterplan_compiler.geometry import Grid
+from runtime.workspace import grid_of
+
+Ring = list[tuple[float, float]]  # (x, y) metres, not closed
+
+# MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION / _EXCLUSION (MAVLink common.xml)
+CMD_INCLUSION = 5001
+CMD_EXCLUSION = 5002
+
+
+class GeofenceError(Exception):
+    """The plan's workspace or no-fly regions cannot be made into a fence."""
+
+
+def _inside(x: float, y: float, ring: Ring) -> bool:
+    """Even-odd point-in-polygon on an open ring (pure Python: rings are short)."""
+    inside = False
+    n = len(ring)
+    j = n - 1
+    for i in range(n):
+        xi, yi = ring[i]
+        xj, yj = ring[j]
+        if (yi > y) != (yj > y) and x < xi + (y - yi) * (xj - xi) / (yj - yi):
+            inside = not inside
+        j = i
+    return inside
+
+
+def _area(ring: Ring) -> float:
+    """Signed area (positive counter-clockwise)."""
+    s = 0.0
+    for i in range(len(ring)):
+        x1, y1 = ring[i]
+        x2, y2 = ring[(i + 1) % len(ring)]
+        s += x1 * y2 - x2 * y1
+    return 0.5 * s
+
+
+def _open(ring: Ring) -> Ring:
+    pts = [(float(x), float(y)) for x, y in ring]
+    if len(pts) > 1 and math.isclose(pts[0][0], pts[-1][0]) and math.isclose(pts[0][1], pts[-1][1]):
+        pts = pts[:-1]
+    return pts
+
+
+def buffer_ring(ring: Ring, margin: float) -> Ring:
+    """The ring pushed outwards by ``margin`` metres (mitred corners, miter capped at 2x).
+
+    Exact for convex rings such as the grid's rectangle; for a concave ring it
+    is the usual mitre offset, good enough for a fence margin.
+    """
+    pts = _open(ring)
+    if margin <= 0 or len(pts) < 3:
+        return pts
+    ccw = _area(pts) > 0
+    out = []
+    n = len(pts)
+    for i in range(n):
+        px, py = pts[i - 1]
+        cx, cy = pts[i]
+        nx_, ny_ = pts[(i + 1) % n]
+        normals = []
+        for (ax, ay), (bx, by) in (((px, py), (cx, cy)), ((cx, cy), (nx_, ny_))):
+            dx, dy = bx - ax, by - ay
+            d = math.hypot(dx, dy) or 1.0
+            # outward normal: right of the edge for a counter-clockwise ring
+            normals.append((dy / d, -dx / d) if ccw else (-dy / d, dx / d))
+        mx, my = normals[0][0] + normals[1][0], normals[0][1] + normals[1][1]
+        m = math.hypot(mx, my)
+        if m < 1e-9:
+            mx, my, scale = normals[0][0], normals[0][1], margin
+        else:
+            mx, my = mx / m, my / m
+            cos_half = max(0.5, mx * normals[0][0] + my * normals[0][1])
+            scale = margin / cos_half
+        out.append((cx + mx * scale, cy + my * scale))
+    return out
+
+
+def convex_hull(points) -> Ring:
+    """Counter-clockwise convex hull (monotone chain)."""
+    pts = sorted(set((float(x), float(y)) for x, y in points))
+    if len(pts) < 3:
+        return pts
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower, upper = [], []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return lower[:-1] + upper[:-1]
+
+
+def _circle(x: float, y: float, r: float, n: int = 12) -> Ring:
+    return [(x + r * math.cos(2 * math.pi * k / n), y + r * math.sin(2 * math.pi * k / n)) for k in range(n)]
+
+
+class Geofence:
+    """Inclusion ring and exclusion rings in local metres, with lat/lon conversion.
+
+    ``contains_xy(x, y)``: inside the inclusion and outside every exclusion,
+    the hard check the hybrid layer applies before every ``go_next`` and the
+    MAVLink vehicle applies to every guided target (carrot) it sends.
+    """
+
+    def __init__(self, grid: Grid, inclusion: Ring, exclusions: list[Ring] | None = None, *,
+                 workspace: Ring | None = None, margin: float = 0.0):
+        self.grid = grid
+        self.inclusion = _open(inclusion)
+        self.exclusions = [_open(r) for r in (exclusions or [])]
+        self.workspace = _open(workspace) if workspace else list(self.inclusion)
+        self.margin = float(margin)
+        if len(self.inclusion) < 3:
+            raise GeofenceError("the inclusion fence needs at least three vertices")
+        self._bounds = (min(p[0] for p in self.inclusion), max(p[0] for p in self.inclusion),
+                        min(p[1] for p in self.inclusion), max(p[1] for p in self.inclusion))
+
+    # ---- construction --------------------------------------------------------
+
+    @classmethod
+    def from_plan(cls, plan: dict, *, margin: float | None = None, keep_inside=()) -> "Geofence":
+        """The fence of ``plan``: workspace + ``margin`` (default 2 min turn radii), minus no-fly regions.
+
+        ``keep_inside``: (x, y) points (home, the landing approach) that the
+        inclusion must contain with the margin round them.
+        """
+        grid = grid_of(plan)
+        ws = plan["workspace"]
+        rho = float(plan["vehicle"]["min_turn_radius"])
+        margin = 2.0 * rho if margin is None else float(margin)
+        if ws.get("kind", "grid") == "polygon":
+            outline = _latlon_ring_to_xy(grid, ws["ring"])
+        else:
+            outline = _cells_rect(grid, 0, grid.rows - 1, 0, grid.cols - 1)
+        inclusion = buffer_ring(outline, margin)
+        extra = [p for p in keep_inside if not _inside(p[0], p[1], inclusion)]
+        if extra:
+            pts = list(inclusion)
+            for x, y in extra:
+                pts += _circle(x, y, max(margin, 1.0))
+            inclusion = convex_hull(pts)
+        regions = plan.get("regions") or {}
+        exclusions: list[Ring] = []
+        for name in plan.get("no_fly") or []:
+            if name not in regions:
+                raise GeofenceError(f"no_fly: unknown region '{name}'")
+            exclusions += _region_rings(grid, regions[name], regions, ())
+        return cls(grid, inclusion, exclusions, workspace=outline, margin=margin)
+
+    # ---- checks --------------------------------------------------------------
+
+    def contains_xy(self, x: float, y: float) -> bool:
+        """True if the point (local metres) may be flown to."""
+        x0, x1, y0, y1 = self._bounds
+        if not (x0 <= x <= x1 and y0 <= y <= y1) or not _inside(x, y, self.inclusion):
+            return False
+        return not any(_inside(x, y, r) for r in self.exclusions)
+
+    def contains_latlon(self, lat: float, lon: float) -> bool:
+        """``contains_xy`` for a lat/lon point."""
+        x, y = self.grid.to_local(lat, lon)
+        return self.contains_xy(float(x), float(y))
+
+    # ---- outputs -------------------------------------------------------------
+
+    def latlon(self, ring: Ring) -> list[tuple[float, float]]:
+        """A local ring as (lat, lon) pairs (open, as MAVLink and QGC want it)."""
+        lat, lon = self.grid.to_latlon([p[0] for p in ring], [p[1] for p in ring])
+        return [(float(a), float(b)) for a, b in zip(lat, lon)]
+
+    def polygons(self) -> list[tuple[bool, list[tuple[float, float]]]]:
+        """(inclusion?, lat/lon vertices) for every polygon, the inclusion first."""
+        return [(True, self.latlon(self.inclusion))] + [(False, self.latlon(r)) for r in self.exclusions]
+
+    def mission_items(self) -> list[dict]:
+        """The fence as mission-protocol items (mission_type FENCE), in upload order.
+
+        Each item: command (5001/5002), param1 (vertex count of its polygon),
+        lat, lon (degrees).
+        """
+        items = []
+        for inclusion, ring in self.polygons():
+            cmd = CMD_INCLUSION if inclusion else CMD_EXCLUSION
+            for lat, lon in ring:
+                items.append({"command": cmd, "param1": float(len(ring)), "lat": lat, "lon": lon})
+        return items
+
+    def qgc_plan(self, home: tuple[float, float, float] | None = None, cruise_speed: float = 0.0) -> dict:
+        """QGroundControl's ``.plan`` JSON with this fence (no mission items, no rally points)."""
+        polygons = [{"inclusion": inc, "polygon": [[round(a, 8), round(b, 8)] for a, b in ring], "version": 1}
+                    for inc, ring in self.polygons()]
+        if home is None:
+            home = (self.grid.lat0, self.grid.lon0, 0.0)
+        return {
+            "fileType": "Plan",
+            "version": 1,
+            "groundStation": "iterplan",
+            "mission": {
+                "version": 2,
+                "firmwareType": 3,       # MAV_AUTOPILOT_ARDUPILOTMEGA
+                "vehicleType": 1,        # MAV_TYPE_FIXED_WING
+                "cruiseSpeed": float(cruise_speed),
+                "hoverSpeed": 0,
+                "items": [],
+                "plannedHomePosition": [float(home[0]), float(home[1]), float(home[2])],
+            },
+            "geoFence": {"version": 2, "polygons": polygons, "circles": []},
+            "rallyPoints": {"version": 2, "points": []},
+        }
+
+    def write_qgc(self, path: str | Path, home=None, cruise_speed: float = 0.0) -> Path:
+        """Write ``fence.plan`` (atomically: a reader never sees half a file)."""
+        path = Path(path)
+        tmp = path.with_suffix(path.suffix + ".tmp")
+        tmp.write_text(json.dumps(self.qgc_plan(home, cruise_speed), indent=2) + "\n", encoding="utf-8")
+        tmp.replace(path)
+        return path
+
+
+# ---- region outlines -------------------------------------------------------------
+
+
+def _corner(grid: Grid, r: float, c: float) -> tuple[float, float]:
+    u_col, u_row = grid.axes()
+    s = grid.cell_size
+    return (float(c * s * u_col[0] + r * s * u_row[0]), float(c * s * u_col[1] + r * s * u_row[1]))
+
+
+def _cells_rect(grid: Grid, r0: int, r1: int, c0: int, c1: int) -> Ring:
+    """Outline of the cells r0..r1 x c0..c1 (inclusive), counter-clockwise in grid terms."""
+    return [_corner(grid, r0, c0), _corner(grid, r0, c1 + 1), _corner(grid, r1 + 1, c1 + 1),
+            _corner(grid, r1 + 1, c0)]
+
+
+def _latlon_ring_to_xy(grid: Grid, ring) -> Ring:
+    east, north = grid.to_local([p[0] for p in ring], [p[1] for p in ring])
+    return _open(list(zip((float(e) for e in east), (float(n) for n in north))))
+
+
+def _region_rings(grid: Grid, region, regions: dict, seen: tuple) -> list[Ring]:
+    if isinstance(region, str):
+        if region in seen or region not in regions:
+            raise GeofenceError(f"no_fly: cannot resolve region '{region}'")
+        return _region_rings(grid, regions[region], regions, seen + (region,))
+    kind = region.get("kind")
+    if kind == "rect":
+        (r0, r1), (c0, c1) = region["rows"], region["cols"]
+        return [_cells_rect(grid, int(r0), int(r1), int(c0), int(c1))]
+    if kind == "cells":
+        # one rectangle per run of consecutive columns in a row
+        rows: dict[int, list[int]] = {}
+        for r, c in region["cells"]:
+            rows.setdefault(int(r), []).append(int(c))
+        rings = []
+        for r in sorted(rows):
+            cols = sorted(set(rows[r]))
+            start = prev = cols[0]
+            for c in cols[1:] + [None]:
+                if c is not None and c == prev + 1:
+                    prev = c
+                    continue
+                rings.append(_cells_rect(grid, r, r, start, prev))
+                if c is not None:
+                    start = prev = c
+        return rings
+    if kind == "polygon":
+        return [_latlon_ring_to_xy(grid, region["ring"])]
+    if kind == "union":
+        out = []
+        for member in region["members"]:
+            out += _region_rings(grid, member, regions, seen)
+        return out
+    raise GeofenceError(f"no_fly: a region of kind {kind!r} cannot be a fence exclusion")

@@ -1,0 +1,19 @@
+"""A built-in ArduPlane simulator that speaks MAVLink like ArduPlane SITL.
+
+``SimVehicle(listen="udp:127.0.0.1:0", speedup=50).start()`` runs a simulated
+fixed-wing on a free loopback port (``.port``); a ground station connects with
+``mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}")`` and sends a HEARTBEAT
+first (a listening UDP endpoint replies to whoever sent last).  ``iterplan
+sim-vehicle`` is the command-line front end (:mod:`runtime.mavsim.cli`).
+
+Modules: ``autopilot`` (modes, mission, guided flight, failsafes), ``mission``
+(the mission protocol), ``params`` (parameter table), ``telemetry`` (streamed
+messages), ``link`` (sockets), ``sim`` (the clock and loop), ``testing`` (a
+small ground-station client for tests and demos).
+"""
+
+from .autopilot import MODES, Autopilot
+from .params import Params
+from .sim import DEFAULT_HOME, SimVehicle, parse_home
+
+__all__ = ["MODES", "Autopilot", "DEFAULT_HOME", "Params", "SimVehicle", "parse_home"]

@@ -1,0 +1,43 @@
+"""Helpers for runtime tests: compile and synthesise a task, build a simulated mission."""
+
+from __future__ import annotations
+
+import json
+from functools import lru_cache
+from pathlib import Path
+
+from iterplan_compiler.compile import compile_task_file
+from iterplan_compiler.prepare import prepare
+from runtime.controller import Controller
+from runtime.simvehicle import SimVehicle
+from runtime.vehicle import Pose
+from runtime.workspace import Locations, home_pose
+
+
+def prepared(task: Path, workdir: Path) -> tuple[dict, Controller]:
+    """Plan dict and controller for a task file (compiled and synthesised into workdir)."""
+    plan_path, ctrl_path, _ = prepare(task, workdir)
+    return json.loads(plan_path.read_text()), Controller.load(ctrl_path)
+
+
+def sim_vehicle(plan: dict) -> SimVehicle:
+    """A simulated UAV at the plan's home."""
+    v = plan["vehicle"]
+    return SimVehicle(Pose(*home_pose(plan)), float(v["speed"]), float(v["min_turn_radius"]), float(v["altitude"]))
+
+
+def write_task(path: Path, text: str) -> Path:
+    """Write a task file and return its path."""
+    path.write_text(text)
+    return path
+
+
+@lru_cache(maxsize=None)
+def spec_of(task: str) -> str:
+    """The compiled spec text of a task file (cached)."""
+    return compile_task_file(task).spec_text
+
+
+def locations(plan: dict) -> Locations:
+    """The plan's locations."""
+    return Locations.from_plan(plan)
