@@ -30,7 +30,7 @@ class Harness:
         self.ap.handle(self.parser.parse_buffer(msg.pack(self.gcs))[0])
 
     def run(self, seconds, until=None, heartbeat=False):
-        """Step up to ``seconds`` of vehicle time; stop early when until(ap) is true. Returns True if it did."""
+        """Step up to ``seconds`` of vehicle time, stopping once until(ap) holds; True if it did."""
         for i in range(int(round(seconds / 0.05))):
             if heartbeat and i % 10 == 0:
                 self.send(mavlink.MAVLink_heartbeat_message(6, 8, 0, 0, 0, 3))
@@ -163,7 +163,8 @@ def test_fence_breach_triggers_rtl():
 def test_mission_start_and_rtl_commands():
     h = Harness()
     h.takeoff([far_loiter()])
-    h.send(mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0, 0, 0, 0, 0, 0, 0, 0))
+    h.send(mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, 0,
+                                                0, 0, 0, 0, 0, 0, 0))
     assert h.ap.mode == 11 and h.of("COMMAND_ACK")[-1].result == 0
     h.send(mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_MISSION_START, 0, 0, 0, 0, 0, 0, 0, 0))
     assert h.ap.mode == 10 and h.ap.mission_current == 1
@@ -240,3 +241,77 @@ def test_udpout_link():
     finally:
         link.close()
         gcs.close()
+
+
+def _reposition(h, lat, lon, alt, radius=0.0):
+    h.send(mavlink.MAVLink_command_int_message(1, 1, REL, mavlink.MAV_CMD_DO_REPOSITION, 0, 0, -1,
+                                               mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE, radius, 0,
+                                               int(lat * 1e7), int(lon * 1e7), alt))
+    return h.of("COMMAND_ACK")[-1].result
+
+
+def test_guided_reached_sequence_and_radius_persistence():
+    h = Harness()
+    h.takeoff([far_loiter()])
+    h.out.clear()
+    assert _reposition(h, HOME[0] + 0.004, HOME[1], 70, radius=120) == mavlink.MAV_RESULT_ACCEPTED
+    assert h.ap.mode == 15
+    h.run(0.05)
+    assert [m.seq for m in h.of("MISSION_ITEM_REACHED")] == [0]  # the stale one, straight away
+    assert h.run(120, lambda ap: len(h.of("MISSION_ITEM_REACHED")) == 2)
+    assert h.ap._nav["radius"] == 120
+    # a second target in GUIDED: no stale REACHED, the radius is kept, one REACHED on arrival
+    h.out.clear()
+    assert _reposition(h, HOME[0] + 0.004, HOME[1] + 0.005, 70) == mavlink.MAV_RESULT_ACCEPTED
+    h.run(1)
+    assert h.of("MISSION_ITEM_REACHED") == [] and h.ap._nav["radius"] == 120
+    assert h.run(120, lambda ap: len(h.of("MISSION_ITEM_REACHED")) == 1)
+    # leaving and re-entering GUIDED forgets it
+    h.ap.set_mode(12)
+    h.ap.set_mode(15)
+    _reposition(h, HOME[0], HOME[1], 70)
+    assert h.ap._nav["radius"] == 80
+
+
+def test_guided_entry_without_target_reports_only_the_stale_reached():
+    h = Harness()
+    h.takeoff([far_loiter()])
+    h.out.clear()
+    h.ap.set_mode(15)
+    h.run(120)
+    assert [m.seq for m in h.of("MISSION_ITEM_REACHED")] == [0]
+
+
+def test_same_mode_request_keeps_the_speed():
+    h = Harness()
+    h.takeoff([far_loiter()])
+    h.ap.set_mode(15)
+    h.send(mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_DO_CHANGE_SPEED, 0,
+                                                0, 26, -1, 0, 0, 0, 0))
+    h.send(mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, 1, 15, 0, 0, 0, 0, 0))
+    assert h.ap.model.speed == 26
+    h.ap.set_mode(11)
+    assert h.ap.model.speed == 22
+
+
+def test_do_items_before_the_takeoff_run_on_the_ground():
+    h = Harness()
+    h.load([(mavlink.MAV_CMD_DO_CHANGE_SPEED, 0, 25, -1, 0, 0, 0),
+            (mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 40),
+            far_loiter()])
+    h.run(2)
+    assert h.ap.arm()[0]
+    h.ap.set_mode(10)
+    assert h.run(60, lambda ap: ap.mission_current == 3)
+    assert h.ap.model.speed == 25 and abs(h.ap.rel_alt - 40) < 1
+    assert "Mission: 2 Takeoff" in h.texts()
+
+
+def test_auto_without_takeoff_stays_on_the_ground():
+    h = Harness()
+    h.load([far_loiter()])
+    h.run(2)
+    h.ap.arm()
+    h.ap.set_mode(10)
+    h.run(20)
+    assert h.ap.on_ground and h.ap.rel_alt == 0

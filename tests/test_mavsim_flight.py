@@ -1,4 +1,6 @@
-"""Flying the built-in ArduPlane simulator over MAVLink/UDP: takeoff, GUIDED circling, speed, failsafes, landing.
+"""Flying the built-in ArduPlane simulator over MAVLink/UDP.
+
+Takeoff, GUIDED circling, speed changes, failsafes, landing.
 
 Assertions are on vehicle-time behaviour (positions, modes, messages), never on wall-clock speed.
 """
@@ -79,10 +81,10 @@ def test_auto_takeoff_climbs_along_the_runway_then_flies_the_mission(make):
     top = gcs.wait("GLOBAL_POSITION_INT")
     assert top.relative_alt == pytest.approx(60_000, abs=2_000)
     gcs.wait("MISSION_CURRENT", lambda m: m.seq == 2, timeout=10)
+    gcs.wait("GLOBAL_POSITION_INT", lambda m: abs(m.relative_alt - 90_000) < 1_000, timeout=20)  # wp 2's
     gcs.wait("MISSION_ITEM_REACHED", lambda m: m.seq == 2, timeout=30)
     gcs.wait_text("Reached waypoint #2")
-    pos = gcs.wait("GLOBAL_POSITION_INT", lambda m: abs(m.relative_alt - 90_000) < 1_000, timeout=20)
-    assert pos.relative_alt > 85_000
+    gcs.wait("GLOBAL_POSITION_INT", lambda m: abs(m.relative_alt - 80_000) < 1_000, timeout=20)  # item 3's
     assert gcs.wait("VFR_HUD").airspeed == pytest.approx(22, abs=0.5)
 
 
@@ -109,7 +111,8 @@ def circle_stats(gcs, centre, seconds_vehicle):
             break
     d = [math.hypot(x, y) for x, y in xs]
     angles = [math.atan2(y, x) for x, y in xs]
-    swept = sum(abs((b - a + math.pi) % (2 * math.pi) - math.pi) for a, b in zip(angles, angles[1:]))
+    steps = zip(angles, angles[1:], strict=False)
+    swept = sum(abs((b - a + math.pi) % (2 * math.pi) - math.pi) for a, b in steps)
     return min(d), max(d), sum(d) / len(d), swept
 
 
@@ -187,9 +190,10 @@ def test_change_speed_in_guided_then_reset_by_a_mode_change(make):
 def test_set_position_target_moves_only_the_altitude(make):
     sim, gcs = make()
     fly_up(gcs, takeoff_mission([loiter_far()]))
+    gcs.reached.clear()
     gcs.set_mode(15)
     gcs.wait_mode(15)
-    gcs.wait("MISSION_ITEM_REACHED", timeout=5)
+    assert gcs.wait_reached(1, timeout=5)[0][0] == 0  # the stale REACHED of entering GUIDED
     before = sim.autopilot._nav["centre"]
     mask = 0b0000_1111_1111_1000  # position only
     gcs.send("set_position_target_global_int_send", 0, 1, 1, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mask,

@@ -1,4 +1,4 @@
-"""The built-in ArduPlane simulator over real MAVLink/UDP on loopback: identity, params, missions, commands."""
+"""The built-in ArduPlane simulator over real MAVLink/UDP on loopback: identity, params, missions."""
 
 from __future__ import annotations
 
@@ -123,7 +123,7 @@ def test_mission_upload_and_download(make):
     got = gcs.download()
     assert len(got) == len(items)
     assert got[0].command == 16 and abs(got[0].x / 1e7 - HOME[0]) < 1e-6  # item 0 is home
-    for sent, back in zip(items[1:], got[1:]):
+    for sent, back in zip(items[1:], got[1:], strict=True):
         assert back.command == sent[1]
         assert back.x == int(round(sent[6] * 1e7)) and back.y == int(round(sent[7] * 1e7))
         assert back.z == pytest.approx(sent[8])
@@ -236,3 +236,41 @@ def test_set_param_changes_sysid(make):
     sim, gcs = make()
     gcs.param_set("SYSID_THISMAV", 7)
     gcs.wait("HEARTBEAT", lambda m: m.get_srcSystem() == 7)
+
+
+def _free_udp_port():
+    import socket
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+@pytest.mark.parametrize("kind", ["tcp", "udpout"])
+def test_other_endpoints(kind):
+    if kind == "tcp":
+        sim = SimVehicle("tcp:127.0.0.1:0", speedup=SPEEDUP, home=HOME).start()
+        gcs = GroundStation(f"tcp:127.0.0.1:{sim.port}")  # pymavlink's tcp: is a client
+    else:
+        port = _free_udp_port()
+        gcs = GroundStation(f"udpin:127.0.0.1:{port}")  # the GCS listens, SITL --out style
+        sim = SimVehicle(f"udpout:127.0.0.1:{port}", speedup=SPEEDUP, home=HOME).start()
+    try:
+        hb = gcs.connect(timeout=10)
+        assert hb.type == mavlink.MAV_TYPE_FIXED_WING
+        assert gcs.set_mode(11).result == mavlink.MAV_RESULT_ACCEPTED
+    finally:
+        gcs.close()
+        sim.stop()
+    assert sim.error is None
+
+
+def test_ekf_and_nav_controller_streams(make):
+    sim, gcs = make()
+    gcs.wait_gps_fix()
+    ekf = gcs.wait("EKF_STATUS_REPORT", lambda m: m.flags & mavlink.EKF_POS_HORIZ_ABS, timeout=5)
+    assert not ekf.flags & mavlink.EKF_CONST_POS_MODE
+    gcs.wait("NAV_CONTROLLER_OUTPUT", timeout=5)
+    st = gcs.wait("SYSTEM_TIME", timeout=5)
+    assert st.time_unix_usec > 1_600_000_000 * 10**6

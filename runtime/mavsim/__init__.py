@@ -6,13 +6,15 @@ fixed-wing on a free loopback port (``.port``); a ground station connects with
 first (a listening UDP endpoint replies to whoever sent last).  ``iterplan
 sim-vehicle`` is the command-line front end (:mod:`runtime.mavsim.cli`).
 
-Modules: ``autopilot`` (modes, mission, guided flight, failsafes), ``mission``
+Modules: ``autopilot`` (mission execution, guided flight, failsafes), ``commands``
+(COMMAND_LONG/INT), ``modes``, ``battery``, ``fence``, ``mission``
 (the mission protocol), ``params`` (parameter table), ``telemetry`` (streamed
 messages), ``link`` (sockets), ``sim`` (the clock and loop), ``testing`` (a
 small ground-station client for tests and demos).
 """
 
-from .autopilot import MODES, Autopilot
+from .autopilot import Autopilot
+from .modes import MODES
 from .params import Params
 from .sim import DEFAULT_HOME, SimVehicle, parse_home
 

@@ -32,12 +32,29 @@ ArduPlane behaviour reproduced, quirks included (as observed on 4.7-dev SITL):
 * Battery: voltage below BATT_LOW_VOLT for BATT_LOW_TIMER s (or remaining mAh
   below BATT_LOW_MAH) gives "Battery 1 is low ..." and BATT_FS_LOW_ACT
   (1 RTL, 2 land via DO_LAND_START, 3 terminate); likewise the critical level.
+  ArduPlane ships with BATT_LOW_VOLT 0 and BATT_FS_LOW_ACT 0, so by default nothing happens.
+* A change to the mode already in force is accepted and ignored (no re-entry:
+  the DO_CHANGE_SPEED speed and the GUIDED target survive it).
+* No STATUSTEXT for a mode change a GCS asks for (ArduPlane sends none; GCSs read
+  the HEARTBEAT); texts for arming, takeoff, waypoints, landing, failsafes and
+  fence breaches follow ArduPilot's wording where known.
+
+Simplifications (deliberate deviations from ArduPlane):
+
+* Flat earth at home altitude, no wind (airspeed = groundspeed), no ground roll:
+  the takeoff climbs at 5 m/s from the runway threshold along the runway heading.
+* Airspeed changes at once; the minimum turn radius is fixed at start from the
+  cruise speed at a 45 degree bank (about 50 m at 22 m/s).
+* Landing is a straight glide from where NAV_LAND starts to its point, then a
+  stop at touchdown, then "Auto disarmed" after LAND_DISARMDELAY.
+* Manual and stabilised modes fly wings-level (no RC input is simulated).
+* CAM1_TYPE and other parameters take effect at once (ArduPilot needs a reboot
+  for some).  Only the GCS failsafe exists (no RC, so no short failsafe).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -45,24 +62,16 @@ from iterplan_compiler.geometry import Grid
 from runtime.vehicle import FixedWingModel, Pose
 
 from . import fence
+from .battery import Battery
+from .commands import ABSOLUTE_FRAMES, CommandsMixin
 from .mission import FENCE, MISSION, MissionItem, MissionProtocol
+from .modes import (AUTO, CIRCLE, FBWA, GUIDED, LOITER, MANUAL, MODE_NAMES, RTL, SETTABLE_MODES,
+                    STABILISED_MODES, TAKEOFF)
 from .params import Params
-from .telemetry import NAMES_BY_ID, Telemetry
+from .telemetry import Telemetry
 
 G = 9.80665
 BANK_LIMIT = math.radians(45.0)  # gives ArduPlane SITL's ~50 m circles at 22 m/s
-
-MODES = {
-    "MANUAL": 0, "CIRCLE": 1, "STABILIZE": 2, "TRAINING": 3, "ACRO": 4, "FBWA": 5, "FBWB": 6, "CRUISE": 7,
-    "AUTOTUNE": 8, "AUTO": 10, "RTL": 11, "LOITER": 12, "TAKEOFF": 13, "AVOID_ADSB": 14, "GUIDED": 15,
-    "QSTABILIZE": 17, "QHOVER": 18, "QLOITER": 19, "QLAND": 20, "QRTL": 21, "QAUTOTUNE": 22, "QACRO": 23,
-    "THERMAL": 24, "LOITERALTQLAND": 25, "AUTOLAND": 26,
-}
-MODE_NAMES = {v: k for k, v in MODES.items()}
-MANUAL, CIRCLE, FBWA, AUTO, RTL, LOITER, TAKEOFF, GUIDED = 0, 1, 5, 10, 11, 12, 13, 15
-# modes a plane without Q_ENABLE can be put in by a GCS
-SETTABLE_MODES = {0, 1, 2, 3, 4, 5, 6, 7, 8, 10, 11, 12, 13, 15}
-STABILISED_MODES = {0, 2, 3, 4, 5, 6, 7, 8}
 
 SEV_CRITICAL, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 4, 5, 6
 
@@ -71,39 +80,16 @@ NAV_CMDS = {C.MAV_CMD_NAV_WAYPOINT, C.MAV_CMD_NAV_LOITER_UNLIM, C.MAV_CMD_NAV_LO
             C.MAV_CMD_NAV_LOITER_TIME, C.MAV_CMD_NAV_RETURN_TO_LAUNCH, C.MAV_CMD_NAV_LAND,
             C.MAV_CMD_NAV_TAKEOFF, C.MAV_CMD_NAV_LOITER_TO_ALT}
 CMD_LABELS = {  # AP_Mission's names, for "Mission: N name"
-    C.MAV_CMD_NAV_WAYPOINT: "WP", C.MAV_CMD_NAV_LOITER_UNLIM: "LoitUnlim", C.MAV_CMD_NAV_LOITER_TURNS: "LoitTurns",
+    C.MAV_CMD_NAV_WAYPOINT: "WP", C.MAV_CMD_NAV_LOITER_UNLIM: "LoitUnlim",
+    C.MAV_CMD_NAV_LOITER_TURNS: "LoitTurns",
     C.MAV_CMD_NAV_LOITER_TIME: "LoitTime", C.MAV_CMD_NAV_RETURN_TO_LAUNCH: "RTL", C.MAV_CMD_NAV_LAND: "Land",
     C.MAV_CMD_NAV_TAKEOFF: "Takeoff", C.MAV_CMD_NAV_LOITER_TO_ALT: "LoitAltitude",
     C.MAV_CMD_DO_CHANGE_SPEED: "ChangeSpeed", C.MAV_CMD_DO_LAND_START: "LandStart", C.MAV_CMD_DO_JUMP: "Jump",
     C.MAV_CMD_DO_DIGICAM_CONTROL: "DigiCamCtrl", C.MAV_CMD_DO_SET_CAM_TRIGG_DIST: "CamTrigDist",
 }
-ABSOLUTE_FRAMES = {C.MAV_FRAME_GLOBAL, C.MAV_FRAME_GLOBAL_INT}
-FORCE_MAGIC = 21196  # ARM_DISARM param2 that skips checks
 
 
-@dataclass
-class Battery:
-    """A simple LiPo: voltage falls linearly with charge used; a forced low state for tests."""
-
-    capacity_mah: float = 3300.0
-    consumed_mah: float = 0.0
-    current: float = 0.0
-    voltage: float = 12.6
-    forced_low: bool = False
-    failsafe: str = ""  # "", "low", "critical"
-    below_since: float | None = None
-
-    @property
-    def remaining(self) -> int:
-        """Percent remaining (as BATTERY_STATUS.battery_remaining)."""
-        if self.forced_low:
-            return 10
-        if self.capacity_mah <= 0:
-            return -1
-        return int(max(0.0, min(100.0, 100.0 * (1.0 - self.consumed_mah / self.capacity_mah))))
-
-
-class Autopilot:
+class Autopilot(CommandsMixin):
     """ArduPlane's behaviour over MAVLink, in vehicle time.
 
     ``home`` = (lat, lon, alt MSL m, runway heading deg).  ``send(msg)`` emits a
@@ -112,7 +98,8 @@ class Autopilot:
     ``low_battery`` starts with the battery forced low.
     """
 
-    def __init__(self, home=(-35.363262, 149.165237, 584.0, 353.0), send=None, *, params: Params | None = None,
+    def __init__(self, home=(-35.363262, 149.165237, 584.0, 353.0), send=None, *,
+                 params: Params | None = None,
                  gps_warmup: float = 5.0, refuse_arming: bool = False, low_battery: bool = False,
                  model_factory=None, on_sysid=None):
         self.home = tuple(float(v) for v in home)
@@ -142,6 +129,7 @@ class Autopilot:
         self.mission_current = 0  # MISSION_CURRENT seq
         self._nav: dict = {}  # what the current mission item / mode is doing
         self._guided: dict = {}
+        self._guided_radius = 0.0
         self._stale_reached = False
         self.gcs_seen_at: float | None = None
         self._fs_long = False
@@ -215,15 +203,23 @@ class Autopilot:
     def mode_name(self) -> str:
         return MODE_NAMES.get(self.mode, str(self.mode))
 
+    def nav_target_distance_bearing(self) -> tuple[float, float]:
+        """(metres, compass degrees) to what the aircraft flies to: waypoint, circle centre, landing point."""
+        nav = self._nav
+        target = nav.get("target") or nav.get("centre")
+        if target is None:
+            return 0.0, self.heading_deg
+        x, y = self.east_north
+        dx, dy = target[0] - x, target[1] - y
+        return math.hypot(dx, dy), math.degrees(math.atan2(dx, dy)) % 360.0
+
     def system_status(self) -> int:
-        """HEARTBEAT system_status: BOOT until GPS, then STANDBY / ACTIVE / CRITICAL."""
+        """HEARTBEAT system_status as ArduPlane: CRITICAL in a failsafe, ACTIVE flying, else STANDBY."""
         if self.t < 1.0:
             return mavlink.MAV_STATE_BOOT
-        if not self.armed:
-            return mavlink.MAV_STATE_STANDBY
         if self._fs_long or self.battery.failsafe:
             return mavlink.MAV_STATE_CRITICAL
-        return mavlink.MAV_STATE_ACTIVE
+        return mavlink.MAV_STATE_STANDBY if self.on_ground else mavlink.MAV_STATE_ACTIVE
 
     def cruise(self) -> float:
         return self.params.cruise_speed()
@@ -325,8 +321,13 @@ class Autopilot:
             self._begin_takeoff(self.params["TKOFF_ALT"], None)
         elif self.mode == AUTO:
             item = self._mission_item(self.mission_current)
+            if item is not None and item.command not in NAV_CMDS:
+                self._start_item(item.seq)  # DO items first, up to the first NAV item
+                item = self._mission_item(self.mission_current)
             if item is not None and item.command == C.MAV_CMD_NAV_TAKEOFF:
+                # a plane takes off only from a NAV_TAKEOFF item (or TAKEOFF mode)
                 alt = self.rel_alt_of(item.frame, item.z) or self.params["TKOFF_ALT"]
+                self.text(SEV_INFO, f"Mission: {item.seq} Takeoff")
                 self._begin_takeoff(alt, item.seq)
 
     # ============================================================ modes
@@ -335,6 +336,8 @@ class Autopilot:
         """Switch flight mode (False if this plane has no such mode)."""
         if mode not in SETTABLE_MODES:
             return False
+        if mode == self.mode:
+            return True  # ArduPlane ignores a change to the current mode: no re-entry, speed kept
         self.mode = mode
         self._gliding = False
         if self.speed_cmd is not None:
@@ -380,13 +383,21 @@ class Autopilot:
         # ArduPlane first aims at where it is: "reached" at once (the stale REACHED)
         self._stale_reached = True
         self._guided = {}
+        self._guided_radius = 0.0
         if not self.on_ground:
             r, cw = self.loiter_radius()
-            self._circle(self.east_north, r, cw, self.rel_alt, kind="guided")
+            # that first target was already reported (stale): no second REACHED for it
+            self._circle(self.east_north, r, cw, self.rel_alt, kind="guided", report=False)
 
     def guided_target(self, lat: float, lon: float, alt: float, radius: float = 0.0) -> None:
-        """Fly to (lat, lon) at ``alt`` m above home and circle it (GUIDED)."""
-        r, cw = self.loiter_radius(radius)
+        """Fly to (lat, lon) at ``alt`` m above home and circle it (GUIDED).
+
+        A non-zero signed ``radius`` (DO_REPOSITION param3) holds for later targets too,
+        until GUIDED is left, as in ArduPlane; zero means the last one or WP_LOITER_RAD.
+        """
+        if radius:
+            self._guided_radius = radius
+        r, cw = self.loiter_radius(self._guided_radius)
         self._guided = {"lat": lat, "lon": lon, "alt": alt, "radius": r}
         if not self.on_ground:
             self._circle(self.to_local(lat, lon), r, cw, alt, kind="guided")
@@ -534,7 +545,8 @@ class Autopilot:
                          seq=item.seq, cmd=cmd, turned=0.0, since=None, last_heading=None)
         elif cmd == C.MAV_CMD_NAV_LAND:
             dist = math.hypot(target[0] - here[0], target[1] - here[1])
-            self._nav = {"kind": "land", "seq": item.seq, "target": target, "start": here, "alt0": self.rel_alt,
+            self._nav = {"kind": "land", "seq": item.seq, "target": target, "start": here,
+                         "alt0": self.rel_alt,
                          "dist0": max(dist, 1.0), "flared": False}
             if dist < 1.0:
                 self.model.fly_heading(self.model.pose.heading)
@@ -545,7 +557,6 @@ class Autopilot:
         # ArduPlane stays in AUTO and loiters over home at the RTL altitude
         self.text(SEV_INFO, "Returning to HOME")
         if self.on_ground:
-            self._nav = {"kind": "landed"} if self._nav.get("kind") == "landed" else {}
             return
         alt = self.params.rtl_altitude()
         r, cw = self.loiter_radius()
@@ -602,7 +613,7 @@ class Autopilot:
                 nav["locked"] = True
                 nav["since"] = self.t
                 nav["last_heading"] = h
-                if nav["kind"] == "guided":
+                if nav["kind"] == "guided" and nav.get("report", True):
                     self._reached(0)
             return
         if nav["kind"] != "mission_loiter":
@@ -635,7 +646,8 @@ class Autopilot:
         flare_alt = self.params["LAND_FLARE_ALT"]
         if not nav["flared"] and self.model.altitude <= flare_alt:
             nav["flared"] = True
-            self.text(SEV_INFO, f"Flare {self.rel_alt:.1f}m sink={-self.climb:.2f} speed={self.model.speed:.1f} "
+            self.text(SEV_INFO, f"Flare {self.rel_alt:.1f}m sink={-self.climb:.2f} "
+                                f"speed={self.model.speed:.1f} "
                                 f"dist={remaining:.1f}")
         if self.model.altitude <= 0.05 and self.model.target_altitude <= 0.05:
             self._touchdown()
@@ -657,43 +669,13 @@ class Autopilot:
         self.battery.forced_low = low
 
     def _battery_step(self, dt: float) -> None:
-        b = self.battery
-        b.capacity_mah = self.params.get("BATT_CAPACITY", b.capacity_mah)
-        if not self.armed:
-            b.current = 0.4
-        elif self.on_ground:
-            b.current = 1.0
-        else:
-            # a few amps more when climbing, less when gliding
-            b.current = 0.5 if self._gliding else max(2.0, 12.0 + 1.5 * self.climb)
-        b.consumed_mah += b.current * dt / 3.6
-        full = self.params.get("SIM_BATT_VOLTAGE", 12.6)
-        used = b.consumed_mah / b.capacity_mah if b.capacity_mah > 0 else 0.0
-        b.voltage = full * (1.0 - 0.17 * min(used, 1.0)) - 0.01 * b.current
-        if b.forced_low:
-            low = self.params["BATT_LOW_VOLT"]
-            b.voltage = min(10.0, low - 0.3) if low > 0 else 10.0
-        if not self.armed:
-            b.below_since = None
-            return
-        for level, volt_p, mah_p, act_p in (("critical", "BATT_CRT_VOLT", "BATT_CRT_MAH", "BATT_FS_CRT_ACT"),
-                                           ("low", "BATT_LOW_VOLT", "BATT_LOW_MAH", "BATT_FS_LOW_ACT")):
-            if b.failsafe == "critical" or (b.failsafe == "low" and level == "low"):
-                break
-            volt, mah = self.params[volt_p], self.params[mah_p]
-            left = b.capacity_mah - b.consumed_mah
-            by_volt = volt > 0 and b.voltage < volt
-            if by_volt:
-                if b.below_since is None:
-                    b.below_since = self.t
-            if (by_volt and self.t - b.below_since >= self.params["BATT_LOW_TIMER"]) or (mah > 0 and left < mah):
-                b.failsafe = level
-                self.text(SEV_CRITICAL, f"Battery 1 is {level} {b.voltage:.2f}V used {b.consumed_mah:.0f} mAh")
-                self._battery_action(int(self.params[act_p]))
-                break
-        if not (self.params["BATT_LOW_VOLT"] > 0 and b.voltage < self.params["BATT_LOW_VOLT"]) and \
-                not (self.params["BATT_CRT_VOLT"] > 0 and b.voltage < self.params["BATT_CRT_VOLT"]):
-            b.below_since = None
+        level = self.battery.update(dt, self.t, self.params, self.armed, self.on_ground, self._gliding,
+                                    self.climb)
+        if level:
+            b = self.battery
+            self.text(SEV_CRITICAL, f"Battery 1 is {level} {b.voltage:.2f}V used {b.consumed_mah:.0f} mAh")
+            action = self.params["BATT_FS_CRT_ACT" if level == "critical" else "BATT_FS_LOW_ACT"]
+            self._battery_action(int(action))
 
     def _landing(self) -> bool:
         return self._nav.get("kind") in ("land", "landed")
@@ -753,7 +735,7 @@ class Autopilot:
                     self.set_mode(RTL, "GCS_FAILSAFE")
 
     def _fence_step(self) -> None:
-        """On a new breach: report it, then FENCE_ACTION (0 report only, 6 GUIDED to the return point, else RTL)."""
+        """On a new breach: report it, then FENCE_ACTION (0 report, 6 GUIDED to the return pt, else RTL)."""
         x, y = self.east_north
         mask = fence.breaches(self.params, x, y, self.rel_alt, self._fence_shapes)
         new = mask & ~self.fence_breach
@@ -784,7 +766,7 @@ class Autopilot:
         self._camera_images += 1
         yaw = self.heading_deg
         self._send(mavlink.MAVLink_camera_feedback_message(
-            int(self.t * 1e6), 0, 0, self._camera_images, int(round(self.lat * 1e7)), int(round(self.lon * 1e7)),
+            int(self.t * 1e6), 0, 0, self._camera_images, round(self.lat * 1e7), round(self.lon * 1e7),
             self.alt_msl, self.rel_alt, math.degrees(self.roll), math.degrees(self.pitch), yaw, 0.0,
             mavlink.CAMERA_FEEDBACK_PHOTO, self._camera_images))
 
@@ -905,147 +887,6 @@ class Autopilot:
         if self._guided:
             self._guided["alt"] = alt
 
-    # ---------------------------------------------------------------- commands
-
-    def _on_command_long(self, msg) -> None:
-        params = [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7]
-        self._command(msg, msg.command, params, C.MAV_FRAME_GLOBAL_RELATIVE_ALT, msg.param5, msg.param6)
-
-    def _on_command_int(self, msg) -> None:
-        params = [msg.param1, msg.param2, msg.param3, msg.param4, msg.x, msg.y, msg.z]
-        self._command(msg, msg.command, params, msg.frame, msg.x / 1e7, msg.y / 1e7)
-
-    def _command(self, msg, cmd: int, p: list, frame: int, lat: float, lon: float) -> None:
-        result = self._run_command(msg, cmd, p, frame, lat, lon)
-        self._ack(msg, cmd, result)
-        post = self._post_command
-        if post is not None:
-            self._post_command = None
-            post()
-
-    def _run_command(self, msg, cmd, p, frame, lat, lon) -> int:
-        R = mavlink
-        if cmd == C.MAV_CMD_COMPONENT_ARM_DISARM:
-            force = int(round(p[1])) == FORCE_MAGIC
-            if p[0] == 1:
-                ok, reason = self.arm(force)
-                if not ok:
-                    self.text(SEV_CRITICAL, reason)
-                    return R.MAV_RESULT_FAILED
-                return R.MAV_RESULT_ACCEPTED
-            if not self.armed:
-                return R.MAV_RESULT_ACCEPTED
-            if not self.on_ground and not force:
-                self.text(SEV_CRITICAL, "Arm: Disarm in flight refused")  # needs the force magic
-                return R.MAV_RESULT_FAILED
-            self._disarm()
-            if not self.on_ground:
-                self._glide()
-            return R.MAV_RESULT_ACCEPTED
-        if cmd == C.MAV_CMD_DO_SET_MODE:
-            return R.MAV_RESULT_ACCEPTED if self.set_mode(int(p[1])) else R.MAV_RESULT_FAILED
-        if cmd == C.MAV_CMD_NAV_TAKEOFF:
-            return R.MAV_RESULT_UNSUPPORTED  # quadplane only; planes take off from a mission or TAKEOFF mode
-        if cmd == C.MAV_CMD_DO_REPOSITION:
-            return self._reposition(p, frame, lat, lon)
-        if cmd == C.MAV_CMD_DO_CHANGE_SPEED:
-            if self.mode not in (AUTO, GUIDED, RTL, LOITER, 6, 7, TAKEOFF):
-                return R.MAV_RESULT_FAILED
-            return R.MAV_RESULT_ACCEPTED if self._change_speed(p[1], int(p[0])) else R.MAV_RESULT_FAILED
-        if cmd == C.MAV_CMD_DO_DIGICAM_CONTROL:
-            if int(round(p[4])) == 1:
-                self._post_command = self.trigger_camera  # the picture (and feedback) follows the ACK
-            return R.MAV_RESULT_ACCEPTED
-        if cmd == C.MAV_CMD_DO_SET_CAM_TRIGG_DIST:
-            self._cam_trigger_dist = max(0.0, p[0])
-            self._cam_last_distance = self.model.distance
-            return R.MAV_RESULT_ACCEPTED
-        if cmd == C.MAV_CMD_MISSION_START:
-            if self._mission_item(1) is None:
-                return R.MAV_RESULT_FAILED
-            first = int(p[0]) if int(p[0]) >= 1 else 1
-            self.mission_current = first
-            if self.mode == AUTO:
-                self._set_current(first)
-            else:
-                self.set_mode(AUTO)
-            return R.MAV_RESULT_ACCEPTED
-        if cmd == C.MAV_CMD_DO_SET_MISSION_CURRENT:
-            return R.MAV_RESULT_ACCEPTED if self._set_current(int(p[0])) else R.MAV_RESULT_FAILED
-        if cmd == C.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            self.set_mode(RTL)
-            return R.MAV_RESULT_ACCEPTED
-        if cmd == C.MAV_CMD_NAV_LOITER_UNLIM:
-            self.set_mode(LOITER)
-            return R.MAV_RESULT_ACCEPTED
-        if cmd == C.MAV_CMD_DO_LAND_START:
-            return R.MAV_RESULT_ACCEPTED if self._jump_to_land_start() else R.MAV_RESULT_FAILED
-        if cmd == C.MAV_CMD_DO_SET_HOME:
-            self._set_home(None if p[0] == 1 else (lat, lon, p[6] if frame in ABSOLUTE_FRAMES
-                                                   else self.home[2] + p[6]))
-            return R.MAV_RESULT_ACCEPTED
-        if cmd == C.MAV_CMD_DO_FENCE_ENABLE:
-            self.fence_breach = 0
-            self.params.set("FENCE_ENABLE", 1 if p[0] == 1 else 0)
-            return R.MAV_RESULT_ACCEPTED
-        if cmd == C.MAV_CMD_REQUEST_MESSAGE:
-            name = NAMES_BY_ID.get(int(p[0]))
-            if name is None:
-                return R.MAV_RESULT_FAILED
-            self._post_command = lambda: self._send(self.telemetry.build(name))
-            return R.MAV_RESULT_ACCEPTED
-        if cmd == C.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
-            self._post_command = lambda: self._send(self.telemetry.build("AUTOPILOT_VERSION"))
-            return R.MAV_RESULT_ACCEPTED
-        if cmd == C.MAV_CMD_GET_HOME_POSITION:
-            self._post_command = lambda: self._send(self.telemetry.build("HOME_POSITION"))
-            return R.MAV_RESULT_ACCEPTED
-        if cmd == C.MAV_CMD_SET_MESSAGE_INTERVAL:
-            return R.MAV_RESULT_ACCEPTED if self.telemetry.set_interval(p[0], p[1]) else R.MAV_RESULT_FAILED
-        return R.MAV_RESULT_UNSUPPORTED
-
-    def _set_home(self, new) -> None:
-        """Move home (None: here), keeping the aircraft where it is; RTL re-aims at the new home."""
-        here = (self.lat, self.lon)
-        if new is None:
-            new = (here[0], here[1], self.home[2])
-        self.model.altitude += self.home[2] - new[2]
-        self.model.target_altitude += self.home[2] - new[2]
-        self.home = (float(new[0]), float(new[1]), float(new[2]), self.home[3])
-        self.grid = Grid(self.home[0], self.home[1], 1.0, 1, 1)
-        self.model.pose.x, self.model.pose.y = self.to_local(*here)
-        if self.mode == RTL:
-            self._enter_rtl()
-        self._send(self.telemetry.build("HOME_POSITION"))
-
-    def _change_speed(self, speed: float, speed_type: int = 0) -> bool:
-        """DO_CHANGE_SPEED: airspeed (type 0) or groundspeed (1; same, no wind) in m/s; <= 0 keeps it."""
-        if speed_type not in (0, 1):
-            return False
-        if speed == -2:
-            self.speed_cmd = None
-        elif speed > 0:
-            lo, hi = self.params.airspeed_limits()
-            self.speed_cmd = min(max(speed, lo), hi)
-        self._apply_speed()
-        return True
-
-    def _reposition(self, p, frame, lat, lon) -> int:
-        R = mavlink
-        change_mode = int(p[1]) & mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
-        if not change_mode and self.mode != GUIDED:
-            return R.MAV_RESULT_FAILED
-        if math.isnan(lat) or math.isnan(lon) or abs(lat) > 90 or abs(lon) > 180:
-            return R.MAV_RESULT_DENIED
-        if lat == 0 and lon == 0:  # Location::sanitize: zero means "here"
-            lat, lon = self.lat, self.lon
-        alt = p[6]
-        alt = self.rel_alt if (math.isnan(alt) or alt == 0) else self.rel_alt_of(frame, alt)
-        radius = 0.0 if math.isnan(p[2]) else p[2]
-        if self.mode != GUIDED:
-            self.set_mode(GUIDED)
-        self.guided_target(lat, lon, alt, radius)
-        return R.MAV_RESULT_ACCEPTED
 
 
 def _param_name(raw) -> str:

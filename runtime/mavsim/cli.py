@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import sys
 
 import click
@@ -22,22 +23,28 @@ def _params(values) -> dict[str, float]:
     return out
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
+
+
 @click.command("sim-vehicle")
 @click.option("--listen", default="udp:127.0.0.1:14550", show_default=True,
               help="udp:HOST:PORT / udpin: (GCS connects to us), udpout:HOST:PORT (we send to a GCS), "
                    "tcp:HOST:PORT / tcpin: (listen on TCP). Port 0 picks a free port.")
 @click.option("--speedup", type=float, default=1.0, show_default=True,
               help="Vehicle time runs this many times faster than wall time.")
-@click.option("--home", "home_text", default=",".join(f"{v:g}" for v in DEFAULT_HOME), show_default=True,
+@click.option("--home", "home_text", default=",".join(str(v) for v in DEFAULT_HOME), show_default=True,
               metavar="LAT,LON,ALT,HDG", help="Home / runway: degrees, metres MSL, runway heading degrees.")
 @click.option("--param", "param_values", multiple=True, metavar="NAME=VALUE",
               help="Override a parameter default (repeatable), e.g. --param CAM1_TYPE=1.")
-@click.option("--old-firmware", is_flag=True, help="Emulate ArduPlane < 4.5 (TRIM_ARSPD_CM, not AIRSPEED_CRUISE).")
+@click.option("--old-firmware", is_flag=True,
+              help="Emulate ArduPlane < 4.5 (TRIM_ARSPD_CM, not AIRSPEED_CRUISE).")
 @click.option("--refuse-arming", is_flag=True, help="Refuse every arming request (for testing a GCS).")
 @click.option("--low-battery", is_flag=True, help="Start with the battery voltage forced low.")
 @click.option("--gps-warmup", type=float, default=5.0, show_default=True,
               help="Vehicle seconds before the GPS has a 3D fix.")
-def sim_vehicle(listen, speedup, home_text, param_values, old_firmware, refuse_arming, low_battery, gps_warmup):
+def sim_vehicle(listen, speedup, home_text, param_values, old_firmware, refuse_arming, low_battery,
+                gps_warmup):
     """Simulate an ArduPlane fixed-wing over MAVLink (no ArduPilot needed)."""
     try:
         home = parse_home(home_text)
@@ -49,11 +56,13 @@ def sim_vehicle(listen, speedup, home_text, param_values, old_firmware, refuse_a
         sim = SimVehicle(listen, speedup, home, params=_params(param_values), legacy_firmware=old_firmware,
                          refuse_arming=refuse_arming, low_battery=low_battery, gps_warmup=gps_warmup)
     except (ValueError, KeyError) as exc:
-        raise click.UsageError(str(exc)) from None
+        raise click.UsageError(str(exc.args[0] if exc.args else exc)) from None
     except OSError as exc:
         raise click.ClickException(f"cannot open {listen}: {exc}") from None
     click.echo(sim.describe())
     sys.stdout.flush()
+    # a parent process stopping us with SIGTERM gets the same clean exit as Ctrl-C
+    signal.signal(signal.SIGTERM, _interrupt)
     try:
         sim.run()
     except KeyboardInterrupt:

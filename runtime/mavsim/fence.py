@@ -29,7 +29,10 @@ def _inside(x: float, y: float, poly: list[tuple[float, float]]) -> bool:
 
 
 def shapes(items, to_local) -> list[tuple[str, bool, object]]:
-    """The fence list as (kind, inclusion, geometry): ("poly", incl, [(e, n)...]) or ("circle", incl, (e, n, r))."""
+    """The fence list as (kind, inclusion, geometry).
+
+    ``("poly", inclusion, [(e, n), ...])`` or ``("circle", inclusion, (e, n, r))``.
+    """
     out = []
     i = 0
     while i < len(items):

@@ -59,7 +59,7 @@ class Link:
         if self.kind in ("udpin", "udpout"):
             self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             if self.kind == "udpin":
-                self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+                # no SO_REUSEADDR: on Linux it would let two UDP listeners share a port silently
                 self.sock.bind((self.host, requested))
             else:
                 self._peer = (self.host, requested)

@@ -32,7 +32,8 @@ FENCE_CMDS = FENCE_VERTEX_CMDS + (
 )
 RALLY_CMDS = (mavlink.MAV_CMD_NAV_RALLY_POINT,)
 
-GLOBAL_FRAMES = {mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_INT,
+GLOBAL_FRAMES = {mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                 mavlink.MAV_FRAME_GLOBAL_INT,
                  mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT,
                  mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT}
 RETRY_S = 1.0  # re-request an item not received within this (wall) time
@@ -66,7 +67,8 @@ class MissionItem:
             scale = 1e7 if msg.frame in GLOBAL_FRAMES else 1.0
             x, y = int(round(x * scale)), int(round(y * scale))
         return cls(msg.seq, msg.frame, msg.command, msg.current, msg.autocontinue, msg.param1, msg.param2,
-                   msg.param3, msg.param4, int(x), int(y), float(msg.z), getattr(msg, "mission_type", MISSION))
+                   msg.param3, msg.param4, int(x), int(y), float(msg.z),
+                   getattr(msg, "mission_type", MISSION))
 
     @property
     def lat(self) -> float:
@@ -166,8 +168,8 @@ class MissionProtocol:
         now = self.clock()
         if now - up["last_rx"] > UPLOAD_TIMEOUT_S:
             self._up = None
-            self.send(mavlink.MAVLink_mission_ack_message(up["sys"], up["comp"],
-                                                          mavlink.MAV_MISSION_OPERATION_CANCELLED, up["type"]))
+            self.send(mavlink.MAVLink_mission_ack_message(
+                up["sys"], up["comp"], mavlink.MAV_MISSION_OPERATION_CANCELLED, up["type"]))
         elif now - up["last_tx"] > RETRY_S:
             self._request(up)
 
@@ -243,4 +245,5 @@ class MissionProtocol:
         self.send(out)
 
     def _ack(self, msg, result: int, mtype: int) -> None:
-        self.send(mavlink.MAVLink_mission_ack_message(msg.get_srcSystem(), msg.get_srcComponent(), result, mtype))
+        self.send(mavlink.MAVLink_mission_ack_message(msg.get_srcSystem(), msg.get_srcComponent(), result,
+                                                      mtype))

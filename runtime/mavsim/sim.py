@@ -32,12 +32,21 @@ def parse_home(text: str) -> tuple[float, float, float, float]:
     return lat, lon, alt, hdg
 
 
+def normalise_home(home) -> tuple[float, float, float, float]:
+    """Home as (lat, lon, alt, hdg) from a ``LAT,LON[,ALT[,HDG]]`` string or a 2- to 4-sequence."""
+    if isinstance(home, str):
+        return parse_home(home)
+    values = [float(v) for v in home]
+    return parse_home(",".join(repr(v) for v in values))
+
+
 class SimVehicle:
     """A simulated ArduPlane reachable over MAVLink.
 
     ``listen`` is a connection string (see :mod:`runtime.mavsim.link`); port 0
     picks a free port, reported by :attr:`port`.  ``speedup`` scales vehicle time
-    against wall time.  ``home`` = (lat, lon, alt MSL, runway heading deg).
+    against wall time (``math.inf``: as fast as possible).  ``home`` = (lat, lon,
+    alt MSL, runway heading deg), or a ``"LAT,LON,ALT,HDG"`` string.
     ``params`` overrides parameter defaults; ``legacy_firmware`` emulates an
     ArduPlane older than 4.5 (TRIM_ARSPD_CM instead of AIRSPEED_CRUISE).
     """
@@ -49,7 +58,7 @@ class SimVehicle:
             raise ValueError("speedup must be positive")
         self.speedup = float(speedup)
         self.dt = float(dt)
-        self.home = tuple(float(v) for v in home)
+        self.home = normalise_home(home)
         table = Params(legacy_firmware=legacy_firmware, overrides=params)
         self.link = Link(listen, sysid=int(table["SYSID_THISMAV"]))
         table.set("SIM_SPEEDUP", self.speedup if math.isfinite(self.speedup) else 0.0)

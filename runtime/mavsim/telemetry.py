@@ -8,6 +8,7 @@ enough for a ground station.  SET_MESSAGE_INTERVAL changes them.
 from __future__ import annotations
 
 import math
+import time
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
@@ -21,6 +22,9 @@ DEFAULT_INTERVALS = {
     "VFR_HUD": 0.25,
     "BATTERY_STATUS": 1.0,
     "MISSION_CURRENT": 1.0,
+    "NAV_CONTROLLER_OUTPUT": 0.5,
+    "EKF_STATUS_REPORT": 1.0,
+    "SYSTEM_TIME": 1.0,
 }
 
 MSG_IDS = {
@@ -33,6 +37,9 @@ MSG_IDS = {
     "VFR_HUD": mavlink.MAVLINK_MSG_ID_VFR_HUD,
     "BATTERY_STATUS": mavlink.MAVLINK_MSG_ID_BATTERY_STATUS,
     "HOME_POSITION": mavlink.MAVLINK_MSG_ID_HOME_POSITION,
+    "NAV_CONTROLLER_OUTPUT": mavlink.MAVLINK_MSG_ID_NAV_CONTROLLER_OUTPUT,
+    "EKF_STATUS_REPORT": mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT,
+    "SYSTEM_TIME": mavlink.MAVLINK_MSG_ID_SYSTEM_TIME,
     "AUTOPILOT_VERSION": mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
 }
 NAMES_BY_ID = {v: k for k, v in MSG_IDS.items()}
@@ -64,6 +71,7 @@ class Telemetry:
 
     def __init__(self, ap):
         self.ap = ap
+        self._unix_at_boot = time.time()  # SYSTEM_TIME: wall clock at boot plus vehicle time
         self.intervals = dict(DEFAULT_INTERVALS)
         self._due = {name: 0.0 for name in self.intervals}
 
@@ -155,6 +163,28 @@ class Telemetry:
 
     def _mission_current(self):
         return self.ap.mission_current_msg()
+
+    def _nav_controller_output(self):
+        ap = self.ap
+        wp_dist, bearing = ap.nav_target_distance_bearing()
+        alt_error = ap.model.target_altitude - ap.model.altitude
+        hdg = int(round(ap.heading_deg)) % 360
+        return mavlink.MAVLink_nav_controller_output_message(
+            math.degrees(ap.roll), math.degrees(ap.pitch), hdg, int(round(bearing)) % 360,
+            min(int(wp_dist), 65535), alt_error, 0.0, 0.0)
+
+    def _ekf_status_report(self):
+        flags = mavlink.EKF_ATTITUDE | mavlink.EKF_VELOCITY_VERT | mavlink.EKF_POS_VERT_ABS
+        if self.ap.gps_fix:
+            flags |= (mavlink.EKF_VELOCITY_HORIZ | mavlink.EKF_POS_HORIZ_REL | mavlink.EKF_POS_HORIZ_ABS
+                      | mavlink.EKF_PRED_POS_HORIZ_REL | mavlink.EKF_PRED_POS_HORIZ_ABS)
+        else:
+            flags |= mavlink.EKF_CONST_POS_MODE
+        return mavlink.MAVLink_ekf_status_report_message(flags, 0.02, 0.02, 0.02, 0.02, 0.0, 0.0)
+
+    def _system_time(self):
+        ap = self.ap
+        return mavlink.MAVLink_system_time_message(int((self._unix_at_boot + ap.t) * 1e6), ap.time_boot_ms)
 
     def _home_position(self):
         ap = self.ap

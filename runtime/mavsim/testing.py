@@ -11,7 +11,7 @@ import time
 
 os.environ.setdefault("MAVLINK20", "1")  # mission_type and other MAVLink 2 fields are needed
 
-from pymavlink import mavutil  # noqa: E402
+from pymavlink import mavutil
 
 mavlink = mavutil.mavlink
 
@@ -178,7 +178,8 @@ class GroundStation:
         count = self.wait("MISSION_COUNT", lambda m: m.mission_type == mission_type, timeout).count
         items = []
         for seq in range(count):
-            self.send("mission_request_int_send", self.target_system, self.target_component, seq, mission_type)
+            self.send("mission_request_int_send", self.target_system, self.target_component, seq,
+                      mission_type)
             items.append(self.wait("MISSION_ITEM_INT", lambda m, s=seq: m.seq == s, timeout))
         self.send("mission_ack_send", self.target_system, self.target_component, 0, mission_type)
         return items
