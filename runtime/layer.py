@@ -68,6 +68,7 @@ class HybridLayer:
         self.done = False
         self.home = home_pose(plan)
         self.takeoff_time: float | None = None
+        self._cells, self._cols = self.locations.cell, self.locations.grid.cols
         self._last_sense: dict[str, tuple[int, float]] = {}
 
     # ---- construction ------------------------------------------------------
@@ -243,13 +244,12 @@ class HybridLayer:
         return count, first, last
 
     def location_info(self, index: int | None) -> dict | None:
-        """Row, column and lat/lon of a location index, for the log."""
+        """Index, row and column of a location, for the log (its lat/lon is in the pose)."""
         if index is None or index < 0:
             return None
-        r, c = self.locations.row_col(index)
-        lat, lon = self.locations.latlon(float(self.locations.x[index]), float(self.locations.y[index]))
-        return {"index": int(index), "row": int(r), "col": int(c), "lat": round(float(lat), 7),
-                "lon": round(float(lon), 7)}
+        # This runs for every logged event: plain integer arithmetic, no numpy call.
+        r, c = divmod(int(self._cells[index]), self._cols)
+        return {"index": int(index), "row": r, "col": c}
 
 
 def heading_bearing(heading: float) -> float:
