@@ -86,6 +86,8 @@ def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet) -> None:
         raise
     for n in notes:
         click.echo(n, err=True)
+    # Sensor and camera hooks ("module:function") may live beside the task.
+    sys.path.insert(0, str((target if target.is_dir() else target.parent).resolve()))
     from runtime.controller import Controller, PlanError
     from runtime.mission import run_mission
     from runtime.simvehicle import SimError, SimVehicle
