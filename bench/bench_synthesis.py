@@ -59,9 +59,9 @@ def ordered_patrol(n: int) -> str:
 const N = {n}
 range L = 1..N
 set Controllable = {{go[L], land, takeoff}}
-UAV = FLY, FLY = (go[i:L] -> arrive[i] -> FLY | lowBattery -> land -> takeoff -> FLY).
-ALARM = (lowBattery -> takeoff -> ALARM).
-||ENV = (UAV || ALARM).
+UAV = (go[i:L] -> FLYING[i]),
+    FLYING[i:L] = (arrive[i] -> UAV | lowBattery -> land -> takeoff -> FLYING[i]).
+||ENV = (UAV).
 fluent Arrived = <arrive[L], {{go[L], lowBattery}}>
 property ORDER = O[1], O[i:L] = (arrive[i] -> O[i % N + 1]).
 fluent AtLast = <arrive[N], go[L]>

@@ -158,19 +158,24 @@ def synth(spec, controller_name, backend, mtsa_jar, minimise, out_dir):
 
     stats = result.stats or {}
     click.echo(f"{name}: {result.verdict}  [{composite.kind}, {backend}]")
-    click.echo(f"  plant states: {stats.get('plant_states')}, game states: {stats.get('game_states')}, "
-               f"time: {_ms(stats.get('seconds'))}")
+    if result.verdict == "process":
+        click.echo(f"  time: {_ms(stats.get('seconds'))}")
+    else:
+        click.echo(f"  plant states: {stats.get('plant_states')}, game states: {stats.get('game_states')}, "
+                   f"time: {_ms(stats.get('seconds'))}")
     for w in getattr(result, "warnings", None) or []:
         click.echo(f"  warning: {w}")
     if controller is not None:
-        click.echo(f"  controller states: {controller.n_states}" + (" (minimised)" if minimise else ""))
+        what = "states" if result.verdict == "process" else "controller states"
+        click.echo(f"  {what}: {controller.n_states}" + (" (minimised)" if minimise else ""))
     if result.verdict in ("unrealizable", "incompatible"):
         if getattr(result, "failing_goal", None):
             click.echo(f"  cannot guarantee: {result.failing_goal}")
         play = getattr(result, "counterplay", None)
         if play is not None:
             click.echo(f"  environment wins with: {play.format()}")
-            click.echo("    (labels in [brackets] are controller moves; every alternative also loses)")
+            if any(step.player == "ctrl" for step in [*play.prefix, *play.cycle]):
+                click.echo("    (labels in [brackets] are controller moves; every alternative also loses)")
             if play.note:
                 click.echo(f"    ({play.note})")
     click.echo("  wrote: " + ", ".join(str(p) for p in written))

@@ -115,3 +115,20 @@ def test_counterplay_names_the_safety_property(specs):
     c = solve_composite(spec, "C", results)
     assert c.counterplay.kind == "liveness" and "G" in c.failing_goal
     assert [s.label for s in c.counterplay.cycle] == ["tick"]
+
+
+def test_counterplay_blames_the_violated_one_of_several_properties():
+    from iterplan_compiler.fsp import load_spec
+
+    spec = load_spec("""
+set Ctrl = {a, c}
+ENV = (a -> ENV | u -> ENV | c -> ENV).
+ltl_property P1 = [](!a)
+ltl_property P2 = [](!u)
+controllerSpec S = { safety = {P1, P2} controllable = {Ctrl} }
+controller ||C = (ENV)~{S}.
+""")
+    result = solve_composite(spec, "C")
+    assert result.verdict == "unrealizable"
+    assert result.failing_goal == "safety property P2"
+    assert result.counterplay.labels() == ["u"]

@@ -85,6 +85,9 @@ def test_prepass_gives_mtsa_ranks(problem):
     plain = solve_ranks(game, prepass=False)
     assert fast.r == plain.r
     assert fast.heights == plain.heights
+    # the worklist must also finish correctly from a partial vectorised lifting
+    for rounds in (0, 1, 2):
+        assert solve_ranks(game, rounds=rounds).r == plain.r
 
 
 @SETTINGS
@@ -160,3 +163,31 @@ def test_order_of_goals_does_not_change_verdict(problem):
     flipped = SynthesisProblem(problem.name, problem.plant, problem.controllable,
                                problem.assumptions[::-1], problem.guarantees[::-1], problem.fluents)
     assert solve(problem).verdict == solve(flipped).verdict
+
+
+@SETTINGS
+@given(problems())
+def test_counterplay_is_a_real_play(problem):
+    """The explanation of an unrealizable problem is a play of the game that ends as it says."""
+    result = solve(problem)
+    if result.verdict == "realizable":
+        return
+    game = build_game(problem)
+    play = result.counterplay
+    s = game.init
+    for step in play.prefix:
+        s = dict(game.out[s])[step.label]
+        assert (step.label in problem.controllable) == (step.player == "ctrl")
+    if play.kind == "safety":
+        assert s == game.error
+    elif play.kind == "deadlock":
+        assert not game.out[s]
+    elif play.cycle:
+        entry = s
+        visited = []
+        for step in play.cycle:
+            s = dict(game.out[s])[step.label]
+            visited.append(s)
+        assert s == entry
+        for a in game.assumptions:
+            assert any(a[v] for v in visited)

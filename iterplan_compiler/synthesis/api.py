@@ -8,7 +8,9 @@ on a front-end spec's composite kind, including plain ``minimal ||X = C.``.
 
 from __future__ import annotations
 
+import gc
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 
 from ..lts import LTS, SynthesisProblem
@@ -51,8 +53,26 @@ def _stats(problem: SynthesisProblem, game: Game, started: float) -> dict:
     }
 
 
+@contextmanager
+def paused_gc():
+    """Pause the cyclic garbage collector: building millions of small tuples and lists
+    (no cycles) otherwise triggers it over and over, which triples the run time."""
+    was_enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
 def solve(problem: SynthesisProblem, explain_failure: bool = True) -> SynthesisResult:
     """Solve the GR(1) problem as MTSA does; build its controller when realizable."""
+    with paused_gc():
+        return _solve(problem, explain_failure)
+
+
+def _solve(problem: SynthesisProblem, explain_failure: bool) -> SynthesisResult:
     started = time.perf_counter()
     game = build_game(problem)
     ranks = solve_ranks(game)
@@ -112,6 +132,27 @@ def check_compatibility(problem: SynthesisProblem) -> SynthesisResult:
     return result
 
 
+def _violated_safety(spec, names: list[str], trace: list[str]) -> str | None:
+    """The first safety item whose own LTS reaches ERROR on ``trace`` (projected on its alphabet)."""
+    from ..lts import ERROR
+
+    for sname in names:
+        try:
+            _, machine = spec.safety_machine(sname)
+        except Exception:  # the front end already accepted it once; be defensive only
+            continue
+        states = {machine.initial}
+        for label in trace:
+            if label not in machine.alphabet:
+                continue
+            states = {t for s in states if s != ERROR for t in machine.trans[s].get(label, [])}
+            if ERROR in states:
+                return sname
+            if not states:
+                break
+    return None
+
+
 def solve_composite(spec, name: str, cache: dict | None = None) -> SynthesisResult:
     """Answer composite ``name`` of a front-end spec (``iterplan_compiler.fsp``)."""
     cache = {} if cache is None else cache
@@ -121,7 +162,12 @@ def solve_composite(spec, name: str, cache: dict | None = None) -> SynthesisResu
     kind = composite.kind
     prefixes = set(getattr(composite, "prefixes", ()) or ())
     if kind in ("controller", "heuristic"):
-        result = solve(spec.synthesis_problem(name))
+        problem = spec.synthesis_problem(name)
+        result = solve(problem)
+        if result.counterplay is not None and result.counterplay.kind == "safety":
+            culprit = _violated_safety(spec, problem.safety_names, result.counterplay.labels())
+            if culprit:
+                result.failing_goal = result.counterplay.failing = f"safety property {culprit}"
     elif kind == "checkCompatibility":
         result = check_compatibility(spec.synthesis_problem(name))
     elif kind == "plain":

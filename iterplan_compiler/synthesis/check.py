@@ -18,6 +18,7 @@ fluent processes (MTSA's t8 behaviour), exactly as in the composition.
 
 from __future__ import annotations
 
+import gc
 from collections import deque
 from dataclasses import dataclass, field
 
@@ -76,6 +77,16 @@ def _holds(f: Formula, true: frozenset[str]) -> bool:
 
 def check_controller(problem: SynthesisProblem, controller: LTS, all_failures: bool = False) -> CheckReport:
     """Verify ``controller`` against ``problem``; report the first failure (or all)."""
+    was_enabled = gc.isenabled()
+    gc.disable()  # many small tuples, no cycles: the collector would only slow us down
+    try:
+        return _check(problem, controller, all_failures)
+    finally:
+        if was_enabled:
+            gc.enable()
+
+
+def _check(problem: SynthesisProblem, controller: LTS, all_failures: bool) -> CheckReport:
     plant = problem.plant
     goals_used: set[str] = set()
     for goal in [*problem.assumptions, *problem.guarantees]:

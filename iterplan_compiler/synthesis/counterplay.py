@@ -18,7 +18,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-from ..lts import ERROR
 from .game import Game
 from .gr1 import INF, Ranks, solve_ranks
 from .graphs import bfs_path, is_nontrivial, sccs
@@ -195,4 +194,4 @@ def explain(game: Game, ranks: Ranks, safety_names: list[str]) -> CounterPlay:
     return CounterPlay("liveness", f"guarantees {names}")
 
 
-__all__ = ["CounterPlay", "Step", "explain", "ERROR"]
+__all__ = ["CounterPlay", "Step", "explain"]

@@ -18,7 +18,6 @@ single ERROR state of the product is one game state with no successors.
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass, field
 
 from ..lts import ERROR, TAU, Formula, SynthesisProblem
@@ -107,55 +106,59 @@ def build_game(problem: SynthesisProblem) -> Game:
     init_val = sum(1 << k for k, fl in enumerate(fluents) if fl.initially)
     free_sorted = sorted(free)
 
-    ids: dict[tuple[int, int], int] = {}
-    plant_state: list[int] = []
-    valuation: list[int] = []
-    out: list[list[tuple[str, int]]] = []
-    error_id: list[int | None] = [None]
-
-    def intern(p: int, v: int) -> int:
-        if p == ERROR:
-            if error_id[0] is None:
-                error_id[0] = new(ERROR, 0)
-            return error_id[0]
-        key = (p, v)
-        g = ids.get(key)
-        if g is None:
-            g = ids[key] = new(p, v)
-            queue.append(g)
-        return g
-
-    def new(p: int, v: int) -> int:
-        plant_state.append(p)
-        valuation.append(v)
-        out.append([])
-        return len(out) - 1
-
-    queue: deque[int] = deque()
-    init = intern(plant.initial, init_val)
-    while queue:
-        g = queue.popleft()
-        p, v = plant_state[g], valuation[g]
-        edges = []
-        for label, (t,) in plant.trans[p].items():
-            edges.append((label, intern(t, (v & keep_mask[label]) | set_mask[label])))
-        for label in free_sorted:
-            edges.append((label, intern(p, (v & keep_mask[label]) | set_mask[label])))
-        edges.sort()
-        out[g] = edges
-
+    # Game state key: plant state and valuation packed in one int (fast dict lookups).
     controllable = frozenset(problem.controllable)
-    n = len(out)
+    width = len(fluents)
+    moves = []
+    for p, outs in enumerate(plant.trans):
+        row = [(label, t) for label, (t,) in outs.items()] + [(label, p) for label in free_sorted]
+        row.sort()
+        moves.append([(label, t, keep_mask[label], set_mask[label], label not in controllable)
+                      for label, t in row])
+    ids: dict[int, int] = {(plant.initial << width) | init_val: 0}
+    plant_state: list[int] = [plant.initial]
+    valuation: list[int] = [init_val]
+    out: list[list[tuple[str, int]]] = []
     succ: list[list[int]] = []
     is_env: list[bool] = []
-    for g in range(n):
-        unc = [t for a, t in out[g] if a not in controllable]
-        if unc:
-            is_env.append(True)
-            succ.append(sorted(set(unc)))
-        else:
+    error_id = None
+    init = 0
+    g = 0
+    while g < len(plant_state):  # states are numbered in BFS order, so the list is the queue
+        p, v = plant_state[g], valuation[g]
+        g += 1
+        edges: list[tuple[str, int]] = []
+        unc: list[int] = []
+        ctrl: list[int] = []
+        out.append(edges)
+        if p == ERROR:  # the one ERROR state has no successors
+            succ.append(ctrl)
             is_env.append(False)
-            succ.append(sorted({t for _, t in out[g]}))
+            continue
+        for label, t, keep, setm, uncontrollable in moves[p]:
+            if t == ERROR:
+                if error_id is None:
+                    error_id = len(plant_state)
+                    plant_state.append(ERROR)
+                    valuation.append(0)
+                tgt = error_id
+            else:
+                v2 = (v & keep) | setm
+                key = (t << width) | v2
+                tgt = ids.get(key)
+                if tgt is None:
+                    tgt = ids[key] = len(plant_state)
+                    plant_state.append(t)
+                    valuation.append(v2)
+            edges.append((label, tgt))
+            (unc if uncontrollable else ctrl).append(tgt)
+        # §5.1: an enabled uncontrollable action makes this an environment state whose
+        # game successors are its uncontrollable targets only
+        chosen = unc or ctrl
+        succ.append(sorted(set(chosen)) if len(chosen) > 1 else chosen)
+        is_env.append(bool(unc))
+
+    n = len(out)
     pred: list[list[int]] = [[] for _ in range(n)]
     for g in range(n):
         for t in succ[g]:
@@ -186,7 +189,7 @@ def build_game(problem: SynthesisProblem) -> Game:
         alphabet=alphabet,
         controllable=controllable,
         fluent_names=names,
-        error=error_id[0],
+        error=error_id,
         free_actions=free,
     )
 

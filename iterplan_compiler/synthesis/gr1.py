@@ -17,7 +17,10 @@ complement of the Piterman–Pnueli–Sa'ar winning region, with linear-time
 attractors) and start the lifting with those states at infinity.  Starting below
 the least fixpoint and lifting with a monotone operator cannot overshoot it, and
 the start values are themselves lfp values, so the result is the same least
-fixpoint (tests compare both ways).
+fixpoint.  Then a few vectorised Jacobi rounds (numpy, all states and all j at
+once) lift the ranks, still from below, and the worklist finishes from there.
+Tests compare the ranks of this path with MTSA's plain iteration on random games.
+The pre-pass's PPS fixpoint works frontier by frontier on numpy CSR arrays.
 """
 
 from __future__ import annotations
@@ -56,10 +59,13 @@ def heights(game: Game) -> list[int]:
     return hs
 
 
-def solve_ranks(game: Game, prepass: bool = True) -> Ranks:
+def solve_ranks(game: Game, prepass: bool = True, rounds: int = 64) -> Ranks:
     """Lift the ranks to their least fixpoint (worklist with predecessor lists).
 
+    With ``prepass`` the losing region is computed first and up to ``rounds``
+    vectorised (Jacobi) lifting rounds run before the worklist finishes the job;
     ``prepass=False`` runs MTSA's plain iteration (slow on big losing regions).
+    Both give the same least fixpoint.
     """
     n_states = game.n
     n_g = len(game.guarantees)
@@ -85,20 +91,22 @@ def solve_ranks(game: Game, prepass: bool = True) -> Ranks:
                 push(p, j)
 
     if prepass:
-        win = winning_region(game)
-        for s in range(n_states):
-            if not win[s]:
-                make_losing(s)
+        graph = _Graph(game)
+        win = np.array(winning_region(game, graph), dtype=bool)
+        r_np, pending = _jacobi(game, graph, win, tops, rounds)
+        r = [row.tolist() for row in r_np]
+        for j, s in zip(*np.nonzero(pending)):
+            push(int(s), int(j))
     else:
         for s in range(n_states):
             if not succ[s]:
                 make_losing(s)
-    a_first = a_sets[0]
-    for s in range(n_states):
-        if succ[s] and a_first[s] and r[0][s] != INF:
-            for j in range(n_g):
-                if not g_sets[j][s]:
-                    push(s, j)
+        a_first = a_sets[0]
+        for s in range(n_states):
+            if succ[s] and a_first[s]:
+                for j in range(n_g):
+                    if not g_sets[j][s]:
+                        push(s, j)
 
     while work:
         s, j = work.popleft()
@@ -137,17 +145,26 @@ def realizable(game: Game, ranks: Ranks) -> bool:
 
 
 class _Graph:
-    """The game as numpy edge arrays, for the whole-graph passes of the pre-pass."""
+    """The game as numpy edge arrays (successor and predecessor CSR) for the pre-pass.
+
+    The attractor and removal loops below work frontier by frontier on these
+    arrays, so each edge is touched a constant number of times per call, in C.
+    """
 
     def __init__(self, game: Game):
         self.n = game.n
         deg = np.fromiter((len(x) for x in game.succ), dtype=np.int64, count=game.n)
         self.deg = deg
+        self.live = np.flatnonzero(deg > 0)  # states with successors, in CSR order
+        self.starts = (np.cumsum(deg) - deg)[self.live]
         self.src = np.repeat(np.arange(game.n), deg)
         self.dst = np.fromiter((t for x in game.succ for t in x), dtype=np.int64, count=int(deg.sum()))
         self.env = np.array(game.is_env, dtype=bool)
-        self.pred = game.pred
-        self.env_list = game.is_env
+        order = np.argsort(self.dst, kind="stable")
+        self.pred_src = self.src[order]
+        self.pred_ptr = np.concatenate(([0], np.cumsum(np.bincount(self.dst, minlength=self.n))))
+        self.edge_env = self.env[self.src]
+        self._stamp = np.zeros(self.n, dtype=np.int64)
 
     def inside(self, x: np.ndarray) -> np.ndarray:
         """Per state, the number of successors in X."""
@@ -158,24 +175,50 @@ class _Graph:
         k = self.inside(x)
         return (self.deg > 0) & np.where(self.env, k == self.deg, k > 0)
 
+    def unique(self, states: np.ndarray) -> np.ndarray:
+        """``states`` without repetitions, in O(len) (a scratch array, no sorting)."""
+        if states.size < 2:
+            return states
+        idx = np.arange(states.size)
+        self._stamp[states] = idx
+        return states[self._stamp[states] == idx]
 
-def _attract(g: _Graph, x: np.ndarray) -> np.ndarray:
-    """Controller attractor of X (mu W. X | CPre(W))."""
-    inside = [0] * g.n  # successors already known to be in the attractor
-    deg = g.deg.tolist()
-    xs = x.tolist()
-    stack = [int(s) for s in np.flatnonzero(x)]
-    pred, env = g.pred, g.env_list
-    while stack:
-        t = stack.pop()
-        for p in pred[t]:
-            if xs[p]:
-                continue
-            inside[p] += 1
-            if not env[p] or inside[p] == deg[p]:
-                xs[p] = True
-                stack.append(p)
-    return np.array(xs, dtype=bool)
+    def preds(self, states: np.ndarray) -> np.ndarray:
+        """Sources of all game edges into ``states`` (one entry per edge)."""
+        lo = self.pred_ptr[states]
+        lengths = self.pred_ptr[states + 1] - lo
+        total = int(lengths.sum())
+        if total == 0:
+            return np.zeros(0, dtype=np.int64)
+        offsets = np.repeat(lo - (np.cumsum(lengths) - lengths), lengths)
+        return self.pred_src[offsets + np.arange(total)]
+
+
+class _Attractor:
+    """Controller attractor (mu W. X | CPre(W)) of a growing set X, maintained incrementally."""
+
+    def __init__(self, g: _Graph):
+        self.g = g
+        self.member = np.zeros(g.n, dtype=bool)
+        self.inside = np.zeros(g.n, dtype=np.int64)  # successors known to be in the attractor
+
+    def add(self, x: np.ndarray) -> np.ndarray:
+        """Add the states of X; return the attractor (a fresh boolean array)."""
+        g, member, inside = self.g, self.member, self.inside
+        frontier = np.flatnonzero(x & ~member)
+        member[frontier] = True
+        while frontier.size:
+            p = g.preds(frontier)
+            p = p[~member[p]]
+            env = g.env[p]
+            ctrl_new = p[~env]
+            p_env = p[env]
+            np.add.at(inside, p_env, 1)
+            cand = g.unique(p_env)
+            new = g.unique(np.concatenate((ctrl_new, cand[inside[cand] == g.deg[cand]])))
+            member[new] = True
+            frontier = new
+        return member.copy()
 
 
 def _stay_or_reach(g: _Graph, b: np.ndarray, safe: np.ndarray) -> np.ndarray:
@@ -183,35 +226,29 @@ def _stay_or_reach(g: _Graph, b: np.ndarray, safe: np.ndarray) -> np.ndarray:
     x = b | safe
     if not safe.any():
         return x
-    inside_np = g.inside(x)
-    cand = x & ~b
-    bad = cand & ~((g.deg > 0) & np.where(g.env, inside_np == g.deg, inside_np > 0))
-    x[bad] = False
-    xs = x.tolist()
-    bs = b.tolist()
-    inside = inside_np.tolist()
-    stack = [int(s) for s in np.flatnonzero(bad)]
-    pred, env = g.pred, g.env_list
-    while stack:
-        t = stack.pop()
-        for p in pred[t]:
-            if not xs[p] or bs[p]:
-                continue
-            inside[p] -= 1
-            if env[p] or inside[p] == 0:
-                xs[p] = False
-                stack.append(p)
-    return np.array(xs, dtype=bool)
+    inside = g.inside(x)
+    bad = x & ~b & ~((g.deg > 0) & np.where(g.env, inside == g.deg, inside > 0))
+    frontier = np.flatnonzero(bad)
+    x[frontier] = False
+    while frontier.size:
+        p = g.preds(frontier)
+        p = p[x[p] & ~b[p]]
+        np.subtract.at(inside, p, 1)
+        p = g.unique(p)
+        gone = p[g.env[p] | (inside[p] == 0)]
+        x[gone] = False
+        frontier = gone
+    return x
 
 
-def winning_region(game: Game) -> list[bool]:
+def winning_region(game: Game, graph: _Graph | None = None) -> list[bool]:
     """GR(1) winning region (PPS fixpoint) with attractor-accelerated inner loops.
 
     nu Z. AND_j mu Y. OR_i nu X. (G_j & CPre(Z)) | CPre(Y) | (!A_i & CPre(X)); each
     Y round first adds the controller attractor of Y | T, which stays below the
     least fixpoint and reaches it in few rounds.
     """
-    g = _Graph(game)
+    g = graph or _Graph(game)
     not_a = [~np.array(a, dtype=bool) for a in game.assumptions]
     goals = [np.array(gj, dtype=bool) for gj in game.guarantees]
     z = np.ones(g.n, dtype=bool)
@@ -221,8 +258,9 @@ def winning_region(game: Game) -> list[bool]:
         for g_j in goals:
             target = g_j & cz
             y = np.zeros(g.n, dtype=bool)
+            attractor = _Attractor(g)  # Y only grows, so its attractor can grow in place
             while True:
-                base = _attract(g, y | target)
+                base = attractor.add(y | target)
                 y_new = base.copy()
                 for safe in not_a:
                     y_new |= _stay_or_reach(g, base, safe & ~base)
@@ -233,3 +271,57 @@ def winning_region(game: Game) -> list[bool]:
         if np.array_equal(z_new, z):
             return z.tolist()
         z = z_new
+
+
+def _best_all(game: Game, g: _Graph, r: np.ndarray, tops: list[int], a_mat: np.ndarray,
+              g_mat: np.ndarray) -> np.ndarray:
+    """``best(s, j)`` of §5.2 for every live state and every j at once (INF elsewhere)."""
+    n_g = r.shape[0]
+    m = a_mat.shape[0]
+    live = g.live
+    env = g.env[live]
+    agg = np.empty((n_g, live.size), dtype=np.int64)
+    for j in range(n_g):
+        if live.size == 0:
+            break
+        # one max-reduction serves both players: controller edges carry negated ranks
+        vals = r[j][g.dst]
+        np.negative(vals, out=vals, where=~g.edge_env)
+        top = np.maximum.reduceat(vals, g.starts)
+        agg[j] = np.where(env, top, -top)
+    out = np.full(r.shape, INF, dtype=np.int64)
+    for j in range(n_g):
+        b = agg[j]
+        finite = b < INF
+        inc = finite & a_mat[np.where(finite, b % m, 0), live]
+        b = np.where(inc, b + 1, b)
+        b = np.where(inc & (b >= tops[j]), INF, b)
+        from_next = np.where(agg[(j + 1) % n_g] >= INF, INF, 0)
+        out[j, live] = np.where(g_mat[j, live], from_next, b)
+    return out
+
+
+def _jacobi(game: Game, g: _Graph, win: np.ndarray, tops: list[int], rounds: int):
+    """Vectorised lifting rounds from below the least fixpoint.
+
+    Returns the ranks and the (j, s) pairs that still need lifting.  Every round
+    stays below the least fixpoint (monotone operator), so the worklist can finish
+    from here and reach exactly the same result.
+    """
+    n_g = len(game.guarantees)
+    a_mat = np.array(game.assumptions, dtype=bool).reshape(len(game.assumptions), game.n)
+    g_mat = np.array(game.guarantees, dtype=bool).reshape(n_g, game.n)
+    r = np.zeros((n_g, game.n), dtype=np.int64)
+    r[:, ~win] = INF
+    for _ in range(rounds):
+        best = _best_all(game, g, r, tops, a_mat, g_mat)
+        new = np.maximum(r, best)
+        new[:, (new >= INF).any(axis=0)] = INF  # losing is a property of the state
+        changed = int(np.count_nonzero(new != r))
+        if changed == 0:
+            return r, np.zeros_like(r, dtype=bool)
+        r = new
+        if changed * 100 < r.size:
+            break  # a thin frontier is cheaper for the worklist than for whole-array rounds
+    best = _best_all(game, g, r, tops, a_mat, g_mat)
+    return r, (best > r) & (r < INF)

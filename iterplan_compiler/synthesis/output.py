@@ -111,19 +111,28 @@ def process_name(name: str) -> str:
     return ident
 
 
+def fsp_label(label: str) -> str:
+    """FSP spelling of a label: numeric segments become indices (``go.1`` -> ``go[1]``)."""
+    parts = label.split(".")
+    out = parts[0]
+    for part in parts[1:]:
+        out += f"[{part}]" if part[:1].isdigit() or part[:1] == "-" else f".{part}"
+    return out
+
+
 def to_fsp(lts: LTS, name: str) -> str:
     """An MTSA-loadable FSP process with the controller's traces and alphabet."""
     lts = reachable(lts)
     proc = process_name(name)
     lines = [f"{proc} = Q0"]
     for s, out in enumerate(lts.trans):
-        choices = [f"{a} -> {'ERROR' if t == ERROR else f'Q{t}'}" for a in sorted(out) for t in out[a]]
+        choices = [f"{fsp_label(a)} -> {'ERROR' if t == ERROR else f'Q{t}'}" for a in sorted(out) for t in out[a]]
         body = "(" + "\n\t  | ".join(choices) + ")" if choices else "STOP"
         lines.append(f"Q{s}\t= {body}")
     used = {a for out in lts.trans for a in out}
     text = ",\n".join(lines)
     if set(lts.alphabet) - used:
-        text += "\n\t+{" + ", ".join(sorted(lts.alphabet)) + "}"
+        text += "\n\t+{" + ", ".join(fsp_label(a) for a in sorted(lts.alphabet)) + "}"
     return text + ".\n"
 
 
