@@ -156,3 +156,29 @@ def test_stop_prefix_names_are_processes():
 def test_u_w_x_are_operators_in_formulas():
     with pytest.raises(FspError):
         load_spec("fluent W = <a, b>\nassert A = (W)")
+
+
+def test_sequential_composition_is_refused_clearly():
+    with pytest.raises(FspError, match="sequential composition"):
+        load_spec("Q = (a -> END).\nP = Q;P.").process("P")
+
+
+def test_process_call_with_arguments_in_a_body_is_refused_clearly():
+    with pytest.raises(FspError, match="with arguments inside a process body"):
+        load_spec("P = (a -> Q(1)).").process("P")
+
+
+def test_unexpected_character():
+    with pytest.raises(FspError, match="unexpected character '#'"):
+        load_spec("P = (a -> P) # x")
+
+
+def test_duplicate_definitions():
+    with pytest.raises(FspError, match="P is defined twice"):
+        load_spec("P = (a -> P).\nP = (b -> P).")
+
+
+def test_old_goal_syntax_is_a_clear_parse_error():
+    with pytest.raises(FspError, match="unexpected 'goal', expected") as info:
+        load_spec("goal G = { }")
+    assert "controllerSpec" in str(info.value)

@@ -2,8 +2,7 @@
 
 import pytest
 
-from iterplan_compiler.fsp import FspError, load_spec
-from iterplan_compiler.fsp import lts_ops
+from iterplan_compiler.fsp import FspError, load_spec, lts_ops
 from iterplan_compiler.lts import ERROR, LTS
 
 
@@ -175,3 +174,15 @@ def test_composition_of_a_large_product_is_quick_enough():
     text = "range R = 1..8\nS(I=1) = (ask[I] -> (yes[I] -> done[I] -> S | no[I] -> S)).\n" \
            "||ALL = (forall [i:R] S(i))."
     assert load_spec(text).compose("ALL").n_states == 3 ** 8
+
+
+def test_out_of_range_index_is_error_and_warned():
+    spec = load_spec("COUNT = C[0], C[i:0..1] = (inc -> C[i+1] | dec -> C[i-1]).")
+    c = spec.process("COUNT")
+    assert (0, "dec", ERROR) in c.edges() and (1, "inc", ERROR) in c.edges()
+    assert any("C[2]" in w for w in spec.warnings)
+
+
+def test_ltl_property_composed_by_name():
+    spec = load_spec("E = (a -> E | b -> E).\nltl_property P = [](!b)\n||S = (E || P).")
+    assert (0, "b", ERROR) in spec.compose("S").edges()

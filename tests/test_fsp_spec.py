@@ -5,8 +5,7 @@ from pathlib import Path
 
 import pytest
 
-from iterplan_compiler.fsp import FspError, load_spec, load_spec_file
-from iterplan_compiler.fsp import lts_ops
+from iterplan_compiler.fsp import FspError, load_spec, load_spec_file, lts_ops
 from iterplan_compiler.lts import ERROR, LTS, SynthesisProblem
 
 CONFORMANCE = Path(__file__).resolve().parents[2] / "shared" / "mtsa-conformance"
@@ -20,21 +19,24 @@ def expected(path):
 
 def controller_lts(comp):
     n = comp["states"]
-    trans = [dict() for _ in range(n)]
+    trans = [{} for _ in range(n)]
     for s, a, t in comp["transitions"]:
         trans[s][a] = [t]
     return LTS("expected", frozenset(a for _, a, _ in comp["transitions"]), trans, 0)
 
 
 def trace_included(small: LTS, big: LTS) -> bool:
-    """Every trace of deterministic ``small`` is a non-error trace of deterministic ``big``."""
+    """Every trace of deterministic ``small`` is a trace of deterministic ``big``, with
+    ERROR exactly where ``small`` has ERROR."""
     seen = {(small.initial, big.initial)}
     stack = list(seen)
     while stack:
         s, b = stack.pop()
         for a, (t,) in small.trans[s].items():
             nxt = big.trans[b].get(a)
-            if not nxt or nxt[0] == ERROR:
+            if t == ERROR and nxt == [ERROR]:
+                continue
+            if not nxt or nxt[0] == ERROR or t == ERROR:
                 return False
             if (t, nxt[0]) not in seen:
                 seen.add((t, nxt[0]))
@@ -308,3 +310,43 @@ def test_finish_controller_applies_hiding():
 def test_fluent_sets_must_be_disjoint():
     with pytest.raises(FspError, match="True & False sets must be disjoint"):
         load_spec("fluent F = <{a, b}, {b, c}>")
+
+
+@needs_vectors
+def test_on_the_fly_monitors_give_the_same_plant_language(monkeypatch):
+    import iterplan_compiler.fsp.spec as spec_module
+
+    explicit = load_spec_file(CONFORMANCE / "firepatrol.lts").synthesis_problem("C").plant
+    monkeypatch.setattr(spec_module, "MONITOR_EXPLICIT_CAP", 2)
+    prob = load_spec_file(CONFORMANCE / "firepatrol.lts").synthesis_problem("C")
+    assert any("on the fly" in w for w in prob.warnings)
+    lazy = prob.plant
+    assert lazy.is_deterministic()
+    assert lazy.n_states >= explicit.n_states
+    a, b = lts_ops.minimise(explicit), lts_ops.minimise(lazy)
+    assert a.n_states == b.n_states
+    assert trace_included(a, b) and trace_included(b, a)
+
+
+def test_plant_of_indexed_sensors_has_tens_of_thousands_of_states():
+    text = """
+const N = 5
+range R = 1..N
+set Controllable = {hasNext, removeNext, reset, ask[R], goto[R]}
+IT = I[1], I[i:R] = (hasNext -> (yNext[i] -> goto[i] -> removeNext -> I[(i % N) + 1]
+                                 | nNext -> reset -> I[1])).
+SENSOR(K=1) = (ask[K] -> (fire[K] -> SENSOR | noFire[K] -> SENSOR)).
+||ENV = (IT || forall [i:R] SENSOR(i)).
+fluent Asked[i:R] = <{fire[i], noFire[i]}, hasNext>
+fluent HasNextF = <hasNext, {removeNext, reset, nNext, yNext[R]}>
+assert PHI0 = HasNextF
+ltl_property PHI1 = [](forall [i:R] (goto[i] -> Asked[i]))
+controllerSpec G = { safety = {PHI1} liveness = {PHI0} controllable = {Controllable} }
+controller ||C = (ENV)~{G}.
+"""
+    prob = load_spec(text).synthesis_problem("C")
+    assert prob.plant.is_deterministic()
+    assert "goto.5" in prob.controllable and "fire.5" not in prob.controllable
+    assert prob.plant.n_states > 10 ** 4
+    # goto[i] before sensor i answered violates PHI1.
+    assert any(t == ERROR and a.startswith("goto") for _, a, t in prob.plant.edges())

@@ -6,9 +6,12 @@ ERROR (-1) is the single error state; it has no successors. tau never synchronis
 
 from __future__ import annotations
 
+import gc
 from collections import deque
 
 from ..lts import ERROR, LTS, TAU
+
+LAZY_BITS = 40   # bits for an on-the-fly component (e.g. a Monitor) in packed states
 
 
 def reachable(lts: LTS) -> LTS:
@@ -36,6 +39,18 @@ def reachable(lts: LTS) -> LTS:
 def compose(machines: list[LTS], name: str) -> LTS:
     """LTSA parallel composition (reachable part): shared labels synchronise,
     others interleave, tau never synchronises, any ERROR component gives ERROR."""
+    # The product allocates many small containers and no cycles: pausing the cyclic
+    # garbage collector roughly halves the time on large products.
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        return _compose(machines, name)
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def _compose(machines: list[LTS], name: str) -> LTS:
     alphabet = frozenset().union(*(m.alphabet for m in machines)) if machines else frozenset()
     if len(machines) == 1:
         m = machines[0]
@@ -50,58 +65,83 @@ def compose(machines: list[LTS], name: str) -> LTS:
     tables = [m.trans for m in machines]
     # Per component and state: the moves this component is responsible for. A shared
     # label is handled by its first owner, which checks the other owners.
-    moves = []
-    for i, m in enumerate(machines):
-        rows = []
-        for row in m.trans:
-            items = []
-            for a, tgts in row.items():
-                if a == TAU:
-                    items.append((TAU, tgts, None))
-                    continue
-                own = owners.get(a, (i,))
-                if own[0] == i:
-                    items.append((a, tgts, own[1:]))
-            rows.append(items)
-        moves.append(rows)
-    index = {init: 0}
-    states = [init]
-    trans: list[dict[str, list[int]]] = []
+    def moves_of(i, row):
+        items = []
+        for a, tgts in row.items():
+            if a == TAU:
+                items.append((TAU, tgts, None))
+                continue
+            own = owners.get(a, (i,))
+            if own[0] == i:
+                items.append((a, tgts, own[1:]))
+        return items
+
+    moves = [[moves_of(i, row) for row in m.trans] if isinstance(m.trans, list)
+             else _LazyMoves(i, m.trans, moves_of) for i, m in enumerate(machines)]
+    # Product states are packed into one int (a bit field per component), so a move
+    # is an integer add instead of building a tuple.
+    widths = [max(1, len(m.trans).bit_length()) if isinstance(m.trans, list) else LAZY_BITS
+              for m in machines]
+    shifts = [sum(widths[:i]) for i in range(len(machines))]
+    masks = [(1 << w) - 1 for w in widths]
+    decode = list(zip(shifts, masks))
     n = len(machines)
+    code0 = sum(s << sh for s, sh in zip(init, shifts))
+    index = {code0: 0}
+    codes = [code0]
+    trans: list[dict[str, list[int]]] = []
     k = 0
-    while k < len(states):
-        st = states[k]
+    while k < len(codes):
+        code = codes[k]
         k += 1
+        st = [(code >> sh) & mk for sh, mk in decode]
         out: dict[str, list[int]] = {}
         for i in range(n):
-            for a, tgts, others in moves[i][st[i]]:
+            si = st[i]
+            shi = shifts[i]
+            for a, tgts, others in moves[i][si]:
                 if others:
-                    combos = [st[:i] + (t,) + st[i + 1:] for t in tgts]
+                    combos = [None if t == ERROR else code + ((t - si) << shi) for t in tgts]
                     for j in others:
                         tj = tables[j][st[j]].get(a)
                         if not tj:
                             combos = None
                             break
-                        combos = [c[:j] + (t,) + c[j + 1:] for c in combos for t in tj]
+                        sj, shj = st[j], shifts[j]
+                        combos = [None if (c is None or t == ERROR) else c + ((t - sj) << shj)
+                                  for c in combos for t in tj]
                     if combos is None:
                         continue
                 else:
-                    combos = [st[:i] + (t,) + st[i + 1:] for t in tgts]
+                    combos = [None if t == ERROR else code + ((t - si) << shi) for t in tgts]
                 lst = out.get(a)
                 if lst is None:
                     lst = out[a] = []
                 for c in combos:
-                    if ERROR in c:
+                    if c is None:
                         t = ERROR
                     else:
                         t = index.get(c)
                         if t is None:
-                            t = index[c] = len(states)
-                            states.append(c)
+                            t = index[c] = len(codes)
+                            codes.append(c)
                     if t not in lst:
                         lst.append(t)
         trans.append(out)
     return LTS(name, alphabet, trans, 0)
+
+
+class _LazyMoves:
+    """Moves of an on-the-fly machine (e.g. a Monitor), computed per state on demand."""
+
+    def __init__(self, i, rows, moves_of):
+        self._i, self._rows, self._moves_of, self._cache = i, rows, moves_of, {}
+
+    def __getitem__(self, s):
+        hit = self._cache.get(s)
+        if hit is None:
+            hit = self._cache[s] = self._moves_of(self._i, self._rows[s])
+        return hit
 
 
 def prefix_match(label: str, pattern: str) -> bool:
@@ -243,21 +283,44 @@ def minimise(lts: LTS) -> LTS:
     n = lts.n_states
     if n == 0:
         return lts
-    block = [0] * n
-    count = 1
-    while True:
-        sigs: dict[tuple, int] = {}
-        new_block = [0] * n
-        for s in range(n):
-            sig = (block[s], tuple(sorted(
-                (a, tuple(sorted({-1 if t == ERROR else block[t] for t in tgts})))
-                for a, tgts in lts.trans[s].items())))
-            new_block[s] = sigs.setdefault(sig, len(sigs))
-        if len(sigs) == count:
-            break
-        block, count = new_block, len(sigs)
-    # Renumber so that the initial state's block is 0 and the rest follow BFS order.
-    trans: list[dict[str, list[int]]] = [dict() for _ in range(count)]
+    # Per state, once: its labels (as an interned key) and its targets in label order.
+    shapes: dict[tuple, int] = {}
+    shape = [0] * n
+    targets: list[list] = [None] * n
+    deterministic = True
+    for s in range(n):
+        items = sorted(lts.trans[s].items())
+        shape[s] = shapes.setdefault(tuple(a for a, _ in items), len(shapes))
+        targets[s] = [t for _, t in items]
+        if any(len(t) != 1 for _, t in items):
+            deterministic = False
+    if deterministic:
+        targets = [[t[0] for t in ts] for ts in targets]
+    # ERROR is block -1 throughout.
+    block = shape[:]
+    count = len(shapes)
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        while True:
+            blk = block
+            sigs: dict[tuple, int] = {}
+            if deterministic:
+                new_block = [sigs.setdefault((blk[s], *[-1 if t == ERROR else blk[t]
+                                                         for t in targets[s]]), len(sigs))
+                             for s in range(n)]
+            else:
+                new_block = [sigs.setdefault((blk[s], *[frozenset(-1 if t == ERROR else blk[t]
+                                                                   for t in ts)
+                                                         for ts in targets[s]]), len(sigs))
+                             for s in range(n)]
+            if len(sigs) == count:
+                break
+            block, count = new_block, len(sigs)
+    finally:
+        if enabled:
+            gc.enable()
+    trans: list[dict[str, list[int]]] = [{} for _ in range(count)]
     rep = {}
     for s in range(n):
         rep.setdefault(block[s], s)

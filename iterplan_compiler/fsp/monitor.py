@@ -77,28 +77,33 @@ def is_box_rooted(g) -> bool:
 
 
 # ------------------------------------------------------------------ DNF algebra
-def _and(x: frozenset, y: frozenset) -> frozenset:
+# NNF nodes are interned as ints (shallow tuples hash fast); an obligation is a
+# frozenset of clauses, a clause a frozenset of node ids. Propositional subformulas
+# stay single atoms and are evaluated directly at the next position.
+def _and(x: frozenset, y: frozenset, nodes) -> frozenset:
     if not x or not y:
         return FALSE
+    if x == TRUE:
+        return y
+    if y == TRUE:
+        return x
     out = set()
     for c in x:
         for d in y:
             cd = c | d
-            if not _contradictory(cd):
+            if not nodes.contradictory(cd):
                 out.add(cd)
     return _absorb(out)
 
 
 def _or(x: frozenset, y: frozenset) -> frozenset:
+    if not x:
+        return y
+    if not y:
+        return x
+    if x == TRUE or y == TRUE:
+        return TRUE
     return _absorb(set(x) | set(y))
-
-
-def _contradictory(clause) -> bool:
-    # p and !p for the same atom in one clause (what a tableau node would reject).
-    for a in clause:
-        if a[0] == "lit" and ("lit", a[1], not a[2]) in clause:
-            return True
-    return False
 
 
 def _absorb(clauses: set) -> frozenset:
@@ -112,51 +117,102 @@ def _absorb(clauses: set) -> frozenset:
     return frozenset(kept)
 
 
-def dnf(g) -> frozenset:
-    """DNF of an NNF formula with literals/X/U/R as atoms (nothing evaluated)."""
-    op = g[0]
-    if op == "true":
-        return TRUE
-    if op == "false":
-        return FALSE
-    if op == "and":
-        return _and(dnf(g[1]), dnf(g[2]))
-    if op == "or":
-        return _or(dnf(g[1]), dnf(g[2]))
-    return frozenset([frozenset([g])])
+class Nodes:
+    """Interned NNF nodes: ``op[n]``, ``args[n]``, ``prop[n]`` (no temporal operator)."""
+
+    def __init__(self):
+        self.op: list[str] = []
+        self.args: list[tuple] = []
+        self.prop: list[bool] = []
+        self._index: dict[tuple, int] = {}
+        self._neg: dict[int, int] = {}
+
+    def intern(self, g) -> int:
+        op = g[0]
+        if op == "lit":
+            key = g
+        elif op in ("true", "false"):
+            key = (op,)
+        else:
+            key = (op,) + tuple(self.intern(c) for c in g[1:])
+        n = self._index.get(key)
+        if n is None:
+            n = self._index[key] = len(self.op)
+            self.op.append(op)
+            self.args.append(key[1:])
+            if op in ("lit", "true", "false"):
+                self.prop.append(True)
+            elif op in ("and", "or"):
+                self.prop.append(all(self.prop[c] for c in key[1:]))
+            else:
+                self.prop.append(False)
+            if op == "lit":
+                other = self._index.get(("lit", g[1], not g[2]))
+                if other is not None:
+                    self._neg[n], self._neg[other] = other, n
+        return n
+
+    def contradictory(self, clause) -> bool:
+        # p and !p in one clause (what a tableau node would reject).
+        neg = self._neg
+        return any(neg.get(a) in clause for a in clause if a in neg)
+
+    def holds(self, n: int, value) -> bool:
+        op = self.op[n]
+        if op == "lit":
+            atom, positive = self.args[n]
+            return value(atom) == positive
+        if op == "and":
+            return all(self.holds(c, value) for c in self.args[n])
+        if op == "or":
+            return any(self.holds(c, value) for c in self.args[n])
+        return op == "true"
+
+    def dnf(self, n: int) -> frozenset:
+        """DNF with propositional subformulas, X, U and R as atoms (nothing evaluated)."""
+        op = self.op[n]
+        if op == "true":
+            return TRUE
+        if op == "false":
+            return FALSE
+        if self.prop[n] or op not in ("and", "or"):
+            return frozenset([frozenset([n])])
+        a, b = self.args[n]
+        if op == "and":
+            return _and(self.dnf(a), self.dnf(b), self)
+        return _or(self.dnf(a), self.dnf(b))
 
 
 class Progressor:
     """prog(obligation, valuation) with memoisation."""
 
-    def __init__(self):
+    def __init__(self, nodes: Nodes):
+        self.nodes = nodes
         self._atom_cache: dict = {}
         self._cache: dict = {}
 
-    def prog_atom(self, g, value) -> frozenset:
-        key = (g, value.key)
+    def prog_atom(self, n: int, value) -> frozenset:
+        nodes = self.nodes
+        if nodes.prop[n]:
+            return TRUE if nodes.holds(n, value) else FALSE
+        key = (n, value.key)
         hit = self._atom_cache.get(key)
         if hit is not None:
             return hit
-        op = g[0]
-        if op == "lit":
-            res = TRUE if value(g[1]) == g[2] else FALSE
-        elif op == "true":
-            res = TRUE
-        elif op == "false":
-            res = FALSE
-        elif op == "and":
-            res = _and(self.prog_atom(g[1], value), self.prog_atom(g[2], value))
+        op = nodes.op[n]
+        args = nodes.args[n]
+        if op == "and":
+            res = _and(self.prog_atom(args[0], value), self.prog_atom(args[1], value), nodes)
         elif op == "or":
-            res = _or(self.prog_atom(g[1], value), self.prog_atom(g[2], value))
+            res = _or(self.prog_atom(args[0], value), self.prog_atom(args[1], value))
         elif op == "X":
-            res = dnf(g[1])
+            res = nodes.dnf(args[0])
         elif op == "U":
-            res = _or(self.prog_atom(g[2], value),
-                      _and(self.prog_atom(g[1], value), frozenset([frozenset([g])])))
+            res = _or(self.prog_atom(args[1], value),
+                      _and(self.prog_atom(args[0], value), frozenset([frozenset([n])]), nodes))
         elif op == "R":
-            res = _and(self.prog_atom(g[2], value),
-                       _or(self.prog_atom(g[1], value), frozenset([frozenset([g])])))
+            res = _and(self.prog_atom(args[1], value),
+                       _or(self.prog_atom(args[0], value), frozenset([frozenset([n])])), nodes)
         else:
             raise ValueError(op)
         self._atom_cache[key] = res
@@ -171,10 +227,12 @@ class Progressor:
         for clause in obligation:
             part = TRUE
             for atom in clause:
-                part = _and(part, self.prog_atom(atom, value))
+                part = _and(part, self.prog_atom(atom, value), self.nodes)
                 if not part:
                     break
             res = _or(res, part)
+            if res == TRUE:
+                break
         self._cache[key] = res
         return res
 
@@ -182,7 +240,7 @@ class Progressor:
 class _Valuation:
     """Truth of atoms right after ``event``, given the fluent values."""
 
-    __slots__ = ("fluent_index", "values", "event", "key")
+    __slots__ = ("event", "fluent_index", "key", "values")
 
     def __init__(self, fluent_index, values, event):
         self.fluent_index = fluent_index
@@ -209,47 +267,111 @@ def monitor_alphabet(formula, fluents: dict[str, Fluent], extension=()) -> froze
     return frozenset(alpha)
 
 
+class MonitorTooLarge(Exception):
+    """Raised by ``Monitor.to_lts`` when the explicit monitor exceeds its cap."""
+
+
+class Monitor:
+    """A monitor whose states are created on demand.
+
+    ``trans[s]`` computes state s's row the first time it is read, so the monitor can
+    be composed with a plant on the fly (only the reachable pairs are ever built);
+    ``to_lts()`` builds it explicitly. ``blocking`` drops ERROR moves (constraints)."""
+
+    def __init__(self, name: str, formula, fluents: dict[str, Fluent], extension=(),
+                 require_box: bool = True, blocking: bool = False):
+        from .fltl import atoms
+        g = nnf(formula)
+        if has_until(g):
+            raise NotSafety(name)
+        if require_box and not is_box_rooted(g):
+            raise ValueError(
+                f"ltl_property {name} is not of the form [](...): MTSA's automaton for such a "
+                "formula blocks some actions instead of reaching ERROR, which iterplan does not "
+                "reproduce; write it as [](...)")
+        self.name = name
+        self.blocking = blocking
+        names = sorted({a[1] for a in atoms(formula) if a[0] == "fluent"})
+        self._findex = {n: i for i, n in enumerate(names)}
+        self._fluents = [fluents[n] for n in names]
+        self.alphabet = monitor_alphabet(formula, fluents, extension)
+        self._events = sorted(self.alphabet)
+        # Per event: which fluents it sets / clears (the rest keep their value).
+        self._effects = {e: tuple((i, e in f.initiating) for i, f in enumerate(self._fluents)
+                                  if e in f.initiating or e in f.terminating)
+                         for e in self._events}
+        nodes = Nodes()
+        self._prog = Progressor(nodes)
+        init = (tuple(f.initially for f in self._fluents), nodes.dnf(nodes.intern(g)))
+        self._index = {init: 0}
+        self._states = [init]
+        self._rows: dict[int, dict[str, list[int]]] = {}
+        self.initial = 0
+        self.trans = _LazyRows(self)
+
+    def row(self, sid: int) -> dict[str, list[int]]:
+        row = self._rows.get(sid)
+        if row is not None:
+            return row
+        values, obligation = self._states[sid]
+        row = {}
+        for e in self._events:
+            nv = values
+            effects = self._effects[e]
+            if effects:
+                lst = list(values)
+                for i, v in effects:
+                    lst[i] = v
+                nv = tuple(lst)
+            nxt = self._prog.prog(obligation, _Valuation(self._findex, nv, e))
+            if not nxt:
+                if not self.blocking:
+                    row[e] = [ERROR]
+                continue
+            key = (nv, nxt)
+            t = self._index.get(key)
+            if t is None:
+                t = self._index[key] = len(self._states)
+                self._states.append(key)
+            row[e] = [t]
+        self._rows[sid] = row
+        return row
+
+    def to_lts(self, cap: int | None = None) -> LTS:
+        """The explicit monitor (all states reachable from the initial one)."""
+        k = 0
+        while k < len(self._states):
+            if cap is not None and len(self._states) > cap:
+                raise MonitorTooLarge(self.name)
+            self.row(k)
+            k += 1
+        return LTS(self.name, self.alphabet, [self._rows[i] for i in range(len(self._states))], 0)
+
+    @property
+    def n_states(self) -> int:
+        """States created so far."""
+        return len(self._states)
+
+
+class _LazyRows:
+    """``trans``-like view of a Monitor: ``rows[s]`` builds the row on first access."""
+
+    __slots__ = ("_monitor",)
+
+    def __init__(self, monitor: Monitor):
+        self._monitor = monitor
+
+    def __getitem__(self, sid: int):
+        return self._monitor.row(sid)
+
+    def __len__(self):
+        return self._monitor.n_states
+
+
 def build_monitor(name: str, formula, fluents: dict[str, Fluent], extension=(),
                   require_box: bool = True) -> LTS:
-    """The deterministic safety monitor (with ERROR) of an expanded formula.
+    """The explicit deterministic safety monitor (with ERROR) of an expanded formula.
 
     Raises NotSafety for formulas with liveness obligations, and ValueError
     (message for the user) for non-[]-rooted ltl_property formulas."""
-    from .fltl import atoms
-    g = nnf(formula)
-    if has_until(g):
-        raise NotSafety(name)
-    if require_box and not is_box_rooted(g):
-        raise ValueError(
-            f"ltl_property {name} is not of the form [](...): MTSA's automaton for such a "
-            "formula blocks some actions instead of reaching ERROR, which iterplan does not "
-            "reproduce; write it as [](...)")
-    names = sorted({a[1] for a in atoms(formula) if a[0] == "fluent"})
-    findex = {n: i for i, n in enumerate(names)}
-    fl = [fluents[n] for n in names]
-    alpha = sorted(monitor_alphabet(formula, fluents, extension))
-    prog = Progressor()
-    init = (tuple(f.initially for f in fl), dnf(g))
-    index = {init: 0}
-    states = [init]
-    trans: list[dict[str, list[int]]] = []
-    k = 0
-    while k < len(states):
-        values, obligation = states[k]
-        k += 1
-        out = {}
-        for e in alpha:
-            nv = tuple(True if e in f.initiating else False if e in f.terminating else v
-                       for f, v in zip(fl, values))
-            nxt = prog.prog(obligation, _Valuation(findex, nv, e))
-            if not nxt:
-                out[e] = [ERROR]
-                continue
-            key = (nv, nxt)
-            sid = index.get(key)
-            if sid is None:
-                sid = index[key] = len(states)
-                states.append(key)
-            out[e] = [sid]
-        trans.append(out)
-    return LTS(name, frozenset(alpha), trans, 0)
+    return Monitor(name, formula, fluents, extension, require_box).to_lts()

@@ -45,7 +45,7 @@ def parse(text: str, filename: str = "<spec>") -> lark.Tree:
 def _refuse_question_marks(text: str, filename: str) -> None:
     # MTSA lexes `?` as part of an identifier and then treats the label as an MTS
     # "maybe" transition; iterplan only does the LTS (GR(1)) path.
-    stripped = re.sub(r"/\*.*?\*/", lambda m: re.sub(r"[^\n]", " ", m.group()), text, flags=re.S)
+    stripped = re.sub(r"/\*.*?\*/", lambda m: re.sub(r"[^\n]", " ", m.group()), text, flags=re.DOTALL)
     stripped = re.sub(r"//[^\n]*", "", stripped)
     for lineno, line in enumerate(stripped.split("\n"), 1):
         m = re.search(r"[A-Za-z0-9_]\?|\?[A-Za-z_]", line)
@@ -88,22 +88,20 @@ def _translate(exc: UnexpectedInput, text: str, filename: str) -> FspError:
         return FspError(f"unexpected end of file, expected {_describe(expected)}",
                         None, None, filename)
     shown = repr(str(tok))
-    if tok.type in _LTL_BINARY and "RPAR" in expected:
+    if tok.type in _LTL_BINARY and "RPAR" in expected and "VBAR" not in expected:
         return FspError(
             f") expected to end LTL expression (at {shown}): MTSA allows at most one of "
             "-> <-> U W per parenthesis level, so parenthesise, e.g. [](p -> (!a W q))",
             line, col, filename)
-    if tok.type in _LTL_BINARY | {"AND", "OROR", "__ANON_5"} or str(tok) in ("&&", "||", "->", "<->", "U", "W"):
-        if "RPAR" not in expected and _looks_like_formula_top(text, tok):
-            return FspError(
-                f"unexpected {shown}: the top of an FLTL formula is a unary term, so a binary "
-                "formula must be parenthesised, e.g. assert A = (F1 && F2) "
-                "(MTSA: process identifier expected)", line, col, filename)
+    is_binary = tok.type in _LTL_BINARY or str(tok) in ("&&", "||", "->", "<->", "U", "W")
+    if is_binary and "RPAR" not in expected and _looks_like_formula_top(text, tok):
+        return FspError(
+            f"unexpected {shown}: the top of an FLTL formula is a unary term, so a binary "
+            "formula must be parenthesised, e.g. assert A = (F1 && F2) "
+            "(MTSA: process identifier expected)", line, col, filename)
     if tok.type == "COMMA" and expected <= {"LOWER", "RBRACE"}:
         return FspError("unexpected ',': controllerSpec entries are separated by whitespace, "
                         "not commas (MTSA: Controller symbol expected)", line, col, filename)
-    if tok.type == "UPPER" and str(tok) in ("True", "False", "TRUE", "FALSE"):
-        pass
     return FspError(f"unexpected {shown}, expected {_describe(expected)}", line, col, filename)
 
 

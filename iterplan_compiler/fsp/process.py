@@ -29,6 +29,7 @@ class ProcessBuilder:
         self.pending: list[tuple[int, Tree, dict]] = []
         self.locals: dict[str, list[tuple[list[Tree], Tree]]] = {}
         self.resolving: set[tuple] = set()
+        self.warnings: list[str] = []
 
     # ------------------------------------------------------------------ build
     def build(self) -> LTS:
@@ -108,6 +109,12 @@ class ProcessBuilder:
             name = str(node.children[0])
             idx = tuple(self.scope.eval(i.children[0], env) for i in node.children[1:])
             return self.state_for(name, idx, node)
+        if kind == "proc_call":
+            raise self.scope.err(node, f"calling process {node.children[0]} with arguments inside "
+                                       "a process body is not supported (only local processes "
+                                       "can be referenced)")
+        if kind == "seq_process":
+            raise self.scope.err(node, "sequential composition ';' is not supported")
         if kind == "if_process":
             cond = self.scope.int_of(node.children[0], env)
             if cond:
@@ -146,6 +153,13 @@ class ProcessBuilder:
                 self.keys[key] = sid
                 return sid
         shown = name + "".join(f"[{v}]" for v in idx)
+        if any(len(pats) == len(idx) for pats, _ in self.locals.get(name, [])):
+            # LTSA: a reference whose index is out of the declared range is ERROR.
+            line = getattr(getattr(where, "meta", None), "line", "?")
+            self.warnings.append(f"line {line}: {shown} is outside the declared index range "
+                                 f"of {name}: it is ERROR (as in LTSA)")
+            self.keys[key] = ERROR
+            return ERROR
         if name == self.def_name and idx:
             raise self.scope.err(where, f"process {shown}: {name} has no indexed definition")
         raise self.scope.err(where, f"local process not defined: {shown} (in {self.name}; "

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
 
 from lark import Token, Tree
 
@@ -12,7 +12,7 @@ from ..lts import LTS, Fluent, Goal, SynthesisProblem
 from . import lts_ops
 from .errors import FspError
 from .fltl import OPERATOR_TEXT, FormulaExpander, atoms, temporal_operator
-from .monitor import NotSafety, build_monitor, monitor_alphabet
+from .monitor import Monitor, MonitorTooLarge, NotSafety
 from .parser import parse
 from .process import ProcessBuilder, relabel_pairs
 from .values import Scope
@@ -35,6 +35,9 @@ NONDET_MESSAGE = ("MTSA would solve this with its nondeterministic/partial-infor
                   "algorithm, which iterplan does not implement")
 
 Resolver = Callable[[str], LTS]
+
+# Above this many states an ltl_property monitor is composed on the fly instead.
+MONITOR_EXPLICIT_CAP = 20000
 
 
 @dataclass
@@ -75,7 +78,7 @@ class Spec:
         self.warnings: list[str] = []
         self._process_cache: dict[tuple, LTS] = {}
         self._monitor_cache: dict[str, LTS] = {}
-        self._composite_cache: dict[tuple, LTS] = {}
+        self._composite_cache: dict[str, LTS] = {}
         self._declare(parse(text, filename))
         self._check_goal_references()
 
@@ -233,7 +236,9 @@ class Spec:
         for i, p in enumerate(plist):
             pname = str(p.children[0])
             env[pname] = args[i] if i < len(args) else self.scope.eval(p.children[1], env)
-        lts = ProcessBuilder(self.scope, tree, env, _instance_name(name, args)).build()
+        builder = ProcessBuilder(self.scope, tree, env, _instance_name(name, args))
+        lts = builder.build()
+        self.warnings += [w for w in builder.warnings if w not in self.warnings]
         lts = self._apply_prefixes(lts, prefixes, tree)
         self._process_cache[key] = lts
         return lts
@@ -280,15 +285,17 @@ class Spec:
                 raise self._err(comp.tree, f"{name} is a {comp.kind} composite; use "
                                            "synthesis_problem() or pass resolve=")
             return resolve(name)
-        key = (name, id(resolve) if self._uses_controllers(name) else None)
-        if key in self._composite_cache:
+        # Only controller-free composites are cached: resolve() may change between calls.
+        key = None if self._uses_controllers(name) else name
+        if key is not None and key in self._composite_cache:
             return self._composite_cache[key]
         env = self._composite_env(comp)
         machines = self.body_machines(name, resolve)
         lts = lts_ops.compose(machines, name)
         lts = self._apply_hiding(comp, lts, env)
         lts = self._apply_prefixes(lts, comp.prefixes, comp.tree)
-        self._composite_cache[key] = lts
+        if key is not None:
+            self._composite_cache[key] = lts
         return lts
 
     def _uses_controllers(self, name: str, seen=None) -> bool:
@@ -381,6 +388,8 @@ class Spec:
                 args += [self.scope.eval(a, env) for a in c.children]
         if name in self.processes:
             return [self.process(name, tuple(args))]
+        if (name in self.ltl_properties or name in self.constraints) and not args:
+            return [self.monitor(name)]      # LTSA composes safety automata by name
         if name in self.composites:
             comp = self.composites[name]
             if args:
@@ -395,10 +404,17 @@ class Spec:
 
     # =================================================================== safety
     def monitor(self, name: str) -> LTS:
-        """The safety automaton of ``ltl_property`` (with ERROR) or ``constraint``
-        (ERROR transitions removed: it blocks, as in the current MTSA source)."""
-        if name in self._monitor_cache:
-            return self._monitor_cache[name]
+        """The explicit, minimised safety automaton of ``ltl_property`` (with ERROR)
+        or ``constraint`` (ERROR transitions removed: it blocks, as in the current
+        MTSA source)."""
+        if name not in self._monitor_cache:
+            lts = self.lazy_monitor(name).to_lts()
+            # MTSA minimises its safety automata; the minimal DFA keeps plant sizes equal.
+            self._monitor_cache[name] = lts_ops.minimise(lts)
+        return self._monitor_cache[name]
+
+    def lazy_monitor(self, name: str) -> Monitor:
+        """The same automaton as ``monitor(name)`` before minimisation, built on demand."""
         is_constraint = name in self.constraints and name not in self.ltl_properties
         tree = self.constraints[name] if is_constraint else self.ltl_properties[name]
         env: dict = {}
@@ -414,29 +430,42 @@ class Spec:
                 formula_tree = c
         formula = self._expander().expand(formula_tree, env)
         try:
-            lts = build_monitor(name, formula, self.fluents, ext, require_box=not is_constraint)
+            return Monitor(name, formula, self.fluents, ext, require_box=not is_constraint,
+                           blocking=is_constraint)
         except NotSafety:
             raise self._err(tree, f"LTL constraint must be safety: {name}") from None
         except ValueError as exc:
             raise self._err(tree, str(exc)) from None
-        if is_constraint:
-            lts = lts_ops.remove_errors(lts)
-        # MTSA minimises its safety automata; the minimal DFA keeps plant sizes equal.
-        lts = lts_ops.minimise(lts)
-        self._monitor_cache[name] = lts
-        return lts
 
-    def safety_machine(self, name: str, resolve: Resolver | None = None,
-                       where=None) -> tuple[str, LTS]:
+    def _plant_monitor(self, name: str, warnings: list[str]):
+        """Explicit minimised monitor when it is small (MTSA-identical plant sizes),
+        else the on-the-fly monitor (same traces, only reachable pairs built)."""
+        if name in self._monitor_cache:
+            return self._monitor_cache[name]
+        lazy = self.lazy_monitor(name)
+        try:
+            lts = lazy.to_lts(cap=MONITOR_EXPLICIT_CAP)
+        except MonitorTooLarge:
+            warnings.append(f"monitor {name} has more than {MONITOR_EXPLICIT_CAP} states; it is "
+                            "composed on the fly and not minimised, so the plant's state count "
+                            "may differ from MTSA's (same traces)")
+            return self.lazy_monitor(name)
+        self._monitor_cache[name] = lts_ops.minimise(lts)
+        return self._monitor_cache[name]
+
+    def safety_machine(self, name: str, resolve: Resolver | None = None, where=None,
+                       warnings: list[str] | None = None) -> tuple[str, LTS]:
         """Resolve a ``safety`` entry as MTSA does: process, then ltl_property /
-        constraint, then composite. Returns (kind, LTS)."""
+        constraint, then composite. Returns (kind, LTS); a large monitor is returned
+        as an on-the-fly ``Monitor`` (same ``alphabet``/``initial``/``trans[s]`` interface)."""
+        warnings = warnings if warnings is not None else []
         if name in self.processes:
             kind = "property" if "property" in self.processes[name][1] else "process"
             return kind, self.process(name)
         if name in self.ltl_properties:
-            return "ltl_property", self.monitor(name)
+            return "ltl_property", self._plant_monitor(name, warnings)
         if name in self.constraints:
-            return "constraint", self.monitor(name)
+            return "constraint", self._plant_monitor(name, warnings)
         if name in self.composites:
             return "composite", self.lts(name, resolve)
         hint = " (it is an assert; use ltl_property for safety)" if name in self.asserts else ""
@@ -476,7 +505,7 @@ class Spec:
         safety_names = self._names(cspec, "safety")
         safety = []
         for sname, where in safety_names:
-            kind, lts = self.safety_machine(sname, resolve, where)
+            kind, lts = self.safety_machine(sname, resolve, where, warnings)
             if kind == "constraint":
                 warnings.append(f"constraint {sname} in safety blocks both players (current MTSA "
                                 "source; the 2014 binary treats it as a property): use "
