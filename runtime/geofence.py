@@ -1,9 +1,11 @@
 """The geofence of a flight: the workspace to stay in, the no-fly regions to stay out of.
 
 The inclusion polygon is the workspace outline (the grid's rectangle, or the
-polygon workspace's ring) pushed outwards by a margin: a fixed-wing turning at
-an edge cell swings up to two turn radii beyond it, and a fence that cut every
-such turn would only make the autopilot's fence action fire. When home (and the
+polygon workspace's ring) pushed outwards by a margin (default three minimum turn
+radii): a fixed-wing turning at an edge cell swings up to two turn radii
+beyond it, and its guided target (kept two radii inside the fence) runs ahead
+of it; a fence that cut every such turn would only make the autopilot's fence
+action fire. When home (and the
 landing approach) lies outside that, the inclusion polygon becomes the convex
 hull of the buffered outline and a circle of the margin round each of those
 points, so the aircraft can take off and land inside its own fence.
@@ -105,7 +107,7 @@ def buffer_ring(ring: Ring, margin: float) -> Ring:
 
 def convex_hull(points) -> Ring:
     """Counter-clockwise convex hull (monotone chain)."""
-    pts = sorted(set((float(x), float(y)) for x, y in points))
+    pts = sorted({(float(x), float(y)) for x, y in points})
     if len(pts) < 3:
         return pts
 
@@ -151,26 +153,30 @@ class Geofence:
     # ---- construction --------------------------------------------------------
 
     @classmethod
-    def from_plan(cls, plan: dict, *, margin: float | None = None, keep_inside=()) -> "Geofence":
-        """The fence of ``plan``: workspace + ``margin`` (default 2 min turn radii), minus no-fly regions.
+    def from_plan(cls, plan: dict, *, margin: float | None = None, keep_inside=(),
+                  keep_radius: float | None = None) -> Geofence:
+        """The fence of ``plan``: workspace + ``margin`` (default 3 min turn radii), minus no-fly regions.
 
         ``keep_inside``: (x, y) points (home, the landing approach) that the
-        inclusion must contain with the margin round them.
+        inclusion must contain with ``keep_radius`` (default 2 margins: room
+        for the turns a plane makes at an approach waypoint) round them.
         """
         grid = grid_of(plan)
         ws = plan["workspace"]
         rho = float(plan["vehicle"]["min_turn_radius"])
-        margin = 2.0 * rho if margin is None else float(margin)
+        margin = 3.0 * rho if margin is None else float(margin)
         if ws.get("kind", "grid") == "polygon":
             outline = _latlon_ring_to_xy(grid, ws["ring"])
         else:
             outline = _cells_rect(grid, 0, grid.rows - 1, 0, grid.cols - 1)
         inclusion = buffer_ring(outline, margin)
-        extra = [p for p in keep_inside if not _inside(p[0], p[1], inclusion)]
+        r_keep = 2.0 * margin if keep_radius is None else keep_radius
+        extra = [p for p in keep_inside
+                 if not all(_inside(x, y, inclusion) for x, y in [tuple(p)] + _circle(p[0], p[1], r_keep, 8))]
         if extra:
             pts = list(inclusion)
             for x, y in extra:
-                pts += _circle(x, y, max(margin, 1.0))
+                pts += _circle(x, y, max(2.0 * margin if keep_radius is None else keep_radius, 1.0))
             inclusion = convex_hull(pts)
         regions = plan.get("regions") or {}
         exclusions: list[Ring] = []
@@ -188,6 +194,12 @@ class Geofence:
         if not (x0 <= x <= x1 and y0 <= y <= y1) or not _inside(x, y, self.inclusion):
             return False
         return not any(_inside(x, y, r) for r in self.exclusions)
+
+    def contains_disc(self, x: float, y: float, r: float) -> bool:
+        """``contains_xy`` for the centre and 8 points round it at ``r`` (a plane circling there)."""
+        if not self.contains_xy(x, y):
+            return False
+        return all(self.contains_xy(px, py) for px, py in _circle(x, y, r, 8))
 
     def contains_latlon(self, lat: float, lon: float) -> bool:
         """``contains_xy`` for a lat/lon point."""

@@ -13,19 +13,24 @@ How each capability maps onto ArduPlane (observed on a 4.7-dev SITL)::
              DO_LAND_START, approach WPs, NAV_LAND], arm, AUTO.  airborne = take-off
              altitude reached.  manual: the pilot takes off and hands over by
              switching to GUIDED; airborne = that switch while flying.
-    go       a plane in GUIDED circles its target, so the target is a *carrot*
-             moved along the Dubins path ahead of the plane's projection on it:
+    go       a plane in GUIDED circles its target, so the guided target follows the
+             motion planner's Dubins path segment by segment as the plane progresses
+             (its projection on the path tells where it is):
 
-                  plane   projection      carrot (lead metres further on)
-                    >  . . . . * ================ o - - - - - -> path
-                    (flies at the carrot; the carrot never lets it reach the circle)
+                 straight:  a carrot ``lead`` metres ahead on the straight's line
+                    >  . . . . * ================ o - - - -> (the plane flies at it and
+                 plane  projection            carrot       never reaches its circle)
+                 arc:       the arc's centre, radius rho, the arc's direction: the
+                            autopilot's loiter controller flies the arc itself
 
-             first carrot: COMMAND_INT DO_REPOSITION with the change-mode flag
+             first target: COMMAND_INT DO_REPOSITION with the change-mode flag
              (switches to GUIDED from any mode); later ones without the flag, which
              ArduPlane accepts only in GUIDED, so a pilot who took over is never
-             overridden.  arrived = the track passes within the acceptance radius
-             of the target (ArrivalDetector on the reported positions), never
-             MISSION_ITEM_REACHED (a stale one follows every entry into GUIDED).
+             overridden.  No target is sent whose circle would leave the geofence.
+             arrived = the track passes within the acceptance radius of the target
+             (ArrivalDetector on the reported positions), never MISSION_ITEM_REACHED
+             (a stale one follows every entry into GUIDED).  A missed target (the
+             plane past it, outside the radius) is approached again on a new path.
     land     automatic: DO_LAND_START (AUTO, the uploaded landing); manual: RTL and
              the pilot lands.  landed = on the ground (or disarmed).
     photo    DO_DIGICAM_CONTROL param5=1 and/or the plan's camera hook.
@@ -39,11 +44,20 @@ ticks then).  ``now()`` is vehicle time since the mission started.
 Faults: link loss (nothing received for ``link_timeout`` wall seconds, or no
 heartbeat for ``heartbeat_loss`` vehicle seconds) pauses the plan until the
 link is back, then re-issues the current go-to (re-taking GUIDED if the
-autopilot's own failsafe switched to RTL meanwhile); a pilot leaving GUIDED
-pauses the plan until GUIDED is back; a command not acknowledged after
-``retries`` tries, a guided target outside the geofence, or a low battery raise
-a ``FlightError`` (a ``LayerError``: the mission runner puts the vehicle in its
-safe state and ends the mission with an error).
+autopilot's own failsafe switched to RTL meanwhile); a lost uplink only (the
+autopilot reports its GCS failsafe while we still hear it) pauses the plan
+until the autopilot reports the failsafe over; a pilot leaving GUIDED pauses
+the plan until GUIDED is back; a command not acknowledged after ``retries``
+tries, a geofence breach, a guided target that would leave the fence, or a low
+battery raise a ``FlightError`` (a ``LayerError``: the mission runner puts the
+vehicle in its safe state -- RTL, or the landing already under way -- and ends
+the mission with an error).
+
+Threads: the receive loop runs whenever the interpreter calls ``spend``
+or ``wait_event``; a small heartbeat thread only keeps our GCS heartbeats going
+(in vehicle time) while the plan computes or writes its outputs, and stops if
+this loop has not run for ``stall_limit`` wall seconds, so that a hung runtime
+does trigger the autopilot's failsafe.
 """
 
 from __future__ import annotations
@@ -52,18 +66,19 @@ import math
 import os
 import re
 import struct
+import threading
 import time
 from collections import deque
 from pathlib import Path
 
 os.environ.setdefault("MAVLINK20", "1")  # mission_type and other MAVLink 2 fields
 
-from pymavlink import mavutil  # noqa: E402
+from pymavlink import mavutil
 
-from .layer import LayerError  # noqa: E402
-from .motion import ArrivalDetector, plan_path  # noqa: E402
-from .vehicle import Pose  # noqa: E402
-from .workspace import grid_of, home_pose  # noqa: E402
+from .layer import LayerError
+from .motion import ArrivalDetector, plan_path
+from .vehicle import Pose
+from .workspace import grid_of, home_pose
 
 if mavutil.mavlink.WIRE_PROTOCOL_VERSION != "2.0":  # imported earlier without MAVLINK20
     mavutil.set_dialect("ardupilotmega")
@@ -79,8 +94,10 @@ AUTO, RTL, TAKEOFF, GUIDED = 10, 11, 13, 15
 EARTH_RADIUS = 6_371_000.0
 _NET = re.compile(r"^(udp|udpin|udpout|tcp|tcpin):([A-Za-z0-9_.\-]+):(\d{1,5})$")
 _SERIAL = re.compile(r"^(/dev/[^,\s]+|COM\d+)(,(\d+))?$")
-_BATTERY_TEXT = re.compile(r"batt\w*\s.*\b(low|critical|failsafe)\b|low batt|battery failsafe", re.I)
-_FAILSAFE_TEXT = re.compile(r"failsafe", re.I)
+_BATTERY_TEXT = re.compile(r"batt\w*\s.*\b(low|critical|failsafe)\b|low batt|battery failsafe", re.IGNORECASE)
+_FAILSAFE_TEXT = re.compile(r"failsafe", re.IGNORECASE)
+_FENCE_TEXT = re.compile(r"fence breach", re.IGNORECASE)
+_FAILSAFE_OFF = re.compile(r"\boff\b|clear|ended|resolved", re.IGNORECASE)
 
 _VTOL_TYPES = {19, 20, 21, 22, 23, 24, 25}
 _COPTER_TYPES = {2, 3, 4, 13, 14, 15, 29, 35}
@@ -153,7 +170,7 @@ def parse_connection(connect: str, baud: int | None = None) -> tuple[str, int]:
 
 
 class Carrot:
-    """A guided target that runs ``lead`` metres ahead of the plane's projection on a polyline.
+    """The path to fly: the plane's projection on it, a point ``lead`` metres ahead, its Dubins segments.
 
     The projection is searched forward from the last one (a window of points),
     so a path that passes near itself is followed in order; the polyline is
@@ -162,7 +179,7 @@ class Carrot:
     would start circling it).
     """
 
-    def __init__(self, waypoints, lead: float):
+    def __init__(self, waypoints, lead: float, rho: float | None = None):
         pts = [(float(x), float(y)) for x, y in waypoints]
         xs, ys, s = [pts[0][0]], [pts[0][1]], [0.0]
         for x, y in pts[1:]:
@@ -175,6 +192,64 @@ class Carrot:
         self.lead = float(lead)
         self.i = 0          # segment of the last projection
         self.along = 0.0    # arc length of the last projection
+        self.segments = self._segments(float(rho)) if rho else []
+        self.k = 0          # current Dubins segment
+
+    def _segments(self, rho: float) -> list[tuple]:
+        """The polyline as Dubins segments: ("S", s0, s1, x, y, ux, uy, s_xy) or ("L"/"R", s0, s1, cx, cy).
+
+        A point of the sampled path turns left, right or not at all by the angle
+        between its chords (step / rho on an arc, 0 on a straight); runs of equal
+        turns are the segments. An arc's centre is the mean over its points of
+        the point moved rho along the normal of the chords' bisector.
+        """
+        xs, ys, s = self.xs, self.ys, self.s
+        n = len(xs)
+        if n < 2:
+            return [("S", 0.0, 0.0, xs[0], ys[0], 1.0, 0.0, 0.0)]
+        heads = [math.atan2(ys[i + 1] - ys[i], xs[i + 1] - xs[i]) for i in range(n - 1)]
+        kinds = []
+        for i in range(1, n - 1):
+            turn = (heads[i] - heads[i - 1] + math.pi) % (2 * math.pi) - math.pi
+            chord = 0.5 * (s[i + 1] - s[i - 1])
+            curv = turn / chord * rho if chord > 0 else 0.0
+            kinds.append("L" if curv > 0.5 else "R" if curv < -0.5 else "S")
+        runs = []  # (kind, first point, last point)
+        for i, kind in enumerate(kinds, start=1):
+            if runs and runs[-1][0] == kind:
+                runs[-1][2] = i
+            else:
+                runs.append([kind, i, i])
+        out = []
+        for kind, a, b in runs:
+            s0 = s[a - 1] if not out else out[-1][2]
+            s1 = s[b + 1] if b + 1 < n - 1 else s[-1]
+            if kind == "S":
+                # the line through the straight's first point, along its chord
+                i = min(a, n - 2)
+                out.append(("S", s0, s1, xs[a - 1], ys[a - 1], math.cos(heads[i]), math.sin(heads[i]), s[a - 1]))
+            else:
+                sign = 1.0 if kind == "L" else -1.0
+                cx = cy = 0.0
+                for i in range(a, b + 1):
+                    h = heads[i - 1] + 0.5 * ((heads[i] - heads[i - 1] + math.pi) % (2 * math.pi) - math.pi)
+                    cx += xs[i] - sign * rho * math.sin(h)
+                    cy += ys[i] + sign * rho * math.cos(h)
+                k = b - a + 1
+                out.append((kind, s0, s1, cx / k, cy / k))
+        # the first segment starts at 0, the last one runs to the end (and on: a straight extension)
+        first = out[0]
+        out[0] = (first[0], 0.0) + first[2:]
+        last = out[-1]
+        out[-1] = (last[0], last[1], s[-1]) + last[3:]
+        return out
+
+    def segment(self, along: float) -> tuple:
+        """The Dubins segment at arc length ``along`` (monotone: never goes back)."""
+        segs = self.segments
+        while self.k + 1 < len(segs) and along >= segs[self.k][2]:
+            self.k += 1
+        return segs[self.k]
 
     @property
     def length(self) -> float:
@@ -192,7 +267,7 @@ class Carrot:
             dx, dy = xs[i + 1] - ax, ys[i + 1] - ay
             seg = s[i + 1] - s[i]
             u = ((x - ax) * dx + (y - ay) * dy) / (seg * seg)
-            u = 0.0 if u < 0.0 else 1.0 if u > 1.0 else u
+            u = 0.0 if u < 0.0 else min(u, 1.0)
             d = math.hypot(ax + u * dx - x, ay + u * dy - y)
             if d < best_d:
                 best_d, best_i, best = d, i, s[i] + u * seg
@@ -220,7 +295,7 @@ class Carrot:
 class _Pending:
     """A command sent and not yet acknowledged."""
 
-    __slots__ = ("name", "send", "vt", "wall", "attempts", "critical", "result", "on_refused")
+    __slots__ = ("attempts", "critical", "name", "on_refused", "result", "send", "vt", "wall")
 
     def __init__(self, name, send, vt, wall, critical, on_refused=None):
         self.name, self.send, self.vt, self.wall = name, send, vt, wall
@@ -245,7 +320,8 @@ class MavlinkVehicle:
                  link_give_up: float = 300.0, ack_timeout: float = 3.0, ack_wall_min: float = 0.3,
                  retries: int = 3, battery_low_percent: float = 15.0, battery_low_voltage: float = 0.0,
                  carrot_lead: float | None = None, position_rate: float = 10.0, track_every: float = 1.0,
-                 max_wait: float = 6 * 3600, status=None, geofence=None):
+                 max_wait: float = 6 * 3600, stall_limit: float = 10.0, failsafe_wait: float = 120.0,
+                 status=None, geofence=None):
         self.plan = plan
         v = plan["vehicle"]
         self.speed = float(v["speed"])
@@ -255,12 +331,17 @@ class MavlinkVehicle:
         self.landing_mode = v.get("landing", "automatic")
         self.lead = float(carrot_lead) if carrot_lead else 2.5 * self.rho
         self.carrot_step = max(5.0, self.rho / 5.0)
+        # a plane that reaches its carrot circles it, overshooting on capture: keep that inside the fence
+        self.carrot_clearance = 2.0 * self.rho
+        self.anticipation = 0.25 * self.rho
+        self._segment = None
         self.link_timeout, self.heartbeat_loss, self.link_give_up = link_timeout, heartbeat_loss, link_give_up
         self.ack_timeout, self.ack_wall_min, self.retries = ack_timeout, ack_wall_min, int(retries)
         self.battery_low_percent, self.battery_low_voltage = battery_low_percent, battery_low_voltage
         self.track_every, self.max_wait = float(track_every), float(max_wait)
         self.position_rate = float(position_rate)
         self.status = status or (lambda text: None)
+        self.on_tick = None  # called on every pass of the receive loop (a progress display; keep it cheap)
         self.geofence = geofence
         cam = self._camera_config(plan)
         self.camera, self._camera_hook = cam
@@ -317,10 +398,18 @@ class MavlinkVehicle:
         self._engaged = False             # GUIDED observed since the current go-to was issued
         self._expect_mode: int | None = None
         self._failsafe_vt = -1e9
+        self._failsafe_active = False
+        self._failsafe_pause_vt = 0.0
         self._battery: str | None = None
         self._mission_current = 0
         self._landing_seq: int | None = None
+        self._landing_started_alt = 0.0   # highest altitude since the landing began (touchdown = below 1 m)
+        self._relanding = False
         self._last_carrot: tuple[float, float] | None = None
+        self._carrot_refusals = 0
+        self._carrot_along = 0.0
+        self._carrot_hold = -1   # heartbeat count at the last refused carrot
+        self._hb_n = 0
         self._carrot_sent_vt = -1e9
         self._statustexts: deque[str] = deque(maxlen=20)
         self._flush_wall = 0.0
@@ -329,16 +418,33 @@ class MavlinkVehicle:
         self._tlog = None
         if rundir is not None:
             Path(rundir).mkdir(parents=True, exist_ok=True)
-            self._tlog = open(Path(rundir) / "flight.tlog", "ab")
+            self._tlog = open(Path(rundir) / "flight.tlog", "ab")  # noqa: SIM115 -- closed by close()
         device, baud_rate = parse_connection(connect, baud)
         try:
             self.conn = mavutil.mavlink_connection(device, baud=baud_rate, source_system=source_system,
                                                    source_component=source_component, autoreconnect=False)
-        except Exception as err:  # socket and serial errors of every kind
+        except Exception as err:  # noqa: BLE001 -- socket and serial errors of every kind
             self.close()
             raise ConnectError(f"cannot open {connect!r}: {err}") from None
         self.source_system = source_system
         self.conn.mav.set_send_callback(self._log_sent)
+        sock = getattr(self.conn, "port", None)
+        if hasattr(sock, "setsockopt"):
+            # a 100x SITL sends ~1000 messages a wall second: room for a few seconds of them
+            # while the plan computes or writes its outputs, rather than dropped ACKs
+            try:
+                import socket
+                sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 8 << 20)
+            except OSError:
+                pass
+        # Sends come from this thread and the heartbeat thread: serialise them (sequence numbers, socket).
+        self._send_lock = threading.Lock()
+        raw_send = self.conn.mav.send
+
+        def locked_send(msg, *args, **kwargs):
+            with self._send_lock:
+                raw_send(msg, *args, **kwargs)
+        self.conn.mav.send = locked_send
         self._handlers = {
             "HEARTBEAT": self._on_heartbeat,
             "GLOBAL_POSITION_INT": self._on_position,
@@ -356,11 +462,20 @@ class MavlinkVehicle:
             "ATTITUDE": self._on_timed,
             "SYSTEM_TIME": self._on_timed,
         }
+        self.stall_limit = float(stall_limit)
+        self.failsafe_wait = float(failsafe_wait)
+        self._last_pump_wall = time.monotonic()
+        self._rate = 1.0               # vehicle seconds per wall second, measured
+        self._rate_mark = (time.monotonic(), 0.0)
+        self._hb_stop = threading.Event()
+        self._hb_thread: threading.Thread | None = None
         try:
             self._connect(heartbeat_timeout, ready_timeout)
         except VehicleSetupError:
             self.close()
             raise
+        self._hb_thread = threading.Thread(target=self._heartbeat_loop, name="mavlink-heartbeat", daemon=True)
+        self._hb_thread.start()
 
     # ---- configuration helpers ------------------------------------------------------------
 
@@ -439,15 +554,36 @@ class MavlinkVehicle:
                            (mavlink.MAVLINK_MSG_ID_SYS_STATUS, 1_000_000),
                            (mavlink.MAVLINK_MSG_ID_GPS_RAW_INT, 1_000_000),
                            (mavlink.MAVLINK_MSG_ID_MISSION_CURRENT, 1_000_000)):
-            self._send_async(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, [msg_id, us], critical=False, key=-msg_id)
+            mav.command_long_send(self.sysid, self.compid, mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, us,
+                                  0, 0, 0, 0, 0)
+
+    def _heartbeat_loop(self) -> None:
+        """Keep the autopilot's GCS failsafe quiet while the plan computes (a long sort, the outputs).
+
+        The autopilot counts heartbeats in its own time, so at a 100x SITL they
+        must go out every few wall milliseconds. If this runtime stops servicing
+        the link for ``stall_limit`` wall seconds (hung), the heartbeats stop too,
+        so that the failsafe does fire.
+        """
+        while not self._hb_stop.wait(max(0.005, min(0.5, 0.3 / max(self._rate, 1e-3)))):
+            if self.conn is None:
+                return
+            if time.monotonic() - self._last_pump_wall > self.stall_limit:
+                continue
+            self._send_heartbeat(time.monotonic())
 
     def close(self) -> None:
         """Close the link and the tlog (idempotent)."""
+        hb_stop = getattr(self, "_hb_stop", None)
+        if hb_stop is not None:
+            hb_stop.set()
+            if self._hb_thread is not None:
+                self._hb_thread.join(2.0)
         conn = getattr(self, "conn", None)
         if conn is not None:
             try:
                 conn.close()
-            except Exception:  # closing a dead socket must not mask the real error
+            except Exception:  # noqa: BLE001, S110 -- closing a dead socket must not mask the real error
                 pass
             self.conn = None
         if self._tlog is not None:
@@ -500,6 +636,11 @@ class MavlinkVehicle:
 
     def _tick(self) -> None:
         wall = time.monotonic()
+        self._last_pump_wall = wall
+        w0, v0 = self._rate_mark
+        if wall - w0 >= 0.5:
+            self._rate = max(1e-3, (self._tboot - v0) / (wall - w0)) if self._tboot > v0 else self._rate
+            self._rate_mark = (wall, self._tboot)
         if self._tboot - self._hb_sent_vt >= 1.0 or wall - self._hb_sent_wall >= 1.0:
             self._send_heartbeat(wall)
         if not self._link_lost:
@@ -509,27 +650,41 @@ class MavlinkVehicle:
         elif wall - self._lost_since > self.link_give_up and self._fault is None:
             self._fault = LinkLost(f"no link for {self.link_give_up:g} s: the autopilot's failsafe has the "
                                    "aircraft; the mission is abandoned")
-        if self._pending and not self._link_lost:
+        if self._paused == "failsafe" and self._tboot - self._failsafe_pause_vt > self.failsafe_wait:
+            # no "failsafe off" came (a lost STATUSTEXT): try to take GUIDED back anyway
+            self._paused = None
+            self._failsafe_active = False
+            self._say("no end of the autopilot's failsafe reported: taking GUIDED back")
+            self._refresh_pending()
+            if self.phase in ("go", "loiter"):
+                self._resume_go(retake=True)
+        if self._pending and not self._link_lost and self._paused != "failsafe":
             self._check_pending(wall)
         if self._tlog is not None and wall - self._flush_wall > 0.5:
             self._flush_wall = wall
             self._tlog.flush()
+        if self.on_tick is not None:
+            self.on_tick()
 
     def _send_heartbeat(self, wall: float) -> None:
         self._hb_sent_vt, self._hb_sent_wall = self._tboot, wall
+        conn = self.conn
+        if conn is None:
+            return
         try:
-            self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
-                                         mavlink.MAV_STATE_ACTIVE)
-        except OSError:
+            conn.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
+                                    mavlink.MAV_STATE_ACTIVE)
+        except (OSError, AttributeError):
             pass  # a link that is down: the loss is detected on the receive side
 
     def _time(self, ms: int) -> None:
         t = ms / 1000.0 + self._tboot_offset
+        if self._tboot == 0.0:  # the first timed message: the clocks start here
+            self._tboot = self._last_hb_vt = self._hb_sent_vt = t
         if t < self._tboot - 10.0:  # the autopilot rebooted: keep the clock monotonic
             self._tboot_offset += self._tboot - t
             t = self._tboot
-        if t > self._tboot:
-            self._tboot = t
+        self._tboot = max(self._tboot, t)
 
     # ---- handlers ------------------------------------------------------------------------------------
 
@@ -542,17 +697,18 @@ class MavlinkVehicle:
         if m.get_srcComponent() != self.compid or m.type == mavlink.MAV_TYPE_GCS:
             return
         self._last_hb_vt = self._tboot
+        self._hb_n += 1
         was_lost = self._link_lost
         armed = bool(m.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
         mode = m.custom_mode
-        if mode != self.mode:
-            old, self.mode = self.mode, mode
-            if old is not None:
-                self._mode_changed(old, mode, was_lost)
         if armed != self.armed:
             self.armed = armed
             if not armed and self.phase in ("landing", "rtl") and "landed" not in self.events:
                 self._landed()
+        if mode != self.mode:
+            old, self.mode = self.mode, mode
+            if old is not None:
+                self._mode_changed(old, mode, was_lost)
         if was_lost:
             self._restore_link()
 
@@ -585,18 +741,15 @@ class MavlinkVehicle:
         if phase in ("go", "loiter"):
             if self._paused is None and self._engaged:
                 self._guide(prev, pose)
-        elif phase == "takeoff":
+        elif phase == "takeoff" and self._paused is None:
             if self._alt >= self.cruise_altitude - max(3.0, 0.05 * self.cruise_altitude) or (
                     self._mission_current > 1 and self.mode == AUTO and self._alt > 10.0):
                 self.phase = "flying"
                 self.events.append("airborne")
-        elif phase in ("landing", "rtl"):
-            if self._alt < 1.0 and gs < 1.0 and self.armed is not None and self._landing_started_alt > 5.0:
-                self._landed()
+        elif phase in ("landing", "rtl") and self._alt < 1.0 and gs < 1.0 and self._landing_started_alt > 5.0:
+            self._landed()
         if phase in ("landing", "rtl") and self._alt > self._landing_started_alt:
             self._landing_started_alt = self._alt
-
-    _landing_started_alt = 0.0
 
     def _on_gps(self, m) -> None:
         self._fix = m.fix_type
@@ -621,11 +774,28 @@ class MavlinkVehicle:
         text = m.text if isinstance(m.text, str) else m.text.decode("ascii", "ignore")
         text = text.rstrip("\x00")
         self._statustexts.append(text)
+        if _FENCE_TEXT.search(text):
+            self._failsafe_vt = self._tboot  # the autopilot's FENCE_ACTION, not the pilot
+            self._say(f"autopilot: {text}")
+            if self.phase in ("takeoff", "flying", "go", "loiter") and self._fault is None:
+                self._fault = GeofenceViolation(f"the aircraft breached the geofence ({text}): the autopilot's "
+                                                "FENCE_ACTION has it; the mission stops")
+            return
         if _BATTERY_TEXT.search(text):
+            self._failsafe_vt = self._tboot  # the autopilot may act on it (BATT_FS_LOW_ACT)
             self._battery_low(f"autopilot: {text}")
         elif _FAILSAFE_TEXT.search(text):
             self._failsafe_vt = self._tboot
             self._say(f"autopilot: {text}")
+            if _FAILSAFE_OFF.search(text):
+                self._failsafe_active = False
+                if self._paused == "failsafe":
+                    self._say("the autopilot's failsafe is over: the plan resumes")
+                    self._paused = None
+                    if self.phase in ("go", "loiter"):
+                        self._resume_go(retake=True)
+            else:
+                self._failsafe_active = True
         elif m.severity <= mavlink.MAV_SEVERITY_WARNING:
             self._say(f"autopilot: {text}")
 
@@ -643,6 +813,8 @@ class MavlinkVehicle:
             self._mission_inbox.append(m)
 
     def _on_command_ack(self, m) -> None:
+        if m.command == mavlink.MAV_CMD_DO_REPOSITION and m.result == mavlink.MAV_RESULT_ACCEPTED:
+            self._carrot_refusals = 0
         p = self._pending.get(m.command)
         if p is None:
             return
@@ -659,7 +831,7 @@ class MavlinkVehicle:
     # ---- commands -------------------------------------------------------------------------------------
 
     def _send_async(self, command: int, params, *, use_int: bool = False, frame: int = 0, x: int = 0, y: int = 0,
-                    z: float = 0.0, critical: bool = True, on_refused=None, key: int | None = None) -> _Pending:
+                    z: float = 0.0, critical: bool = True, on_refused=None) -> _Pending:
         p = list(params) + [0.0] * (7 - len(params))
         ts, tc = self.sysid, self.compid
         mav = self.conn.mav
@@ -672,7 +844,7 @@ class MavlinkVehicle:
         name = _command_name(command)
         pend = _Pending(name, send, self._tboot, time.monotonic(), critical, on_refused)
         # one outstanding command per id: ArduPilot's ACK names only the command
-        self._pending[command if key is None else command] = pend
+        self._pending[command] = pend
         send()
         return pend
 
@@ -682,7 +854,8 @@ class MavlinkVehicle:
         pend = self._send_async(command, params, use_int=use_int, frame=frame, x=x, y=y, z=z,
                                 critical=critical, on_refused=lambda r: None)
         self._wait(lambda: pend.result is not None or self._pending.get(command) is not pend,
-                   self.ack_timeout * (self.retries + 1) + 1.0, f"the acknowledgement of {pend.name}")
+                   self.ack_timeout * (self.retries + 2), f"the acknowledgement of {pend.name}",
+                   wall_min=self.ack_wall_min * (self.retries + 2))
         if pend.result is None and critical:
             raise CommandNotAcknowledged(f"{pend.name} was not acknowledged after {self.retries} tries")
         return pend.result
@@ -730,7 +903,7 @@ class MavlinkVehicle:
         quiet_since = wall0
         last = -1
         while True:
-            n = self._pump(0.05)
+            self._pump(0.05)
             self._raise_fault()
             now = time.monotonic()
             if self._param_count and len(self._param_seen) >= self._param_count:
@@ -746,7 +919,6 @@ class MavlinkVehicle:
                     self._say(f"only {len(self._param_seen)}/{self._param_count} parameters arrived")
                     return dict(self.params)
                 raise ConnectError("the vehicle sent no parameters")
-            del n
 
     def set_param(self, name: str, value: float) -> None:
         """PARAM_SET, checked by the autopilot's PARAM_VALUE echo (with retries)."""
@@ -790,7 +962,7 @@ class MavlinkVehicle:
                         frame, cmd, p1, p2, p3, p4, lat, lon, z = items[m.seq]
                         self.conn.mav.mission_item_int_send(
                             self.sysid, self.compid, m.seq, frame, cmd, 0, 1, p1, p2, p3, p4,
-                            int(round(lat * 1e7)), int(round(lon * 1e7)), float(z), mission_type)
+                            round(lat * 1e7), round(lon * 1e7), float(z), mission_type)
                     elif self._timed_out(vt0, wall0, self.ack_timeout):
                         break
             raise CommandNotAcknowledged(f"the {what} upload got no answer after {self.retries} tries")
@@ -845,11 +1017,12 @@ class MavlinkVehicle:
 
     # ---- waiting -------------------------------------------------------------------------------------------
 
-    def _timed_out(self, vt0: float, wall0: float, timeout: float) -> bool:
+    def _timed_out(self, vt0: float, wall0: float, timeout: float, wall_min: float | None = None) -> bool:
         wall = time.monotonic() - wall0
-        return (self._tboot - vt0 >= timeout and wall >= self.ack_wall_min) or wall >= max(timeout, 1.0) * 10
+        wall_min = self.ack_wall_min if wall_min is None else wall_min
+        return (self._tboot - vt0 >= timeout and wall >= wall_min) or wall >= max(timeout, 1.0) * 10
 
-    def _wait(self, cond, timeout: float, what: str, setup: bool = False) -> None:
+    def _wait(self, cond, timeout: float, what: str, setup: bool = False, wall_min: float | None = None) -> None:
         """Service the link until ``cond()``; ``timeout`` in vehicle seconds (a wall bound backs it up)."""
         vt0, wall0 = self._tboot, time.monotonic()
         while not cond():
@@ -858,7 +1031,7 @@ class MavlinkVehicle:
                 self._raise_fault()
             if self._link_lost and time.monotonic() - self._lost_since > self.link_give_up:
                 raise LinkLost(f"no link while waiting for {what}")
-            if self._timed_out(vt0, wall0, timeout) and not cond():
+            if self._timed_out(vt0, wall0, timeout, wall_min) and not cond():
                 exc = ConnectError if setup else CommandNotAcknowledged
                 raise exc(f"no {what} within {timeout:g} s of vehicle time")
 
@@ -983,17 +1156,18 @@ class MavlinkVehicle:
         self._hold()
         self._raise_fault()
 
-    def wait_event(self) -> None:
-        """Service the link until the vehicle has an event for the plan (bounded)."""
-        vt0, wall0 = self._tboot, time.monotonic()
+    def wait_event(self, deadline: float | None = None) -> None:
+        """Service the link until the vehicle has an event for the plan, or mission time ``deadline``."""
+        vt0 = self._tboot
         while not self.events:
+            if deadline is not None and self.now() >= deadline:
+                return
             self._pump(0.02)
             self._raise_fault()
             self._hold()
             if self._tboot - vt0 > self.max_wait:
                 raise FlightError(f"no vehicle event in {self.max_wait:.0f} s of vehicle time (phase "
                                   f"{self.phase}): the plan waits for something that cannot happen")
-            del wall0
 
     def _hold(self) -> None:
         """Block while the plan is paused (link lost, pilot in control)."""
@@ -1005,41 +1179,98 @@ class MavlinkVehicle:
 
     def _fly(self, path) -> None:
         pts = path.extended(2.0 * self.lead) if hasattr(path, "extended") else path.waypoints
-        self.carrot = Carrot(pts, self.lead)
+        self.carrot = Carrot(pts, self.lead, self.rho)
         self._engaged = self.mode == GUIDED
         self._expect_mode = GUIDED
         p = self._pose
-        self.carrot.project(p.x, p.y)
-        cx, cy = self._carrot_point()
-        self._send_carrot(cx, cy, change_mode=self.mode != GUIDED)
+        self._carrot_along = self.carrot.project(p.x, p.y)
+        self._segment = None
+        self._steer(self._carrot_along, change_mode=self.mode != GUIDED, force=True)
+
+    def _steer(self, along: float, change_mode: bool = False, force: bool = False) -> None:
+        """Send the guided target for the Dubins segment the aircraft is on.
+
+        On an arc the target is the arc's centre with the arc's radius and
+        direction: the autopilot's own loiter controller then flies the arc
+        exactly. On a straight it is a carrot ``lead`` metres ahead on the
+        straight's line (extended past its end, so the turn that follows is not
+        cut). The next segment is taken a little early (``anticipation``), as
+        an aircraft must roll into a turn before the tangent point.
+        """
+        c = self.carrot
+        seg = c.segment(along + self.anticipation)
+        new = seg is not self._segment
+        self._segment = seg
+        if seg[0] == "S":
+            if not force and not new and along - self._carrot_along < self.carrot_step \
+                    and self._tboot - self._carrot_sent_vt < 2.0:
+                return
+            self._carrot_along = along
+            x, y = self._line_carrot(seg, along)
+            self._send_carrot(x, y, change_mode=change_mode)
+            return
+        if not force and not new and self._tboot - self._carrot_sent_vt < 5.0:
+            return
+        cx, cy = seg[3], seg[4]
+        if self.geofence is not None and not self.geofence.contains_disc(cx, cy, self.rho * 1.5):
+            x, y = self._carrot_point()  # an arc too close to the fence: a (shortened) carrot instead
+            self._send_carrot(x, y, change_mode=change_mode)
+            return
+        self._send_carrot(cx, cy, change_mode=change_mode, radius=self.rho if seg[0] == "R" else -self.rho)
+
+    def _line_carrot(self, seg, along: float) -> tuple[float, float]:
+        x0, y0, ux, uy, sx = seg[3:]
+        fence = self.geofence
+        lead = self.lead
+        for _ in range(5):  # never aim where circling would leave the fence: shorten the lead until inside
+            d = along + lead - sx
+            x, y = x0 + ux * d, y0 + uy * d
+            if fence is None or fence.contains_disc(x, y, self.carrot_clearance):
+                return x, y
+            lead *= 0.5
+        return self._carrot_point()
 
     def _carrot_point(self) -> tuple[float, float]:
         c = self.carrot
         lead = c.lead
-        for _ in range(5):  # never aim outside the fence: shorten the lead until inside
+        fence = self.geofence
+        for _ in range(5):  # never aim where circling would leave the fence: shorten the lead until inside
             x, y = c.point(c.along + lead)
-            if self.geofence is None or self.geofence.contains_xy(x, y):
+            if fence is None or fence.contains_disc(x, y, self.carrot_clearance):
                 return x, y
             lead *= 0.5
         x, y = c.point(c.along)
-        if self.geofence is not None and not self.geofence.contains_xy(x, y) and self._fault is None:
+        p = self._pose
+        # An aircraft already outside (a pilot or a failsafe took it there) must be let back in along
+        # its path; one inside must never be sent out.
+        if fence is not None and not fence.contains_xy(x, y) and fence.contains_xy(p.x, p.y) \
+                and self._fault is None:
             self._fault = GeofenceViolation(f"the path leaves the geofence at ({x:.0f}, {y:.0f}) m")
         return x, y
 
-    def _send_carrot(self, x: float, y: float, change_mode: bool = False) -> None:
+    def _send_carrot(self, x: float, y: float, change_mode: bool = False, radius: float | None = None) -> None:
+        """DO_REPOSITION to (x, y): circle there at ``radius`` (signed: > 0 clockwise, ArduPlane's convention)."""
         lat, lon = self._latlon(x, y)
         flags = mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE if change_mode else 0
         self._last_carrot = (x, y)
         self._carrot_sent_vt = self._tboot
-        self._send_async(mavlink.MAV_CMD_DO_REPOSITION, [-1, flags, self.rho, math.nan], use_int=True,
-                         frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, x=int(round(lat * 1e7)),
-                         y=int(round(lon * 1e7)), z=self.cruise_altitude, on_refused=self._carrot_refused)
+        r = self.rho if radius is None else radius
+        self._send_async(mavlink.MAV_CMD_DO_REPOSITION, [-1, flags, r, math.nan], use_int=True,
+                         frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, x=round(lat * 1e7),
+                         y=round(lon * 1e7), z=self.cruise_altitude, on_refused=self._carrot_refused)
 
     def _carrot_refused(self, result: int) -> None:
-        # refused without the change-mode flag = not in GUIDED any more: the mode logic pauses the plan
-        if self.mode == GUIDED and self._fault is None:
+        # Refused without the change-mode flag = not in GUIDED any more. The ACK can overtake the
+        # heartbeat that shows the new mode, so hold the carrots until the next heartbeat tells; only
+        # refusals over several heartbeats that all say GUIDED are a fault.
+        if self.mode != GUIDED or self._carrot_hold == self._hb_n:
+            return
+        self._carrot_hold = self._hb_n
+        self._carrot_refusals += 1
+        if self._carrot_refusals >= self.retries and self._fault is None:
             self._fault = CommandNotAcknowledged(f"the autopilot refused the guided target "
-                                                 f"({_result_name(result)}): returning home")
+                                                 f"{self._carrot_refusals} times ({_result_name(result)}): "
+                                                 "returning home")
 
     def _guide(self, prev: Pose, pose: Pose) -> None:
         det = self.detector
@@ -1058,11 +1289,8 @@ class MavlinkVehicle:
                 self._say(f"missed the target by more than {self.radius:g} m: re-planning the approach")
                 self._replan()
                 return
-        x, y = self._carrot_point()
-        lx, ly = self._last_carrot or (math.inf, math.inf)
-        if math.hypot(x - lx, y - ly) >= self.carrot_step or self._tboot - self._carrot_sent_vt >= 2.0:
-            if self.mode == GUIDED:
-                self._send_carrot(x, y)
+        if self.mode == GUIDED and self._carrot_hold != self._hb_n:
+            self._steer(along)
 
     def _replan(self) -> None:
         """A fresh path from where the aircraft is to the current target (free arrival)."""
@@ -1098,13 +1326,41 @@ class MavlinkVehicle:
             if failsafe:
                 self._say(f"the autopilot's failsafe switched to {name}")
                 self._engaged = False
-                if not self._link_lost:
+                if self._link_lost:
+                    return  # _restore_link takes GUIDED back
+                if self._failsafe_active:
+                    # the autopilot no longer hears us (our uplink is down): wait for its failsafe to end
+                    self._pause_failsafe()
+                else:
                     self._resume_go(retake=True)
                 return
             self._paused = "pilot"
             self._say(f"the pilot switched to {name}: the plan pauses until GUIDED is back")
-        elif phase == "takeoff" and new == GUIDED and self._alt > 10.0:
-            self._airborne_by_pilot()
+        elif phase in ("takeoff", "flying"):
+            plan_modes = (AUTO, TAKEOFF, GUIDED)
+            if phase == "takeoff" and new == GUIDED and self._alt > 10.0:
+                self._paused = None
+                self._airborne_by_pilot()  # the pilot handed over in GUIDED: as a manual take-off
+            elif new in plan_modes:
+                if self._paused == "pilot":
+                    self._paused = None
+                    self._say(f"{name} is back: the plan resumes")
+            elif old in plan_modes:
+                if during_link_loss or self._tboot - self._failsafe_vt < 5.0:
+                    self._say(f"the autopilot's failsafe switched to {name}")
+                else:
+                    self._paused = "pilot"
+                    self._say(f"the pilot switched to {name}: the plan pauses until AUTO or GUIDED is back")
+        elif phase == "landing" and old == AUTO and new != AUTO:
+            if during_link_loss or self._tboot - self._failsafe_vt < 5.0:
+                # a failsafe RTL in the middle of our landing: land, as planned, once we can
+                self._say(f"the autopilot's failsafe switched to {name} during the landing: landing again")
+                if self._link_lost:
+                    self._relanding = True
+                else:
+                    self._send_async(mavlink.MAV_CMD_DO_LAND_START, [], critical=False)
+            else:
+                self._say(f"the pilot switched to {name} during the landing")
 
     def _airborne_by_pilot(self) -> None:
         self.phase = "flying"
@@ -1119,12 +1375,18 @@ class MavlinkVehicle:
         elif self.phase == "go":
             # arrived already: keep flying the extension beyond the target
             if self.carrot is not None:
-                x, y = self._carrot_point()
-                self._send_carrot(x, y, change_mode=self.mode != GUIDED)
+                self._steer(self.carrot.along, change_mode=self.mode != GUIDED, force=True)
         elif self.phase == "loiter":
             self.loiter()
         if retake:
             self._engaged = self.mode == GUIDED
+
+    def _pause_failsafe(self) -> None:
+        self._paused = "failsafe"
+        self._failsafe_pause_vt = self._tboot
+        self._say("the plan pauses until the autopilot's failsafe is over")
+        # our guided targets went unheard: they are re-issued on resuming, not retried now
+        self._pending.pop(mavlink.MAV_CMD_DO_REPOSITION, None)
 
     def _lose_link(self, wall: float, silent: float) -> None:
         self._link_lost = True
@@ -1137,16 +1399,23 @@ class MavlinkVehicle:
     def _restore_link(self) -> None:
         self._link_lost = False
         self._say("link restored")
-        wall, vt = time.monotonic(), self._tboot
-        for p in self._pending.values():
-            p.vt, p.wall = vt, wall
-            p.send()
+        self._refresh_pending()
+        if self._relanding and self.phase == "landing":
+            self._relanding = False
+            self._send_async(mavlink.MAV_CMD_DO_LAND_START, [], critical=False)
         if self._paused == "link":
             self._paused = None
             if self.phase in ("go", "loiter"):
                 self._resume_go(retake=True)
         if self.phase in ("go", "loiter") and self.mode != GUIDED:
             self._engaged = False
+
+    def _refresh_pending(self) -> None:
+        """Send the unacknowledged commands again, with fresh timers (the link just came back)."""
+        wall, vt = time.monotonic(), self._tboot
+        for p in self._pending.values():
+            p.vt, p.wall = vt, wall
+            p.send()
 
     def _battery_low(self, why: str) -> None:
         if self._battery is not None or self.phase in ("ground", "landed"):
@@ -1181,35 +1450,56 @@ class MavlinkVehicle:
 
     # ---- end of flight ----------------------------------------------------------------------------------------------
 
-    def finish(self, timeout: float = 1800.0) -> str:
-        """After the plan: make sure the aircraft comes home; wait (vehicle time) for an automatic landing.
+    def finish(self) -> None:
+        """Record the last pose, so the drawn track ends where the UAV is (as SimVehicle.finish)."""
+        p = self._pose
+        self.track.append((self.now(), p.x, p.y, self._alt, p.heading))
 
-        Returns what happened: "landed", "on the ground", "returning (RTL)" or "landing timed out".
+    def return_home(self) -> None:
+        """After the plan: bring the aircraft home as the plan says (automatic: land; manual: RTL)."""
+        if self.conn is None or self.phase in ("landing", "rtl", "landed") or (
+                self.phase == "ground" and not self.armed):
+            return
+        self._paused = None
+        try:
+            self.land()
+        except FlightError as err:
+            self.safe_state(str(err))
+
+    def wait_landed(self, timeout: float = 1800.0) -> str:
+        """Wait (``timeout`` vehicle seconds) for an automatic landing to touch down.
+
+        Returns "landed", "on the ground", "returning (RTL)", "landing timed out" or "link closed".
         """
         if self.conn is None:
             return "link closed"
-        self._paused = None
-        if self.phase in ("ground",) and not self.armed:
-            return "on the ground"
         if self.phase == "landed":
             return "landed"
-        if self.phase not in ("landing", "rtl"):
-            try:
-                self.land()
-            except FlightError as err:
-                self.safe_state(str(err))
-        if self.phase == "rtl":
-            return "returning (RTL)"
+        if self.phase == "ground" and not self.armed:
+            return "on the ground"
+        if self.phase != "landing":
+            return "returning (RTL)" if self.phase == "rtl" else f"still flying ({self.phase})"
         self._fault = None
-        vt0, wall0 = self._tboot, time.monotonic()
+        vt0 = self._tboot
+        not_auto_since = None
         while self.phase != "landed":
             self._pump(0.02)
-            self._fault = None
+            self._fault = None  # nothing left to abort: the landing is the safe state
+            if self.mode != AUTO:
+                not_auto_since = self._tboot if not_auto_since is None else not_auto_since
+                if self._tboot - not_auto_since > 30.0:
+                    return f"the pilot has it ({self.mode_name})"
+            else:
+                not_auto_since = None
             if self._tboot - vt0 > timeout or (self._link_lost and time.monotonic() - self._lost_since >
                                                self.link_give_up):
                 return "landing timed out"
-            del wall0
         return "landed"
+
+    def end_flight(self, timeout: float = 1800.0) -> str:
+        """``return_home`` then ``wait_landed``."""
+        self.return_home()
+        return self.wait_landed(timeout)
 
     # ---- journal support --------------------------------------------------------------------------------------------
 

@@ -145,6 +145,19 @@ def run_checks(params: dict, plan: dict, *, gcs_sysid: int = 255, fence=None,
         out.append(Check("geofence", True, f"FENCE_* present; {what}"))
         amax = params.get("FENCE_ALT_MAX")
         ftype = int(params.get("FENCE_TYPE", 0))
+        if "FENCE_TYPE" in params and not ftype & 4:
+            out.append(Check("fence type", False, f"FENCE_TYPE = {ftype} does not enforce polygons: the uploaded "
+                             "fence would be ignored", f"set FENCE_TYPE = {ftype | 4} (add 4: polygon)"))
+        if fence is not None and ftype & 2 and "FENCE_RADIUS" in params:
+            from runtime.workspace import home_pose
+            hx, hy, _ = home_pose(plan)
+            reach = max(math.hypot(x - hx, y - hy) for x, y in fence.inclusion)
+            if float(params["FENCE_RADIUS"]) < reach:
+                out.append(Check("fence circle", False,
+                                 f"the circular fence (FENCE_RADIUS = {float(params['FENCE_RADIUS']):g} m round home) "
+                                 f"cuts the workspace, which reaches {reach:.0f} m from home",
+                                 f"set FENCE_RADIUS >= {math.ceil(reach)} or FENCE_TYPE = {ftype & ~2} "
+                                 "(drop the circle)"))
         if amax is not None and ftype & 1 and float(amax) <= alt:
             out.append(Check("fence ceiling", False,
                              f"FENCE_ALT_MAX = {float(amax):g} m is not above the plan's altitude {alt:g} m",

@@ -1,0 +1,274 @@
+"""``iterplan fly``: fly a mission on an ArduPlane over MAVLink (SITL, hardware, or the built-in simulator).
+
+Order of a flight, each step ending the command with one clear message on failure:
+
+1. compile and synthesise the task if needed (``prepare``), as ``iterplan sim``;
+2. connect (``--connect URL`` or ``--sim``: the built-in ArduPlane simulator on a
+   free loopback port), wait for the heartbeat, check it is a fixed-wing ArduPilot;
+3. fetch the parameters and run the pre-flight checks (refused unless ``--force``);
+4. write ``fence.plan`` (QGroundControl) and upload the geofence, then the
+   take-off/landing mission;
+5. fly the plan (``runtime.journal.run_flight``), with live progress on stderr and
+   the run outputs, ``flight.tlog`` and the journal written as it goes;
+6. bring the aircraft home as the plan says and wait for an automatic landing.
+
+Exit codes: 0 the mission ended as planned; 1 it stopped in flight (monitor
+violation, a command never acknowledged, battery low, link lost for good: the
+aircraft was put in its safe state); 2 it never started (bad input, bad
+connection string, no heartbeat, not a plane, failed checks, refused arm).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import click
+
+from .errors import TaskError
+from .sim_commands import RunFailed
+
+# Parameters of the built-in simulator for --sim: a correctly configured plane
+# (failsafes on, polygon fence), so that the pre-flight checks pass as they
+# should on a real one.
+SIM_PARAMS = {"FS_LONG_ACTN": 1, "FS_GCS_ENABL": 1, "BATT_FS_LOW_ACT": 1, "BATT_LOW_VOLT": 10.5,
+              "FENCE_TYPE": 4}
+
+
+class FlyProgress:
+    """Live progress on stderr: mode, position, controller state, locations done, photos."""
+
+    def __init__(self, vehicle, total: int, quiet: bool, every: float | None = None):
+        self.vehicle, self.total, self.quiet = vehicle, total, quiet
+        self.tty = sys.stderr.isatty()
+        self.every = every if every is not None else (0.25 if self.tty else 5.0)
+        self.last = 0.0
+        self.interp = None
+
+    def line(self, interp=None) -> str:
+        interp = interp or self.interp
+        v = self.vehicle
+        p = v.pose()
+        lat, lon = v._latlon(p.x, p.y)
+        text = f"{v.mode_name:<7} {lat:.6f},{lon:.6f} {v.altitude:5.0f} m  t={v.now() / 60:5.1f} min"
+        if interp is not None:
+            text += (f"  state {interp.monitor.state}  locations {interp.layer.iterator.done_count}/{self.total}"
+                     f"  photos {len(interp.layer.stats.photos)}")
+        if v.paused:
+            text += f"  PAUSED ({v.paused})"
+        return text
+
+    def __call__(self, interp) -> None:
+        """After every interpreter step."""
+        self.interp = interp
+        self.tick()
+
+    def tick(self) -> None:
+        """Also from the vehicle's receive loop, so the display moves while the plan waits."""
+        if self.quiet or self.vehicle is None:
+            return
+        now = time.perf_counter()
+        if now - self.last < self.every:
+            return
+        self.last = now
+        if self.tty:
+            sys.stderr.write("\r" + self.line()[:150].ljust(150))
+        else:
+            sys.stderr.write("fly: " + self.line() + "\n")
+        sys.stderr.flush()
+
+    def message(self, text: str) -> None:
+        if self.tty and not self.quiet:
+            sys.stderr.write("\r" + " " * 150 + "\r")
+        sys.stderr.write(f"fly: {text}\n")
+        sys.stderr.flush()
+
+    def close(self) -> None:
+        if self.tty and not self.quiet:
+            sys.stderr.write("\n")
+
+
+@click.command("fly")
+@click.argument("target", metavar="TASK.yaml|DIR", type=click.Path(path_type=Path))
+@click.option("--connect", "connect", metavar="URL", default=None,
+              help="MAVLink connection: udp:HOST:PORT (listen), udpout:HOST:PORT, tcp:HOST:PORT, "
+                   "or a serial device /dev/ttyUSB0,57600.")
+@click.option("--sim", is_flag=True, help="Fly against the built-in ArduPlane simulator (loopback).")
+@click.option("--speedup", type=float, default=10.0, show_default=True,
+              help="With --sim: how much faster than real time the simulator runs.")
+@click.option("--baud", type=int, default=None, help="Serial baud rate (default 57600).")
+@click.option("-o", "--output", "rundir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Run directory (default: runs/NAME).")
+@click.option("--resume", "resume_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Resume the mission journalled in RUNDIR (after the runtime was killed).")
+@click.option("--force", is_flag=True, help="Fly even if pre-flight checks fail.")
+@click.option("--seed", type=int, default=None, help="Seed for simulated sensors (default: the task's).")
+@click.option("--source-system", type=int, default=255, show_default=True,
+              help="MAVLink system id of this runtime (the autopilot's SYSID_MYGCS).")
+@click.option("--heartbeat-timeout", type=float, default=15.0, show_default=True,
+              help="Wall seconds to wait for the vehicle's first heartbeat.")
+@click.option("--link-timeout", type=float, default=2.0, show_default=True,
+              help="Wall seconds of silence after which the link counts as lost.")
+@click.option("--fence-margin", type=float, default=None,
+              help="Metres of geofence beyond the workspace (default: 3 x the plan's min turn radius).")
+@click.option("--quiet", is_flag=True, help="No progress display (messages are still shown).")
+def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, seed, source_system,
+        heartbeat_timeout, link_timeout, fence_margin, quiet) -> None:
+    """Fly TASK.yaml (or a compiled DIR) on an ArduPlane over MAVLink."""
+    from .cli import InputError
+
+    if bool(connect) == bool(sim):
+        raise InputError("give exactly one of --connect URL or --sim")
+    if resume_dir is not None:
+        if rundir is not None and rundir != resume_dir:
+            raise InputError("--resume RUNDIR writes into RUNDIR: do not also give -o")
+        rundir = resume_dir
+    name = target.stem if target.is_file() else target.name
+    rundir = rundir or Path("runs") / name
+    plan, controller = _load(target, rundir, InputError)
+    # Sensor and camera hooks ("module:function") may live beside the task, as for `iterplan sim`.
+    sys.path.insert(0, str((target if target.is_dir() else target.parent).resolve()))
+
+    from runtime import journal as journal_mod
+    from runtime.geofence import Geofence, GeofenceError
+    from runtime.mavlink_vehicle import MavlinkVehicle, VehicleSetupError, parse_connection
+    from runtime.preflight import PreflightError, check_or_raise
+    from runtime.workspace import Locations
+
+    snapshot = None
+    if resume_dir is not None:
+        try:
+            snapshot = journal_mod.load(resume_dir, plan)
+        except journal_mod.JournalError as err:
+            raise InputError(str(err)) from None
+        if snapshot.doc.get("final") in ("done", "time", "violation"):
+            raise InputError(f"{resume_dir}: the mission already ended ({snapshot.doc['final']}); nothing to resume")
+    if connect:
+        try:
+            parse_connection(connect, baud)
+        except VehicleSetupError as err:
+            raise InputError(str(err)) from None
+
+    locations = Locations.from_plan(plan)
+    messages = []
+    progress = FlyProgress(None, locations.n, quiet)
+
+    def status(text: str) -> None:
+        messages.append(text)
+        progress.message(text)
+
+    simulator = None
+    vehicle = None
+    try:
+        if sim:
+            simulator = _start_sim(plan, speedup)
+            connect = f"udpout:127.0.0.1:{simulator.port}"
+            status(f"built-in ArduPlane simulator on udp:127.0.0.1:{simulator.port}, speed-up {speedup:g}")
+        try:
+            vehicle = MavlinkVehicle(connect, plan, rundir=rundir, baud=baud, source_system=source_system,
+                                     heartbeat_timeout=heartbeat_timeout, link_timeout=link_timeout, status=status)
+        except VehicleSetupError as err:
+            raise InputError(str(err)) from None
+        progress.vehicle = vehicle
+        vehicle.on_tick = progress.tick
+        status(f"connected: ArduPlane system {vehicle.sysid}, mode {vehicle.mode_name}, "
+               f"{'armed' if vehicle.armed else 'disarmed'}")
+        try:
+            fence = Geofence.from_plan(plan, margin=fence_margin, keep_inside=vehicle.landing_points())
+            fence.write_qgc(rundir / "fence.plan", home=(*vehicle._latlon(*vehicle.home_xy), 0.0),
+                            cruise_speed=float(plan["vehicle"]["speed"]))
+            params = vehicle.fetch_params()
+            checks = check_or_raise(params, plan, force=force, fence=fence, gcs_sysid=source_system)
+            for c in checks:
+                if not c.ok:
+                    status(f"pre-flight (forced): {c}")
+            vehicle.upload_fence(fence)
+            if not vehicle.armed:
+                vehicle.prepare_mission()
+            elif snapshot is None:
+                raise InputError("the vehicle is already armed: start a new mission on the ground, "
+                                 "or --resume a journalled one")
+        except (PreflightError, GeofenceError, VehicleSetupError) as err:
+            raise InputError(str(err)) from None
+        except Exception as err:
+            from runtime.mavlink_vehicle import FlightError
+            if isinstance(err, FlightError):
+                raise InputError(f"setting up the vehicle failed: {err}") from None
+            raise
+        status(f"pre-flight checks passed; fence ({len(fence.exclusions)} exclusions) uploaded; "
+               f"flying {plan['name']} ({locations.n} locations) into {rundir}")
+
+        def on_done(outcome):
+            if outcome.reason == "done":
+                vehicle.return_home()
+
+        try:
+            result = journal_mod.run_flight(plan, controller, vehicle, rundir, seed=seed, progress=progress,
+                                            locations=locations, geofence=fence, resume=snapshot, on_done=on_done)
+        except VehicleSetupError as err:  # a refused arm: nothing flew
+            raise InputError(str(err)) from None
+        except KeyboardInterrupt:
+            vehicle.safe_state("interrupted by the operator")
+            raise RunFailed(f"interrupted: the aircraft returns home (RTL); resume with --resume {rundir}") \
+                from None
+        except BaseException as err:  # a bug must not leave the aircraft circling its last target
+            vehicle.safe_state(f"runtime error: {type(err).__name__}: {err}")
+            raise
+        progress.close()
+        landing = vehicle.wait_landed()
+        s = result.summary
+        click.echo(f"{s['task']}: {result.outcome.reason} ({result.outcome.message}) after "
+                   f"{s['mission_time'] / 60:.1f} min of vehicle time, {s['distance'] / 1000:.2f} km, "
+                   f"{s['go_next']} go_next, {s['arrivals']} arrivals, {s['photos']} photos, "
+                   f"{s['locations_processed']} locations processed; aircraft: {landing}")
+        click.echo(f"  wrote {rundir}/events.jsonl, track.geojson, track.png, summary.json, flight.tlog, "
+                   "fence.plan, journal.json")
+        if result.outcome.reason in ("violation", "error"):
+            raise RunFailed(result.outcome.message)
+    finally:
+        if vehicle is not None:
+            vehicle.close()
+        if simulator is not None:
+            simulator.stop()
+
+
+def _load(target: Path, rundir: Path, InputError):
+    from .prepare import PrepareError, prepare
+
+    try:
+        plan_path, ctrl_path, notes = prepare(target, rundir)
+    except (TaskError, PrepareError) as err:
+        raise InputError(str(err)) from None
+    except Exception as err:  # FspError and friends: located input errors
+        if hasattr(err, "line"):
+            raise InputError(str(err)) from None
+        raise
+    for n in notes:
+        click.echo(n, err=True)
+    from runtime.controller import Controller, PlanError
+
+    try:
+        plan = json.loads(plan_path.read_text())
+        controller = Controller.load(ctrl_path)
+    except (OSError, json.JSONDecodeError, PlanError) as err:
+        raise InputError(str(err)) from None
+    return plan, controller
+
+
+def _start_sim(plan: dict, speedup: float):
+    """The built-in simulator at the plan's home (the grid origin without one)."""
+    from runtime.mavsim import SimVehicle
+
+    ws = plan["workspace"]
+    home = (plan.get("vehicle") or {}).get("home") or {}
+    lat = float(home.get("lat", ws["origin"]["lat"]))
+    lon = float(home.get("lon", ws["origin"]["lon"]))
+    heading = float(home.get("heading", ws.get("heading", 90.0)))
+    return SimVehicle(listen="udp:127.0.0.1:0", speedup=speedup, home=(lat, lon, 584.0, heading % 360.0),
+                      params=dict(SIM_PARAMS)).start()
+
+
+if __name__ == "__main__":  # python -m iterplan_compiler.fly_commands ...
+    fly()

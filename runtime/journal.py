@@ -1,0 +1,307 @@
+"""The flight journal: enough of the runtime's state, written as it goes, to resume after a kill.
+
+A real flight must survive the onboard computer's runtime being killed (a
+crash, an out-of-memory kill, a reboot): the aircraft keeps flying on the
+autopilot's failsafe, and ``iterplan fly --resume RUNDIR`` picks the mission up
+where the journal left it, losing nothing and repeating nothing.
+
+Files in the run directory (each replaced atomically: write a temporary file,
+then ``os.replace``, so a reader or a restart never sees half a file)::
+
+    journal.json        controller state, plan-event counts, the iterator's next
+                        location and pose, the layer's target and pending answers,
+                        the vehicle's pending events and phase, photos, arrivals,
+                        the events.jsonl size at that moment, and the name of ...
+    journal-N.npz       ... the arrays (np.savez_compressed): the iterator's Done
+                        mask and every search-and-map target map's ``seen`` mask.
+                        A new N is written before the JSON that names it, and the
+                        previous one removed after, so the pair is always consistent.
+
+Consistency: the journal is written between two interpreter steps (the
+interpreter's ``progress`` callback): after every step that touched the world
+(a go-to, an arrival, a photo, a vehicle event), and at least every 0.25 s
+otherwise. A kill after events.jsonl got lines the journal has not seen would
+leave those lines without their state; on resume events.jsonl is cut back to
+the size the journal recorded, and those steps are taken again, so every
+event appears exactly once in the log and in the controller's trace.
+
+Hooks into the interpreter and the layer (their files are not this module's):
+``Interpreter(..., state=S)`` starts the monitor in S; the iterator is restored
+through ``Iterator.restore(done, next, pose)`` when it exists, otherwise by
+setting its Done mask and next location and re-sorting R (``resort``), which
+is what such a method would do.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .controller import Controller, PlanError
+from .interpreter import Interpreter, Outcome
+from .layer import HybridLayer, LayerError
+from .log import EventLog, pose_record
+from .mission import RunResult, check_match, done_condition, summarise, write_outputs
+from .sensors import AdjacencySensor
+from .workspace import Locations
+
+JOURNAL_FORMAT = "iterplan-journal/1"
+
+
+class JournalError(Exception):
+    """The journal is missing, unreadable, or from another plan."""
+
+
+@dataclass
+class Snapshot:
+    """A loaded journal: the JSON document and its arrays."""
+
+    doc: dict
+    done: np.ndarray
+    seen: dict[str, np.ndarray]
+
+    @property
+    def state(self) -> int:
+        return int(self.doc["state"])
+
+
+def _atomic_write_bytes(path: Path, data: bytes) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "wb") as fh:
+        fh.write(data)
+    os.replace(tmp, path)
+
+
+class Journal:
+    """Writes the journal of one run directory (see the module docstring)."""
+
+    def __init__(self, rundir: str | Path, plan: dict):
+        self.rundir = Path(rundir)
+        self.plan = plan
+        self.path = self.rundir / "journal.json"
+        self.gen = 0
+        self._arrays_key = None
+        self._arrays_file: str | None = None
+        self.writes = 0
+        self._mark = None
+        self._saved_at = 0.0
+        existing = sorted(self.rundir.glob("journal-*.npz"))
+        if existing:  # keep numbering upwards across a resume
+            self.gen = max(int(p.stem.split("-")[1]) for p in existing)
+
+    def maybe_save(self, interp: Interpreter, log_path: Path, every: float = 0.25) -> bool:
+        """``save`` after a step that touched the world (a go-to, an arrival, a photo, a vehicle event,
+        take-off or landing), or ``every`` wall seconds otherwise.
+
+        A journal that lags by a few pure-plan steps (iterator, sensors) is still
+        consistent: a resume takes those steps again, and events.jsonl is cut
+        back to match. Rate-limiting keeps a 10^7-location Done mask from being
+        compressed after every ``remove_next``.
+        """
+        layer, vehicle = interp.layer, interp.vehicle
+        mark = (layer.stats.go_next, len(layer.stats.arrivals), len(layer.stats.photos), len(vehicle.events),
+                getattr(vehicle, "phase", None), layer.target)
+        now = time.monotonic()
+        if mark == self._mark and now - self._saved_at < every:
+            return False
+        self.save(interp, log_path)
+        self._mark, self._saved_at = mark, now
+        return True
+
+    def save(self, interp: Interpreter, log_path: Path, *, final: str | None = None) -> None:
+        """Write the journal for the interpreter's current state."""
+        layer, vehicle, it = interp.layer, interp.vehicle, interp.layer.iterator
+        seen = {name: s.target_map.seen for name, s in layer.sensors.items() if isinstance(s, AdjacencySensor)}
+        key = (it.done_count, tuple(int(np.count_nonzero(m)) for m in seen.values()))
+        if key != self._arrays_key or self._arrays_file is None:
+            self.gen += 1
+            name = f"journal-{self.gen}.npz"
+            tmp = self.rundir / (name + ".tmp")
+            with open(tmp, "wb") as fh:
+                np.savez_compressed(fh, done=it.done, **{f"seen__{k}": v for k, v in seen.items()})
+            os.replace(tmp, self.rundir / name)
+            old, self._arrays_file, self._arrays_key = self._arrays_file, name, key
+        else:
+            old = None
+        stats = layer.stats
+        doc = {
+            "format": JOURNAL_FORMAT,
+            "plan": self.plan["name"],
+            "spec_sha256": self.plan.get("spec_sha256", ""),
+            "written": time.time(),
+            "final": final,
+            "state": interp.monitor.state,
+            "events": interp.events,
+            "counts": interp.counts,
+            "cpu_seconds": interp.cpu_seconds,
+            "next": it.next,
+            "iterator_pose": list(it.pose) if it.pose is not None else None,
+            "done_count": it.done_count,
+            "target": layer.target,
+            "layer_events": list(layer.events),
+            "vehicle_events": list(vehicle.events),
+            "takeoff_time": layer.takeoff_time,
+            "stats": {"go_next": stats.go_next, "sorts": stats.sorts, "longest_sort": stats.longest_sort,
+                      "sort_seconds": stats.sort_seconds, "skipped": stats.skipped, "skip_runs": stats.skip_runs},
+            "photos": stats.photos,
+            "arrivals": stats.arrivals,
+            "vehicle": vehicle.snapshot() if hasattr(vehicle, "snapshot") else {"mission_time": vehicle.now()},
+            "arrays": self._arrays_file,
+            "log_bytes": log_path.stat().st_size if log_path.exists() else 0,
+        }
+        _atomic_write_bytes(self.path, (json.dumps(doc, default=_json_default) + "\n").encode("utf-8"))
+        self.writes += 1
+        if old is not None and old != self._arrays_file:
+            try:
+                (self.rundir / old).unlink()
+            except OSError:
+                pass
+
+
+def _json_default(o):
+    if isinstance(o, np.integer):
+        return int(o)
+    if isinstance(o, np.floating):
+        return float(o)
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"{type(o).__name__} is not JSON serialisable")
+
+
+def load(rundir: str | Path, plan: dict | None = None) -> Snapshot:
+    """Read RUNDIR's journal (and check it belongs to ``plan``)."""
+    rundir = Path(rundir)
+    path = rundir / "journal.json"
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise JournalError(f"{rundir}: no journal.json to resume from") from None
+    except (OSError, json.JSONDecodeError) as err:
+        raise JournalError(f"{path}: cannot read the journal: {err}") from None
+    if doc.get("format") != JOURNAL_FORMAT:
+        raise JournalError(f"{path}: not an {JOURNAL_FORMAT} file")
+    if plan is not None and doc.get("spec_sha256") and plan.get("spec_sha256") \
+            and doc["spec_sha256"] != plan["spec_sha256"]:
+        raise JournalError(f"{path}: the journal is from another plan (spec {doc['spec_sha256'][:12]}, "
+                           f"plan spec {plan['spec_sha256'][:12]})")
+    try:
+        with np.load(rundir / doc["arrays"]) as z:
+            done = np.asarray(z["done"], dtype=bool)
+            seen = {k[len("seen__"):]: np.asarray(z[k], dtype=bool) for k in z.files if k.startswith("seen__")}
+    except (OSError, KeyError, ValueError, TypeError) as err:
+        raise JournalError(f"{rundir}: cannot read the journal's arrays {doc.get('arrays')}: {err}") from None
+    return Snapshot(doc, done, seen)
+
+
+def restore_iterator(it, done: np.ndarray, nxt, pose) -> None:
+    """Put the iterator back: Done, next, and R = the rest, sorted for ``pose``."""
+    if done.shape != it.done.shape:
+        raise JournalError(f"the journal's Done mask has {done.size} locations, the plan {it.done.size}")
+    pose = tuple(pose) if pose is not None else it.pose
+    if hasattr(it, "restore"):
+        it.restore(done, nxt, pose)
+        return
+    it.done[:] = done
+    it._next = None if nxt is None else int(nxt)  # no public setter yet (see the module docstring)
+    if nxt is not None:
+        it.done[int(nxt)] = False
+    it.resort(pose)
+
+
+def restore(snapshot: Snapshot, interp: Interpreter) -> None:
+    """Restore the layer, the iterator and the interpreter's counters from a journal."""
+    d = snapshot.doc
+    layer = interp.layer
+    restore_iterator(layer.iterator, snapshot.done, d["next"], d.get("iterator_pose"))
+    layer.target = d["target"]
+    layer.events.clear()
+    layer.events.extend(d["layer_events"])
+    layer.takeoff_time = d.get("takeoff_time")
+    st = layer.stats
+    for k, v in d["stats"].items():
+        setattr(st, k, v)
+    st.photos[:] = d["photos"]
+    st.arrivals[:] = d["arrivals"]
+    for name, seen in snapshot.seen.items():
+        s = layer.sensors.get(name)
+        if isinstance(s, AdjacencySensor):
+            for i in np.flatnonzero(seen):
+                s.target_map.add(int(i))
+    interp.events = int(d["events"])
+    interp.counts = dict(d["counts"])
+    interp.cpu_seconds = float(d.get("cpu_seconds", 0.0))
+    v = interp.vehicle
+    v.events.clear()
+    v.events.extend(d["vehicle_events"])
+    if hasattr(v, "restore"):
+        v.restore(d.get("vehicle") or {})
+
+
+def run_flight(plan: dict, controller: Controller, vehicle, rundir: str | Path, *, seed: int | None = None,
+               progress=None, skip_fast: bool = True, locations: Locations | None = None, geofence=None,
+               resume: Snapshot | None = None, on_done=None) -> RunResult:
+    """``runtime.mission.run_mission`` with a journal, and resumable from one.
+
+    Same outputs (events.jsonl as it goes, then track.geojson, track.png,
+    summary.json), plus journal.json/journal-N.npz after every step.
+    ``on_done(outcome)`` runs as soon as the plan ends, before the outputs are
+    written (the fly command starts the landing there, not after a plot).
+    """
+    rundir = Path(rundir)
+    rundir.mkdir(parents=True, exist_ok=True)
+    check_match(plan, controller)
+    locations = locations or Locations.from_plan(plan)
+    on_photo = getattr(vehicle, "photo_taken", None)
+    layer = HybridLayer(plan, vehicle, seed=seed, locations=locations, geofence=geofence, on_photo=on_photo)
+    log_path = rundir / "events.jsonl"
+    if resume is not None and log_path.exists():
+        # cut back to what the journal had seen: the step after it is taken again
+        with open(log_path, "r+b") as fh:
+            fh.truncate(min(int(resume.doc.get("log_bytes", 0)), log_path.stat().st_size))
+    log = EventLog(log_path, lambda: pose_record(locations.latlon, vehicle.pose().x, vehicle.pose().y,
+                                                 vehicle.altitude, vehicle.pose().heading))
+    start_pose = vehicle.pose()
+    start = type(start_pose)(start_pose.x, start_pose.y, start_pose.heading)
+    interp = Interpreter(controller, layer, log, skip_fast=skip_fast, done=done_condition(plan),
+                         state=resume.state if resume is not None else None)
+    journal = Journal(rundir, plan)
+    if resume is None and hasattr(vehicle, "start_clock"):
+        vehicle.start_clock()  # mission time 0: the plan starts now, not when the link came up
+    if resume is not None:
+        restore(resume, interp)
+        log.note(vehicle.now(), resumed=plan["name"], state=interp.monitor.state, events=interp.events,
+                 locations_done=layer.iterator.done_count)
+    else:
+        log.note(vehicle.now(), start=plan["name"], pattern=plan["pattern"], locations=locations.n, seed=seed,
+                 vehicle="mavlink")
+    journal.save(interp, log_path)
+
+    def step(it):
+        journal.maybe_save(it, log_path)
+        if progress is not None:
+            progress(it)
+
+    wall0 = time.perf_counter()
+    try:
+        outcome = interp.run(progress=step)
+    except (LayerError, PlanError) as err:
+        vehicle.safe_state(str(err))
+        log.error(vehicle.now(), str(err), interp.monitor.state)
+        outcome = Outcome("error", str(err), interp.monitor.state)
+    wall = time.perf_counter() - wall0
+    journal.save(interp, log_path, final=outcome.reason)
+    if on_done is not None:
+        on_done(outcome)
+    log.note(vehicle.now(), end=outcome.reason, message=outcome.message, state=outcome.state)
+    log.close()
+    if hasattr(vehicle, "finish"):
+        vehicle.finish()
+    summary = summarise(plan, layer, interp, vehicle, locations, start, outcome, wall)
+    summary["journal_writes"] = journal.writes
+    write_outputs(rundir, plan, layer, vehicle, locations, start, summary)
+    return RunResult(outcome, summary, rundir)

@@ -1,0 +1,645 @@
+"""``iterplan fly`` against the built-in ArduPlane simulator over real MAVLink sockets on 127.0.0.1.
+
+Every wait is bounded. Faults are injected with a UDP relay between the runtime
+and the simulator (link cut, ACKs dropped) or through the simulator's API (the
+pilot's mode switch, a low battery). Nothing here asserts how fast anything is.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import select
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from click.testing import CliRunner
+
+os.environ.setdefault("MAVLINK20", "1")
+
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from iterplan_compiler.fly_commands import SIM_PARAMS, fly
+from runtime.controller import Controller, Monitor
+from runtime.mavsim import SimVehicle
+
+SPEEDUP = 25.0
+LOITER, GUIDED, RTL = 12, 15, 11
+
+FIRE_PATROL = """
+pattern: fire_patrol
+name: fire_patrol
+workspace:
+  grid: {origin: {lat: -35.3650, lon: 149.1630}, cell_size: 50, rows: 7, cols: 7, heading: 90}
+regions:
+  patrol_area:
+    cells: [[2, 2], [5, 0], [5, 1], [4, 4], [4, 5], [3, 5]]
+sensors:
+  patrol: {about: next, region: patrol_area}
+  fire:
+    about: current
+    scenario: {cells: [[5, 1]]}
+actions:
+  take_photo: {camera: mavlink}
+vehicle:
+  speed: 17
+  min_turn_radius: 50
+  altitude: 100
+  home: {lat: -35.3650, lon: 149.1630, heading: 90}
+iterator: {sorter: distance, arrival: free}
+"""
+FIRE_CELLS = {(5, 1)}
+PATROL_CELLS = {(2, 2), (5, 0), (5, 1), (4, 4), (4, 5), (3, 5)}
+
+COVER = """
+pattern: cover
+name: cover_small
+workspace:
+  grid: {origin: {lat: -35.3650, lon: 149.1630}, cell_size: 50, rows: 6, cols: 8, heading: 90}
+regions:
+  field:
+    cells: [[2, 3], [2, 4], [2, 5], [3, 4]]
+sensors:
+  cover: {about: next, region: field}
+actions:
+  take_photo: {camera: mavlink}
+vehicle:
+  speed: 17
+  min_turn_radius: 50
+  altitude: 100
+  home: {lat: -35.3650, lon: 149.1630, heading: 90}
+iterator: {sorter: distance, arrival: free}
+parameters:
+  end: land
+"""
+COVER_CELLS = {(2, 3), (2, 4), (2, 5), (3, 4)}
+
+ORDERED = """
+pattern: ordered_patrol
+name: ordered_small
+workspace:
+  grid: {origin: {lat: -35.3650, lon: 149.1630}, cell_size: 50, rows: 10, cols: 10, heading: 90}
+parameters:
+  locations: [[2, 2], [7, 4], [4, 8]]
+actions:
+  take_photo: {camera: mavlink}
+vehicle:
+  speed: 17
+  min_turn_radius: 50
+  altitude: 100
+  home: {lat: -35.3650, lon: 149.1630, heading: 90}
+iterator: {sorter: distance, arrival: free}
+"""
+
+
+# ---- helpers ---------------------------------------------------------------------------------------
+
+
+def write_task(tmp_path: Path, text: str, name: str) -> Path:
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(text)
+    return path
+
+
+def start_sim(speedup: float = SPEEDUP, **kw) -> SimVehicle:
+    params = dict(SIM_PARAMS)
+    params.update(kw.pop("params", {}))
+    return SimVehicle(listen="udp:127.0.0.1:0", speedup=speedup, home=(-35.365, 149.163, 584.0, 90.0),
+                      params=params, **kw).start()
+
+
+def run_fly(args: list[str]):
+    runner = CliRunner()
+    result = runner.invoke(fly, args, catch_exceptions=False)
+    stderr = result.stderr if hasattr(result, "stderr") else ""
+    return result.exit_code, result.stdout, stderr
+
+
+def events(rundir: Path) -> list[dict]:
+    path = rundir / "events.jsonl"
+    if not path.exists():
+        return []
+    out = []
+    for line in path.read_text().splitlines():
+        try:
+            out.append(json.loads(line))
+        except json.JSONDecodeError:
+            pass  # a line being written
+    return out
+
+
+def labels(rundir: Path, label: str) -> list[dict]:
+    return [e for e in events(rundir) if e.get("label") == label]
+
+
+def replay(rundir: Path, name: str) -> tuple[Monitor, list[str]]:
+    """The controller's monitor over the whole of events.jsonl (every label, every bulk skip)."""
+    controller = Controller.load(rundir / f"{name}.controller.json")
+    m = Monitor(controller)
+    taken = []
+    for e in events(rundir):
+        if "label" in e:
+            assert e["from"] == m.state, e
+            m.step(e["label"])
+            assert e["to"] == m.state, e
+            taken.append(e["label"])
+        elif "skip" in e:
+            for _ in range(e["skip"]):
+                m.walk(e["round"])
+        assert "error" not in e, e
+    return m, taken
+
+
+def cells(rows: list[dict]) -> list[tuple[int, int]]:
+    return [(e["loc"]["row"], e["loc"]["col"]) for e in rows]
+
+
+def when(cond, action, timeout: float = 60.0) -> threading.Thread:
+    """Run ``action()`` in a thread as soon as ``cond()`` holds (bounded)."""
+    def loop():
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if cond():
+                action()
+                return
+            time.sleep(0.005)
+    t = threading.Thread(target=loop, daemon=True)
+    t.start()
+    return t
+
+
+class Relay:
+    """A UDP relay runtime <-> simulator that can cut the link or drop chosen messages from the vehicle."""
+
+    def __init__(self, sim_port: int):
+        self.front = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.front.bind(("127.0.0.1", 0))
+        self.back = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.back.bind(("127.0.0.1", 0))
+        self.sim = ("127.0.0.1", sim_port)
+        self.port = self.front.getsockname()[1]
+        self.client = None
+        self.cut = False
+        self.cut_up = False   # only runtime -> vehicle
+        self.drop = None      # predicate on a parsed message from the vehicle
+        self.dropped = 0
+        self._parser = mavlink.MAVLink(None)
+        self._parser.robust_parsing = True
+        self._stop = False
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self):
+        while not self._stop:
+            ready, _, _ = select.select([self.front, self.back], [], [], 0.05)
+            for s in ready:
+                try:
+                    data, addr = s.recvfrom(65535)
+                except OSError:
+                    continue
+                if s is self.front:
+                    self.client = addr
+                    if not self.cut and not self.cut_up:
+                        self.back.sendto(data, self.sim)
+                elif not self.cut and self.client is not None:
+                    if self.drop is not None:
+                        msgs = self._parser.parse_buffer(data) or []
+                        if any(self.drop(m) for m in msgs):
+                            self.dropped += 1
+                            continue
+                    self.front.sendto(data, self.client)
+
+    def close(self):
+        self._stop = True
+        self._thread.join(2.0)
+        self.front.close()
+        self.back.close()
+
+
+def common_checks(rundir: Path, name: str):
+    for f in ("events.jsonl", "summary.json", "track.geojson", "track.png", "flight.tlog", "fence.plan",
+              "journal.json"):
+        assert (rundir / f).exists(), f
+    fence = json.loads((rundir / "fence.plan").read_text())
+    assert fence["fileType"] == "Plan" and fence["geoFence"]["polygons"][0]["inclusion"] is True
+    return replay(rundir, name)
+
+
+def tlog_summary(path: Path) -> dict:
+    from pymavlink import mavutil
+    log = mavutil.mavlink_connection(str(path))
+    out: dict = {}
+    while True:
+        m = log.recv_match()
+        if m is None:
+            break
+        key = (m.get_srcSystem(), m.get_type())
+        out[key] = out.get(key, 0) + 1
+    return out
+
+
+# ---- complete missions ---------------------------------------------------------------------------------
+
+
+def test_fire_patrol_flies_to_completion(tmp_path):
+    task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
+    rundir = tmp_path / "run"
+    code, out, err = run_fly([str(task), "--sim", "--speedup", str(SPEEDUP), "-o", str(rundir), "--quiet"])
+    assert code == 0, out + err
+    assert "done" in out and "aircraft: landed" in out
+    monitor, taken = common_checks(rundir, "fire_patrol")
+    assert "no_next" in taken
+    assert set(cells(labels(rundir, "take_photo"))) == FIRE_CELLS
+    assert len(labels(rundir, "take_photo")) == 1
+    arrived = cells(labels(rundir, "arrived"))
+    assert sorted(arrived) == sorted(PATROL_CELLS)            # every patrol cell once
+    assert len(labels(rundir, "go_next")) == len(arrived)
+    summary = json.loads((rundir / "summary.json").read_text())
+    assert summary["outcome"] == "done" and summary["photos"] == 1 and summary["locations_processed"] == 49
+    tl = tlog_summary(rundir / "flight.tlog")
+    assert tl.get((1, "GLOBAL_POSITION_INT"), 0) > 10 and tl.get((1, "COMMAND_ACK"), 0) > 3
+    assert tl.get((255, "COMMAND_INT"), 0) > 3 and tl.get((255, "HEARTBEAT"), 0) > 3   # what we sent too
+    assert tl.get((255, "MISSION_ITEM_INT"), 0) >= 8                                   # fence + mission
+    journal = json.loads((rundir / "journal.json").read_text())
+    assert journal["final"] == "done" and journal["state"] == monitor.state
+    assert journal["arrays"].endswith(".npz") and (rundir / journal["arrays"]).exists()
+    # nothing left to resume: refused before any link is opened
+    code, _out, err = run_fly([str(task), "--sim", "--resume", str(rundir)])
+    assert code == 2 and "already ended" in err
+
+
+def test_cover_lands_by_the_plan(tmp_path):
+    task = write_task(tmp_path, COVER, "cover_small")
+    rundir = tmp_path / "run"
+    code, out, err = run_fly([str(task), "--sim", "--speedup", str(SPEEDUP), "-o", str(rundir), "--quiet"])
+    assert code == 0, out + err
+    _, taken = common_checks(rundir, "cover_small")
+    assert taken[-2:] == ["landed", "end_mission"] or "landed" in taken
+    assert set(cells(labels(rundir, "take_photo"))) == COVER_CELLS
+    assert len(labels(rundir, "take_photo")) == len(COVER_CELLS)
+    assert "aircraft: landed" in out
+
+
+def test_ordered_patrol_visits_in_order(tmp_path):
+    task = write_task(tmp_path, ORDERED, "ordered_small")
+    rundir = tmp_path / "run"
+    code, out, err = run_fly([str(task), "--sim", "--speedup", str(SPEEDUP), "-o", str(rundir), "--quiet"])
+    assert code == 0, out + err
+    common_checks(rundir, "ordered_small")
+    arrived = cells(labels(rundir, "arrived"))
+    assert arrived == [(2, 2), (7, 4), (4, 8), (2, 2)]
+    assert cells(labels(rundir, "take_photo")) == arrived[:3]   # the run ends on the 4th arrival
+
+
+# ---- faults ---------------------------------------------------------------------------------------------
+
+
+def test_link_loss_pauses_then_resumes(tmp_path):
+    task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
+    rundir = tmp_path / "run"
+    sim = start_sim()
+    relay = Relay(sim.port)
+    state = {}
+
+    def cut():
+        relay.cut = True
+        state["arrived_at_cut"] = len(labels(rundir, "arrived"))
+        time.sleep(1.5)  # ~40 s of vehicle time: the autopilot's failsafe (FS_LONG_TIMEOUT 5 s) fires
+        state["mode_during_cut"] = sim.autopilot.mode
+        state["arrived_after_cut"] = len(labels(rundir, "arrived"))
+        relay.cut = False
+
+    watcher = when(lambda: len(labels(rundir, "arrived")) >= 2, cut)
+    try:
+        code, out, err = run_fly([str(task), "--connect", f"udpout:127.0.0.1:{relay.port}", "-o", str(rundir),
+                                  "--quiet", "--link-timeout", "0.3"])
+    finally:
+        watcher.join(5)
+        relay.close()
+        sim.stop()
+    assert code == 0, out + err
+    assert "link lost" in err and "link restored" in err
+    assert state["mode_during_cut"] == RTL                      # the autopilot's own failsafe took over
+    assert state["arrived_after_cut"] == state["arrived_at_cut"]   # no vehicle event while the link was down
+    common_checks(rundir, "fire_patrol")
+    arrived = cells(labels(rundir, "arrived"))
+    assert sorted(arrived) == sorted(PATROL_CELLS)              # nothing lost, nothing repeated
+    assert len(labels(rundir, "go_next")) == len(arrived)
+    assert set(cells(labels(rundir, "take_photo"))) == FIRE_CELLS
+
+
+def test_uplink_loss_waits_for_the_failsafe_to_end(tmp_path):
+    task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
+    rundir = tmp_path / "run"
+    sim = start_sim()
+    relay = Relay(sim.port)
+    state = {}
+
+    def cut():  # the vehicle still talks to us, but hears nothing: only its failsafe tells
+        relay.cut_up = True
+        time.sleep(1.0)
+        state["mode"] = sim.autopilot.mode
+        relay.cut_up = False
+
+    watcher = when(lambda: len(labels(rundir, "arrived")) >= 2, cut)
+    try:
+        code, out, err = run_fly([str(task), "--connect", f"udpout:127.0.0.1:{relay.port}", "-o", str(rundir),
+                                  "--quiet"])
+    finally:
+        watcher.join(5)
+        relay.close()
+        sim.stop()
+    assert code == 0, out + err
+    assert state["mode"] == RTL and "failsafe is over" in err
+    common_checks(rundir, "fire_patrol")
+    assert sorted(cells(labels(rundir, "arrived"))) == sorted(PATROL_CELLS)
+    assert set(cells(labels(rundir, "take_photo"))) == FIRE_CELLS
+
+
+def test_pilot_leaves_guided_pauses_until_guided_is_back(tmp_path):
+    task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
+    rundir = tmp_path / "run"
+    sim = start_sim()
+    state = {}
+
+    def pilot():
+        sim.call(lambda ap: ap.set_mode(LOITER))
+        time.sleep(0.3)
+        state["a"] = len(events(rundir))
+        time.sleep(0.7)
+        state["b"] = len(events(rundir))
+        state["mode"] = sim.autopilot.mode
+        sim.call(lambda ap: ap.set_mode(GUIDED))
+
+    watcher = when(lambda: len(labels(rundir, "arrived")) >= 2 and sim.autopilot.mode == GUIDED, pilot)
+    try:
+        code, out, err = run_fly([str(task), "--connect", f"udpout:127.0.0.1:{sim.port}", "-o", str(rundir),
+                                  "--quiet"])
+    finally:
+        watcher.join(5)
+        sim.stop()
+    assert code == 0, out + err
+    assert "the pilot switched to LOITER" in err and "GUIDED is back" in err
+    assert state["mode"] == LOITER                # the runtime never took control back itself
+    assert state["a"] == state["b"]              # nothing happened while paused
+    common_checks(rundir, "fire_patrol")
+    assert sorted(cells(labels(rundir, "arrived"))) == sorted(PATROL_CELLS)
+    assert set(cells(labels(rundir, "take_photo"))) == FIRE_CELLS
+
+
+def test_unacknowledged_command_is_retried_then_rtl(tmp_path):
+    task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
+    rundir = tmp_path / "run"
+    sim = start_sim()
+    relay = Relay(sim.port)
+    relay.drop = lambda m: m.get_type() == "COMMAND_ACK" and m.command == mavlink.MAV_CMD_DO_DIGICAM_CONTROL
+    try:
+        code, out, err = run_fly([str(task), "--connect", f"udpout:127.0.0.1:{relay.port}", "-o", str(rundir),
+                                  "--quiet"])
+        mode = sim.autopilot.mode
+    finally:
+        relay.close()
+        sim.stop()
+    assert code == 1, out + err
+    assert relay.dropped >= 3                              # the first try and the retries
+    assert "retry 2/3" in err and "did not acknowledge MAV_CMD_DO_DIGICAM_CONTROL after 3 tries" in err
+    assert mode == RTL
+    errors = [e for e in events(rundir) if "error" in e]
+    assert errors and "DIGICAM" in errors[0]["error"]
+    summary = json.loads((rundir / "summary.json").read_text())
+    assert summary["outcome"] == "error"
+
+
+def test_battery_low_returns_and_lands(tmp_path):
+    task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
+    rundir = tmp_path / "run"
+    sim = start_sim()
+    watcher = when(lambda: len(labels(rundir, "arrived")) >= 1, lambda: sim.force_low_battery(True))
+    try:
+        code, out, err = run_fly([str(task), "--connect", f"udpout:127.0.0.1:{sim.port}", "-o", str(rundir),
+                                  "--quiet"])
+        on_ground, armed_mode = sim.autopilot.on_ground, sim.autopilot.mode
+    finally:
+        watcher.join(5)
+        sim.stop()
+    assert code == 1, out + err
+    assert "battery low" in err and "aircraft: landed" in out
+    assert on_ground
+    errors = [e for e in events(rundir) if "error" in e]
+    assert errors and "battery low" in errors[0]["error"]
+    del armed_mode
+
+
+def test_killed_runtime_resumes_from_the_journal(tmp_path):
+    task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
+    rundir = tmp_path / "run"
+    sim = start_sim(speedup=15.0)
+    url = f"udpout:127.0.0.1:{sim.port}"
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    try:
+        proc = subprocess.Popen([sys.executable, "-m", "iterplan_compiler.fly_commands", str(task), "--connect",
+                                 url, "-o", str(rundir), "--quiet"], env=env, stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE)
+        deadline = time.monotonic() + 60
+        while len(labels(rundir, "arrived")) < 2 and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.005)
+        assert proc.poll() is None, proc.communicate()
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+        before = json.loads((rundir / "journal.json").read_text())
+        assert before["final"] is None
+        time.sleep(0.5)  # the aircraft flies on by itself meanwhile (its failsafe returns it home)
+        code, out, err = run_fly([str(task), "--connect", url, "--resume", str(rundir), "--quiet"])
+    finally:
+        sim.stop()
+    assert code == 0, out + err
+    notes = [e for e in events(rundir) if "resumed" in e]
+    assert len(notes) == 1 and notes[0]["state"] == before["state"]
+    _, _taken = common_checks(rundir, "fire_patrol")
+    arrived = cells(labels(rundir, "arrived"))
+    assert sorted(arrived) == sorted(PATROL_CELLS)              # nothing lost, nothing repeated
+    assert len(labels(rundir, "go_next")) == len(arrived)
+    assert set(cells(labels(rundir, "take_photo"))) == FIRE_CELLS
+    summary = json.loads((rundir / "summary.json").read_text())
+    assert summary["outcome"] == "done" and summary["locations_processed"] == 49
+
+
+# ---- refusals: exit 2, one message, logs kept ------------------------------------------------------------
+
+
+def test_bad_connection_string_exits_2(tmp_path):
+    task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
+    code, _out, err = run_fly([str(task), "--connect", "bogus:1:2:3", "-o", str(tmp_path / "run")])
+    assert code == 2 and "bad connection string" in err
+
+
+def test_no_heartbeat_exits_2(tmp_path):
+    task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))  # a port where nothing answers
+    try:
+        code, _out, err = run_fly([str(task), "--connect", f"udpout:127.0.0.1:{s.getsockname()[1]}", "-o",
+                                  str(tmp_path / "run"), "--heartbeat-timeout", "1"])
+    finally:
+        s.close()
+    assert code == 2 and "no heartbeat" in err
+    assert (tmp_path / "run" / "flight.tlog").exists()
+
+
+def test_not_a_plane_exits_2(tmp_path):
+    task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    packer = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+    stop = threading.Event()
+
+    def copter():  # answers every datagram with a quadcopter's heartbeat
+        while not stop.is_set():
+            ready, _, _ = select.select([sock], [], [], 0.05)
+            if ready:
+                _, addr = sock.recvfrom(65535)
+                hb = mavlink.MAVLink_heartbeat_message(mavlink.MAV_TYPE_QUADROTOR, mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA,
+                                                       0, 0, 3, 3)
+                sock.sendto(hb.pack(packer), addr)
+    t = threading.Thread(target=copter, daemon=True)
+    t.start()
+    try:
+        code, _out, err = run_fly([str(task), "--connect", f"udpout:127.0.0.1:{sock.getsockname()[1]}", "-o",
+                                  str(tmp_path / "run"), "--heartbeat-timeout", "5"])
+    finally:
+        stop.set()
+        t.join(2)
+        sock.close()
+    assert code == 2 and "multicopter" in err
+
+
+def test_refused_arm_exits_2_and_keeps_the_logs(tmp_path):
+    task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
+    rundir = tmp_path / "run"
+    sim = start_sim(refuse_arming=True)
+    try:
+        code, _out, err = run_fly([str(task), "--connect", f"udpout:127.0.0.1:{sim.port}", "-o", str(rundir),
+                                  "--quiet"])
+    finally:
+        sim.stop()
+    assert code == 2 and "refused to arm" in err
+    assert (rundir / "flight.tlog").stat().st_size > 0
+    assert any(e.get("label") == "takeoff" for e in events(rundir))
+
+
+def test_failed_preflight_exits_2_unless_forced(tmp_path):
+    task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
+    sim = start_sim(params={"FS_LONG_ACTN": 0})
+    try:
+        code, _out, err = run_fly([str(task), "--connect", f"udpout:127.0.0.1:{sim.port}", "-o",
+                                  str(tmp_path / "run")])
+    finally:
+        sim.stop()
+    assert code == 2 and "FS_LONG_ACTN = 0" in err and "FS_LONG_ACTN = 1" in err and "--force" in err
+
+
+@pytest.mark.parametrize("legacy", [True])
+def test_legacy_firmware_parameter_names(tmp_path, legacy):
+    task = write_task(tmp_path, ORDERED, "ordered_small")
+    rundir = tmp_path / "run"
+    sim = start_sim(legacy_firmware=legacy)
+    try:
+        code, out, err = run_fly([str(task), "--connect", f"udpout:127.0.0.1:{sim.port}", "-o", str(rundir),
+                                  "--quiet"])
+    finally:
+        sim.stop()
+    assert code == 0, out + err
+    assert cells(labels(rundir, "arrived")) == [(2, 2), (7, 4), (4, 8), (2, 2)]
+
+
+# ---- variants: manual take-off and landing, camera hook, TCP, no-fly zones ---------------------------------
+
+
+def test_manual_takeoff_and_landing(tmp_path):
+    text = FIRE_PATROL.replace("  altitude: 100\n", "  altitude: 100\n  takeoff: manual\n  landing: manual\n")
+    task = write_task(tmp_path, text, "fire_patrol")
+    rundir = tmp_path / "run"
+    sim = start_sim()
+    state = {}
+
+    def pilot():  # arm, TAKEOFF mode, then hand over in GUIDED once up
+        sim.call(lambda ap: (ap.arm(), ap.set_mode(13)))
+        deadline = time.monotonic() + 20
+        while sim.autopilot.rel_alt < 40 and time.monotonic() < deadline:
+            time.sleep(0.01)
+        state["airborne_before_handover"] = len(labels(rundir, "airborne"))
+        sim.call(lambda ap: ap.set_mode(GUIDED))
+
+    watcher = when(lambda: len(labels(rundir, "takeoff")) >= 1, pilot)
+    try:
+        code, out, err = run_fly([str(task), "--connect", f"udpout:127.0.0.1:{sim.port}", "-o", str(rundir),
+                                  "--quiet"])
+        mode = sim.autopilot.mode
+    finally:
+        watcher.join(5)
+        sim.stop()
+    assert code == 0, out + err
+    assert "manual take-off" in err and "returning (RTL)" in out and mode == RTL
+    assert state["airborne_before_handover"] == 0      # airborne is the pilot's switch to GUIDED
+    common_checks(rundir, "fire_patrol")
+    assert sorted(cells(labels(rundir, "arrived"))) == sorted(PATROL_CELLS)
+
+
+def test_camera_hook_and_mavlink_camera(tmp_path, monkeypatch):
+    monkeypatch.setattr(sys, "path", list(sys.path))  # fly puts the task's directory on it
+    (tmp_path / "camhook_fly.py").write_text(
+        "import json, os\n"
+        "def shoot(record):\n"
+        "    with open(os.environ['CAMHOOK_OUT'], 'a') as fh:\n"
+        "        fh.write(json.dumps(record) + '\\n')\n")  # beside the task: found as for `iterplan sim`
+    monkeypatch.setenv("CAMHOOK_OUT", str(tmp_path / "shots.jsonl"))
+    text = FIRE_PATROL.replace("take_photo: {camera: mavlink}", "take_photo: {camera: both, hook: 'camhook_fly:shoot'}")
+    task = write_task(tmp_path, text, "fire_patrol")
+    rundir = tmp_path / "run"
+    code, out, err = run_fly([str(task), "--sim", "--speedup", str(SPEEDUP), "-o", str(rundir), "--quiet"])
+    assert code == 0, out + err
+    shots = [json.loads(line) for line in (tmp_path / "shots.jsonl").read_text().splitlines()]
+    assert [(s["row"], s["col"]) for s in shots] == [(5, 1)]
+    tl = tlog_summary(rundir / "flight.tlog")
+    assert tl.get((255, "COMMAND_LONG"), 0) > 0
+
+
+def test_tcp_link(tmp_path):
+    task = write_task(tmp_path, ORDERED, "ordered_small")
+    rundir = tmp_path / "run"
+    params = dict(SIM_PARAMS)
+    sim = SimVehicle(listen="tcp:127.0.0.1:0", speedup=SPEEDUP, home=(-35.365, 149.163, 584.0, 90.0),
+                     params=params).start()
+    try:
+        code, out, err = run_fly([str(task), "--connect", f"tcp:127.0.0.1:{sim.port}", "-o", str(rundir),
+                                  "--quiet"])
+    finally:
+        sim.stop()
+    assert code == 0, out + err
+    assert cells(labels(rundir, "arrived")) == [(2, 2), (7, 4), (4, 8), (2, 2)]
+
+
+def test_no_fly_region_becomes_a_fence_exclusion(tmp_path):
+    text = FIRE_PATROL.replace("regions:\n", "regions:\n  no_go:\n    rect: {rows: [6, 6], cols: [6, 6]}\n") \
+        .replace("sensors:\n", "no_fly: [no_go]\nsensors:\n", 1)
+    task = write_task(tmp_path, text, "fire_patrol")
+    rundir = tmp_path / "run"
+    sim = start_sim()
+    try:
+        code, out, err = run_fly([str(task), "--connect", f"udpout:127.0.0.1:{sim.port}", "-o", str(rundir),
+                                  "--quiet"])
+        fence_items = sim.call(lambda ap: list(ap.mission.items(1)))
+    finally:
+        sim.stop()
+    assert code == 0, out + err
+    kinds = [it.command for it in fence_items]
+    assert kinds.count(mavlink.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION) == 4
+    polys = json.loads((rundir / "fence.plan").read_text())["geoFence"]["polygons"]
+    assert [p["inclusion"] for p in polys] == [True, False]
+    assert sorted(cells(labels(rundir, "arrived"))) == sorted(PATROL_CELLS)
