@@ -101,6 +101,14 @@ class Iterator:
         self._order = LazyOrder(pack_keys(self.sorter.rank(ids, pose), ids), self.chunk)
         self._order.prepare()  # all sorting happens here, while the UAV flies
 
+    def restore(self, done: np.ndarray, nxt: int | None, pose) -> None:
+        """Put back a saved state (a resumed flight): Done, next, and R = the rest sorted for ``pose``."""
+        self.done[:] = done
+        self._next = None if nxt is None else int(nxt)
+        if self._next is not None:
+            self.done[self._next] = False
+        self.resort(pose)
+
     def skip_run(self, mask: np.ndarray) -> tuple[int, int, int]:
         """Remove the upcoming locations while ``mask[location]`` is true.
 

@@ -25,11 +25,9 @@ leave those lines without their state; on resume events.jsonl is cut back to
 the size the journal recorded, and those steps are taken again, so every
 event appears exactly once in the log and in the controller's trace.
 
-Hooks into the interpreter and the layer (their files are not this module's):
-``Interpreter(..., state=S)`` starts the monitor in S; the iterator is restored
-through ``Iterator.restore(done, next, pose)`` when it exists, otherwise by
-setting its Done mask and next location and re-sorting R (``resort``), which
-is what such a method would do.
+A resumed run is an ordinary ``run_mission`` with journal hooks: the
+interpreter starts in the saved controller state (``state=S``) and the iterator
+is put back with ``Iterator.restore(done, next, pose)``.
 """
 
 from __future__ import annotations
@@ -42,11 +40,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .controller import Controller, PlanError
-from .interpreter import Interpreter, Outcome
-from .layer import HybridLayer, LayerError
-from .log import EventLog, pose_record
-from .mission import RunResult, check_match, done_condition, summarise, write_outputs
+from .controller import Controller
+from .interpreter import Interpreter
+from .mission import Hooks, RunResult, run_mission
 from .sensors import AdjacencySensor
 from .workspace import Locations
 
@@ -202,15 +198,7 @@ def restore_iterator(it, done: np.ndarray, nxt, pose) -> None:
     """Put the iterator back: Done, next, and R = the rest, sorted for ``pose``."""
     if done.shape != it.done.shape:
         raise JournalError(f"the journal's Done mask has {done.size} locations, the plan {it.done.size}")
-    pose = tuple(pose) if pose is not None else it.pose
-    if hasattr(it, "restore"):
-        it.restore(done, nxt, pose)
-        return
-    it.done[:] = done
-    it._next = None if nxt is None else int(nxt)  # no public setter yet (see the module docstring)
-    if nxt is not None:
-        it.done[int(nxt)] = False
-    it.resort(pose)
+    it.restore(done, nxt, tuple(pose) if pose is not None else it.pose)
 
 
 def restore(snapshot: Snapshot, interp: Interpreter) -> None:
@@ -242,6 +230,36 @@ def restore(snapshot: Snapshot, interp: Interpreter) -> None:
         v.restore(d.get("vehicle") or {})
 
 
+class _JournalHooks(Hooks):
+    """Keeps the journal beside a run, and restores a run from one."""
+
+    def __init__(self, rundir: Path, plan: dict, vehicle, resume: Snapshot | None, on_done):
+        self.journal = Journal(rundir, plan)
+        self.log_path = rundir / "events.jsonl"
+        self.plan, self.vehicle, self.resume, self.on_done = plan, vehicle, resume, on_done
+
+    def start(self, interp, log) -> bool:
+        if self.resume is None and hasattr(self.vehicle, "start_clock"):
+            self.vehicle.start_clock()  # mission time 0: the plan starts now, not when the link came up
+        if self.resume is not None:
+            restore(self.resume, interp)
+            log.note(self.vehicle.now(), resumed=self.plan["name"], state=interp.monitor.state,
+                     events=interp.events, locations_done=interp.layer.iterator.done_count)
+        self.journal.save(interp, self.log_path)
+        return self.resume is not None
+
+    def step(self, interp) -> None:
+        self.journal.maybe_save(interp, self.log_path)
+
+    def done(self, outcome) -> None:
+        if self.on_done is not None:
+            self.on_done(outcome)
+
+    def end(self, interp, outcome, summary: dict) -> None:
+        self.journal.save(interp, self.log_path, final=outcome.reason)
+        summary["journal_writes"] = self.journal.writes
+
+
 def run_flight(plan: dict, controller: Controller, vehicle, rundir: str | Path, *, seed: int | None = None,
                progress=None, skip_fast: bool = True, locations: Locations | None = None, geofence=None,
                resume: Snapshot | None = None, on_done=None) -> RunResult:
@@ -253,55 +271,12 @@ def run_flight(plan: dict, controller: Controller, vehicle, rundir: str | Path, 
     written (the fly command starts the landing there, not after a plot).
     """
     rundir = Path(rundir)
-    rundir.mkdir(parents=True, exist_ok=True)
-    check_match(plan, controller)
-    locations = locations or Locations.from_plan(plan)
-    on_photo = getattr(vehicle, "photo_taken", None)
-    layer = HybridLayer(plan, vehicle, seed=seed, locations=locations, geofence=geofence, on_photo=on_photo)
     log_path = rundir / "events.jsonl"
     if resume is not None and log_path.exists():
         # cut back to what the journal had seen: the step after it is taken again
         with open(log_path, "r+b") as fh:
             fh.truncate(min(int(resume.doc.get("log_bytes", 0)), log_path.stat().st_size))
-    log = EventLog(log_path, lambda: pose_record(locations.latlon, vehicle.pose().x, vehicle.pose().y,
-                                                 vehicle.altitude, vehicle.pose().heading))
-    start_pose = vehicle.pose()
-    start = type(start_pose)(start_pose.x, start_pose.y, start_pose.heading)
-    interp = Interpreter(controller, layer, log, skip_fast=skip_fast, done=done_condition(plan),
-                         state=resume.state if resume is not None else None)
-    journal = Journal(rundir, plan)
-    if resume is None and hasattr(vehicle, "start_clock"):
-        vehicle.start_clock()  # mission time 0: the plan starts now, not when the link came up
-    if resume is not None:
-        restore(resume, interp)
-        log.note(vehicle.now(), resumed=plan["name"], state=interp.monitor.state, events=interp.events,
-                 locations_done=layer.iterator.done_count)
-    else:
-        log.note(vehicle.now(), start=plan["name"], pattern=plan["pattern"], locations=locations.n, seed=seed,
-                 vehicle="mavlink")
-    journal.save(interp, log_path)
-
-    def step(it):
-        journal.maybe_save(it, log_path)
-        if progress is not None:
-            progress(it)
-
-    wall0 = time.perf_counter()
-    try:
-        outcome = interp.run(progress=step)
-    except (LayerError, PlanError) as err:
-        vehicle.safe_state(str(err))
-        log.error(vehicle.now(), str(err), interp.monitor.state)
-        outcome = Outcome("error", str(err), interp.monitor.state)
-    wall = time.perf_counter() - wall0
-    journal.save(interp, log_path, final=outcome.reason)
-    if on_done is not None:
-        on_done(outcome)
-    log.note(vehicle.now(), end=outcome.reason, message=outcome.message, state=outcome.state)
-    log.close()
-    if hasattr(vehicle, "finish"):
-        vehicle.finish()
-    summary = summarise(plan, layer, interp, vehicle, locations, start, outcome, wall)
-    summary["journal_writes"] = journal.writes
-    write_outputs(rundir, plan, layer, vehicle, locations, start, summary)
-    return RunResult(outcome, summary, rundir)
+    hooks = _JournalHooks(rundir, plan, vehicle, resume, on_done)
+    return run_mission(plan, controller, vehicle, rundir, seed=seed, progress=progress, skip_fast=skip_fast,
+                       locations=locations, geofence=geofence, on_photo=getattr(vehicle, "photo_taken", None),
+                       state=resume.state if resume is not None else None, hooks=hooks)

@@ -45,37 +45,65 @@ def done_condition(plan: dict):
     return lambda taken, counts: taken == label and counts.get(label, 0) >= count
 
 
+class Hooks:
+    """Where a caller (the flight journal, for one) joins a run; every method is optional."""
+
+    def start(self, interp, log) -> bool:
+        """Called once the interpreter exists; return True if it restored a run (no start note)."""
+        return False
+
+    def step(self, interp) -> None:
+        """Called after every step of the interpreter."""
+
+    def done(self, outcome) -> None:
+        """Called as soon as the plan ends, before the outputs are written."""
+
+    def end(self, interp, outcome, summary: dict) -> None:
+        """Called with the summary before it is written."""
+
+
 def run_mission(plan: dict, controller: Controller, vehicle, rundir: str | Path, *, seed: int | None = None,
                 until: float | None = None, cpu_scale: float = 1.0, progress=None, skip_fast: bool = True,
-                locations: Locations | None = None, geofence=None) -> RunResult:
+                locations: Locations | None = None, geofence=None, on_photo=None, state: int | None = None,
+                hooks: Hooks | None = None) -> RunResult:
     """Run the plan on ``vehicle`` and write the run's outputs into ``rundir``."""
     rundir = Path(rundir)
     rundir.mkdir(parents=True, exist_ok=True)
     check_match(plan, controller)
+    hooks = hooks or Hooks()
     locations = locations or Locations.from_plan(plan)
-    layer = HybridLayer(plan, vehicle, seed=seed, locations=locations, geofence=geofence)
+    layer = HybridLayer(plan, vehicle, seed=seed, locations=locations, geofence=geofence, on_photo=on_photo)
     log = EventLog(rundir / "events.jsonl",
                    lambda: pose_record(locations.latlon, vehicle.pose().x, vehicle.pose().y,
                                        vehicle.altitude, vehicle.pose().heading))
     start_pose = vehicle.pose()
     start = type(start_pose)(start_pose.x, start_pose.y, start_pose.heading)
-    log.note(vehicle.now(), start=plan["name"], pattern=plan["pattern"], locations=locations.n, seed=seed,
-             cpu_scale=cpu_scale)
     interp = Interpreter(controller, layer, log, cpu_scale=cpu_scale, skip_fast=skip_fast,
-                         done=done_condition(plan) if until is None else None)
+                         done=done_condition(plan) if until is None else None, state=state)
+    if not hooks.start(interp, log):
+        log.note(vehicle.now(), start=plan["name"], pattern=plan["pattern"], locations=locations.n, seed=seed,
+                 cpu_scale=cpu_scale, vehicle=type(vehicle).__name__)
+
+    def step(it):
+        hooks.step(it)
+        if progress is not None:
+            progress(it)
+
     wall0 = time.perf_counter()
     try:
-        outcome = interp.run(until=until, progress=progress)
+        outcome = interp.run(until=until, progress=step)
     except (LayerError, PlanError) as err:
         vehicle.safe_state(str(err))
         log.error(vehicle.now(), str(err), interp.monitor.state)
         outcome = Outcome("error", str(err), interp.monitor.state)
     wall = time.perf_counter() - wall0
-    if hasattr(vehicle, "finish"):
-        vehicle.finish()
+    hooks.done(outcome)
     log.note(vehicle.now(), end=outcome.reason, message=outcome.message, state=outcome.state)
     log.close()
+    if hasattr(vehicle, "finish"):
+        vehicle.finish()
     summary = summarise(plan, layer, interp, vehicle, locations, start, outcome, wall)
+    hooks.end(interp, outcome, summary)
     write_outputs(rundir, plan, layer, vehicle, locations, start, summary)
     return RunResult(outcome, summary, rundir)
 
