@@ -43,7 +43,9 @@ def main() -> None:
 @click.argument("task", type=click.Path(dir_okay=False, path_type=Path))
 @click.option("-o", "--output", "outdir", type=click.Path(file_okay=False, path_type=Path), default=Path("."),
               show_default=True, help="Directory for NAME.lts and NAME.plan.json.")
-def compile_cmd(task: Path, outdir: Path) -> None:
+@click.option("--explicit", is_flag=True, help="Write NAME.explicit.lts instead: the explicit-location encoding "
+              "(every location named; fire_patrol and cover on small grids only).")
+def compile_cmd(task: Path, outdir: Path, explicit: bool = False) -> None:
     """Compile TASK.yaml into an MTSA spec (NAME.lts) and a plan (NAME.plan.json)."""
     from .compile import compile_task_file
 
@@ -52,6 +54,20 @@ def compile_cmd(task: Path, outdir: Path) -> None:
     except TaskError as err:
         raise fail(err) from None
     _warn(compiled.warnings)
+    if explicit:
+        from .explicit import explicit_spec
+
+        try:
+            text = explicit_spec(compiled.plan)
+        except TaskError as err:
+            err.file = str(task)
+            raise fail(err) from None
+        outdir.mkdir(parents=True, exist_ok=True)
+        path = outdir / f"{compiled.name}.explicit.lts"
+        path.write_text(text, encoding="utf-8")
+        click.echo(f"compiled {compiled.name} ({compiled.plan['pattern']}, explicit-location encoding, "
+                   f"{compiled.plan['workspace']['locations']} locations, controller C): {path}")
+        return
     spec, plan = compiled.write(outdir)
     click.echo(f"compiled {compiled.name} ({compiled.plan['pattern']}, "
                f"{compiled.plan['workspace']['locations']} locations): {spec} {plan}")
@@ -94,21 +110,28 @@ def _warn(warnings: list[str]) -> None:
         click.echo(w, err=True)
 
 
-def _register_optional_commands() -> None:
-    # Synthesis and checking live in their own module; each stage registers its
-    # commands here so the CLI stays one group.
-    try:
-        from .synth_commands import check, synth
-    except ImportError:
-        return
+def _register_commands() -> None:
+    # Each stage keeps its commands in a module of its own; they join the one
+    # group here, after the compiler's own commands are defined.
+    from .synth_commands import check, synth
+
     main.add_command(synth)
     main.add_command(check)
     from .sim_commands import sim
 
     main.add_command(sim)
+    from runtime.mavsim.cli import sim_vehicle
+
+    main.add_command(sim_vehicle)
+    from .fly_commands import fly
+
+    main.add_command(fly)
+    from .experiment_commands import experiment
+
+    main.add_command(experiment)
 
 
-_register_optional_commands()
+_register_commands()
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

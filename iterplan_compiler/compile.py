@@ -241,12 +241,21 @@ def _params(task: Task) -> dict:
 
 
 def _goals(task: Task, vocab: Vocabulary) -> dict:
-    goals = {k: list(v) for k, v in task.pattern.goals.items()}
+    """The controllerSpec lists: indexed goals ("VISIT[i]") expand to one per location, in order,
+    and a goal given as ``{name, when}`` is kept only where its Jinja condition holds."""
     n = next((s.count for s in vocab.sensors.values() if s.indexed), 0)
-    # Indexed goals ("VISIT[i]") expand to one goal per location, in order.
-    for key, names in goals.items():
-        goals[key] = [g.replace("[i]", f"_{i}") for g in names
-                      for i in (range(1, n + 1) if "[i]" in g else [None])]
+    env = jinja2.Environment(undefined=jinja2.StrictUndefined)
+    context = {"n": n, "parameters": _params(task)}
+    goals = {}
+    for key, names in task.pattern.goals.items():
+        kept = []
+        for g in names:
+            if isinstance(g, dict):
+                if not env.compile_expression(g["when"])(**context):
+                    continue
+                g = g["name"]
+            kept += [g.replace("[i]", f"_{i}") for i in range(1, n + 1)] if "[i]" in g else [g]
+        goals[key] = kept
     return goals
 
 

@@ -132,9 +132,8 @@ def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, se
     sys.path.insert(0, str((target if target.is_dir() else target.parent).resolve()))
 
     from runtime import journal as journal_mod
-    from runtime.geofence import Geofence, GeofenceError
+    from runtime.flight import SetupFailed, fly_plan
     from runtime.mavlink_vehicle import MavlinkVehicle, VehicleSetupError, parse_connection
-    from runtime.preflight import PreflightError, check_or_raise
     from runtime.workspace import Locations
 
     snapshot = None
@@ -176,48 +175,16 @@ def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, se
         status(f"connected: ArduPlane system {vehicle.sysid}, mode {vehicle.mode_name}, "
                f"{'armed' if vehicle.armed else 'disarmed'}")
         try:
-            fence = Geofence.from_plan(plan, margin=fence_margin, keep_inside=vehicle.landing_points())
-            fence.write_qgc(rundir / "fence.plan", home=(*vehicle._latlon(*vehicle.home_xy), 0.0),
-                            cruise_speed=float(plan["vehicle"]["speed"]))
-            params = vehicle.fetch_params()
-            checks = check_or_raise(params, plan, force=force, fence=fence, gcs_sysid=source_system)
-            for c in checks:
-                if not c.ok:
-                    status(f"pre-flight (forced): {c}")
-            vehicle.upload_fence(fence)
-            if not vehicle.armed:
-                vehicle.prepare_mission()
-            elif snapshot is None:
-                raise InputError("the vehicle is already armed: start a new mission on the ground, "
-                                 "or --resume a journalled one")
-        except (PreflightError, GeofenceError, VehicleSetupError) as err:
-            raise InputError(str(err)) from None
-        except Exception as err:
-            from runtime.mavlink_vehicle import FlightError
-            if isinstance(err, FlightError):
-                raise InputError(f"setting up the vehicle failed: {err}") from None
-            raise
-        status(f"pre-flight checks passed; fence ({len(fence.exclusions)} exclusions) uploaded; "
-               f"flying {plan['name']} ({locations.n} locations) into {rundir}")
-
-        def on_done(outcome):
-            if outcome.reason == "done":
-                vehicle.return_home()
-
-        try:
-            result = journal_mod.run_flight(plan, controller, vehicle, rundir, seed=seed, progress=progress,
-                                            locations=locations, geofence=fence, resume=snapshot, on_done=on_done)
-        except VehicleSetupError as err:  # a refused arm: nothing flew
+            flight = fly_plan(plan, controller, vehicle, rundir, force=force, fence_margin=fence_margin,
+                              gcs_sysid=source_system, snapshot=snapshot, seed=seed, progress=progress,
+                              locations=locations, status=status)
+        except SetupFailed as err:
             raise InputError(str(err)) from None
         except KeyboardInterrupt:
-            vehicle.safe_state("interrupted by the operator")
             raise RunFailed(f"interrupted: the aircraft returns home (RTL); resume with --resume {rundir}") \
                 from None
-        except BaseException as err:  # a bug must not leave the aircraft circling its last target
-            vehicle.safe_state(f"runtime error: {type(err).__name__}: {err}")
-            raise
+        result, landing = flight.result, flight.landing
         progress.close()
-        landing = vehicle.wait_landed()
         s = result.summary
         click.echo(f"{s['task']}: {result.outcome.reason} ({result.outcome.message}) after "
                    f"{s['mission_time'] / 60:.1f} min of vehicle time, {s['distance'] / 1000:.2f} km, "

@@ -86,7 +86,7 @@ def parse_pattern(doc: dict, text: str = "") -> Pattern:
         sensors=sensors,
         actions=actions,
         parameters=doc.get("parameters") or {"type": "object", "additionalProperties": False},
-        goals={k: list(v) for k, v in (doc.get("goals") or {}).items()},
+        goals={k: list(v) for k, v in (doc.get("goals") or {}).items()},  # names, or {name, when}
         checks=list(doc.get("checks") or []),
         photo_action=doc.get("photo_action"),
         extra_labels=dict(doc.get("extra_labels") or {}),
@@ -121,6 +121,7 @@ def describe(p: Pattern) -> str:
         req = "required" if key in required else f"default {sch.get('default')!r}"
         lines.append(f"    {key:<10} {kind:<8} {req:<18} {sch.get('description', '')}")
     lines.append(f"  ends with: {p.end}")
-    goals = ", ".join(f"{k}: {' '.join(v)}" for k, v in p.goals.items() if v)
+    goals = ", ".join(f"{k}: {' '.join(g if isinstance(g, str) else g['name'] for g in v)}"
+                      for k, v in p.goals.items() if v)
     lines.append(f"  goals: {goals}")
     return "\n".join(lines)

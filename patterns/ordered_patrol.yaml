@@ -46,6 +46,6 @@ sim:
   done: {label: arrived, count: "parameters.locations | length + 1", doc: one loop of the patrol}
   ideal: loop
 goals:
-  safety: [ORDER, PHI1, PHI2, RESET_AFTER_VISIT, RESET_ONLY_AFTER_VISIT, ASK_ONCE, GO_ONLY_IF_YES, GO_ONCE, PHOTO_ONCE]
+  safety: [{name: ORDER, when: "n > 1"}, PHI1, PHI2, RESET_AFTER_VISIT, RESET_ONLY_AFTER_VISIT, ASK_ONCE, GO_ONLY_IF_YES, GO_ONCE, PHOTO_ONCE]
   assumption: ["FAIR[i]"]
   liveness: ["VISIT[i]"]

@@ -394,7 +394,8 @@ class MavlinkVehicle:
         self._next_sample = 0.0
         self._link_lost = False
         self._lost_since = 0.0
-        self._paused: str | None = None   # "link", "pilot", None
+        self._paused: str | None = None   # "link", "pilot", "failsafe", "operator", None
+        self._operator: str | None = None  # a pause/resume asked from another thread (MAVProxy)
         self._engaged = False             # GUIDED observed since the current go-to was issued
         self._expect_mode: int | None = None
         self._failsafe_vt = -1e9
@@ -658,6 +659,8 @@ class MavlinkVehicle:
             self._refresh_pending()
             if self.phase in ("go", "loiter"):
                 self._resume_go(retake=True)
+        if self._operator is not None:
+            self._operator_request()
         if self._pending and not self._link_lost and self._paused != "failsafe":
             self._check_pending(wall)
         if self._tlog is not None and wall - self._flush_wall > 0.5:
@@ -665,6 +668,27 @@ class MavlinkVehicle:
             self._tlog.flush()
         if self.on_tick is not None:
             self.on_tick()
+
+    def request_pause(self) -> None:
+        """Ask the plan to pause (from any thread): the aircraft circles where it is."""
+        self._operator = "pause"
+
+    def request_resume(self) -> None:
+        """Ask a paused plan to go on (from any thread): the current go-to is re-issued."""
+        self._operator = "resume"
+
+    def _operator_request(self) -> None:
+        # Handled here, on the runtime's own thread, so no other thread touches the guidance state.
+        request, self._operator = self._operator, None
+        if request == "pause" and self._paused is None:
+            self._paused = "operator"
+            p = self._pose
+            self._send_carrot(p.x, p.y, change_mode=self.mode != GUIDED)
+            self._say("paused by the operator: circling here")
+        elif request == "resume" and self._paused == "operator":
+            self._paused = None
+            self._resume_go(retake=True)
+            self._say("resumed by the operator")
 
     def _send_heartbeat(self, wall: float) -> None:
         self._hb_sent_vt, self._hb_sent_wall = self._tboot, wall

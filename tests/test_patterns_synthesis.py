@@ -110,3 +110,18 @@ def test_fire_patrol_task_spec_is_the_conformance_spec_renamed():
     # reconstruction once take-off is taken.
     spec = compile_task_file(TASKS / "fire_patrol.yaml").spec_text
     assert "TAKEOFF_FIRST" in spec
+
+
+@pytest.mark.parametrize("n", range(1, 9))
+def test_ordered_patrol_of_1_to_8_locations_is_realizable(tmp_path, n):
+    text = (TASKS / "ordered_patrol.yaml").read_text()
+    cells = ", ".join(f"[{2 * i}, {3 * i}]" for i in range(n))
+    text = text.replace("locations: [[4, 6], [20, 12], [10, 33]]", f"locations: [{cells}]")
+    task = tmp_path / "op.yaml"
+    task.write_text(text)
+    compiled = compile_task_file(task)
+    problem = load_spec(compiled.spec_text, "op.lts").synthesis_problem("C")
+    result = solve(problem)
+    assert result.verdict == "realizable"
+    assert [g.name for g in problem.guarantees] == [f"VISIT_{i}" for i in range(1, n + 1)]
+    assert check_controller(problem, result.controller).ok

@@ -205,13 +205,15 @@ def test_adjacency_is_fed_by_the_current_sensor():
     assert not adjacent.mask.any()
     far = loc.index_of_cell(10, 10)
     assert not target.answer(far, 1.0) and not adjacent.mask.any()  # a "no" adds nothing
-    seen = loc.index_of_cell(62, 30)
+    (r, c), (r2, c2) = plan["sensors"]["target"]["scenario"]["cells"]  # two cells side by side
+    assert (r2, c2) == (r, c + 1)
+    seen = loc.index_of_cell(r, c)
     assert target.answer(seen, 2.0)
     assert np.array_equal(adjacent.mask, loc.neighbours_mask([seen]))
-    assert adjacent.answer(loc.index_of_cell(61, 29)) and not adjacent.answer(loc.index_of_cell(61, 33))
-    assert target.answer(loc.index_of_cell(62, 31), 3.0)
+    assert adjacent.answer(loc.index_of_cell(r - 1, c - 1)) and not adjacent.answer(loc.index_of_cell(r - 1, c + 3))
+    assert target.answer(loc.index_of_cell(r2, c2), 3.0)
     assert adjacent.target_map.n_adjacent == 12
-    assert adjacent.answer(loc.index_of_cell(61, 32))
+    assert adjacent.answer(loc.index_of_cell(r - 1, c + 2))
 
 
 def test_adjacency_needs_a_current_sensor():

@@ -1,0 +1,46 @@
+"""``iterplan experiment NAME``: the paper's experiments (section V-C, Fig. 4b-d, sorting rate)."""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import click
+
+from .experiments import EXPERIMENTS
+from .experiments.runner import PAPER_CPU_SCALE, Settings, default_workers
+
+
+@click.command("experiment")
+@click.argument("name", type=click.Choice(list(EXPERIMENTS) + ["all"]))
+@click.option("--quick", is_flag=True, help="Fewer sizes and runs (minutes, not an hour).")
+@click.option("--tiny", is_flag=True, hidden=True, help="Smallest sizes (tests).")
+@click.option("--workers", type=int, default=None, help="Worker processes for the simulation runs "
+              "(default: the number of cores).")
+@click.option("--cpu-scale", type=float, default=PAPER_CPU_SCALE, show_default=True,
+              help="Slow-down of the runtime's computation in the paper mode (emulates the paper's Raspberry "
+                   "Pi 3B+; see docs/results.md).")
+@click.option("--as-is-cpu-scale", type=float, default=1.0, hidden=True,
+              help="cpu_scale of iterplan as is (1: its real CPU time is charged; 0: deterministic, for tests).")
+@click.option("-o", "--output", "outdir", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("experiments"), show_default=True, help="Directory for the CSV, PNG and Markdown files.")
+@click.option("--quiet", is_flag=True, help="No progress bar.")
+def experiment(name, quick, tiny, workers, cpu_scale, as_is_cpu_scale, outdir, quiet) -> None:
+    """Run experiment NAME (or all) and write NAME.csv, NAME.png and NAME.md into -o DIR."""
+    from .experiments import get
+
+    if os.environ.get("ITERPLAN_EXPERIMENT_TINY") == "1":
+        tiny = True
+    names = list(EXPERIMENTS) if name == "all" else [name]
+    for n in names:
+        settings = Settings(n, outdir, quick=quick or tiny, tiny=tiny, workers=workers or default_workers(),
+                            cpu_scale=cpu_scale, as_is_cpu_scale=as_is_cpu_scale, progress=not quiet)
+        t0 = time.perf_counter()
+        out = get(n).run(settings)
+        click.echo(f"{n}: {time.perf_counter() - t0:.0f} s; wrote "
+                   + " ".join(str(out[k]) for k in ("csv", "png", "md")))
+
+
+if __name__ == "__main__":  # pragma: no cover - `python -m iterplan_compiler.experiment_commands NAME`
+    experiment(prog_name="iterplan experiment")

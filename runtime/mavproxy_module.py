@@ -1,0 +1,148 @@
+"""iterplan inside MAVProxy, as the paper deployed its hybrid layer (section V-A).
+
+    module load iterplan
+    iterplan start tasks/fire_patrol.yaml [RUNDIR] [--force]
+    iterplan pause | resume | status
+
+``start`` adds a MAVProxy output on a free loopback port and runs the same
+runtime as ``iterplan fly`` on a thread of its own, connected to that output:
+MAVProxy forwards the aircraft's messages to it and its commands to the
+aircraft, exactly as for any ground station attached to MAVProxy. So the
+module never blocks MAVProxy's loop: the only work done in MAVProxy's thread is
+parsing a command and setting a flag.
+"""
+
+from __future__ import annotations
+
+import json
+import shlex
+import socket
+import threading
+from pathlib import Path
+
+from MAVProxy.modules.lib import mp_module
+
+USAGE = "usage: iterplan <start TASK.yaml|DIR [RUNDIR] [--force] | pause | resume | status>"
+
+
+def free_udp_port() -> int:
+    """A UDP port on 127.0.0.1 that nothing listens on now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class IterplanModule(mp_module.MPModule):
+    """The ``iterplan`` command inside MAVProxy."""
+
+    def __init__(self, mpstate):
+        super().__init__(mpstate, "iterplan", "iterator-based mission plans (iterplan)", public=True)
+        self.add_command("iterplan", self.cmd_iterplan, "iterplan mission runtime",
+                         ["<start|pause|resume|status>", "start (FILENAME)"])
+        self.thread: threading.Thread | None = None
+        self.vehicle = None
+        self.interp = None
+        self.state = "idle"
+        self.rundir: Path | None = None
+        self.port: int | None = None
+
+    # ---- commands (MAVProxy's thread: parse and set flags, nothing slow) ----
+
+    def cmd_iterplan(self, args) -> None:
+        """Dispatch ``iterplan SUBCOMMAND``."""
+        if not args:
+            print(USAGE)
+            return
+        verb, rest = args[0], args[1:]
+        if verb == "start":
+            self.start(rest)
+        elif verb in ("pause", "resume"):
+            if self.vehicle is None or self.state != "flying":
+                print(f"iterplan: nothing to {verb} ({self.state})")
+                return
+            (self.vehicle.request_pause if verb == "pause" else self.vehicle.request_resume)()
+            print(f"iterplan: {verb} requested")
+        elif verb == "status":
+            print(self.status_line())
+        else:
+            print(USAGE)
+
+    def start(self, args) -> None:
+        """``iterplan start TASK [RUNDIR] [--force]``: compile, synthesise and fly on a thread."""
+        if self.thread is not None and self.thread.is_alive():
+            print(f"iterplan: a mission is already {self.state}")
+            return
+        force = "--force" in args
+        args = [a for a in args if a != "--force"]
+        if not args:
+            print(USAGE)
+            return
+        target = Path(args[0]).expanduser()
+        self.rundir = Path(args[1]) if len(args) > 1 else Path("runs") / (target.stem if target.is_file()
+                                                                           else target.name)
+        self.port = free_udp_port()
+        # MAVProxy sends every message of the aircraft to this output and relays ours back.
+        self.mpstate.functions.process_stdin(f"output add 127.0.0.1:{self.port}")
+        self.state = "preparing"
+        self.thread = threading.Thread(target=self._run, args=(target, force), name="iterplan", daemon=True)
+        self.thread.start()
+
+    def status_line(self) -> str:
+        """One line: what the runtime is doing."""
+        text = f"iterplan: {self.state}"
+        if self.vehicle is not None and self.interp is not None:
+            v, it = self.vehicle, self.interp
+            text += (f", mode {v.mode_name}, controller state {it.monitor.state}, "
+                     f"locations {it.layer.iterator.done_count}/{it.layer.locations.n}, "
+                     f"photos {len(it.layer.stats.photos)}")
+            if v.paused:
+                text += f", paused ({v.paused})"
+        if self.rundir is not None:
+            text += f", run directory {self.rundir}"
+        return text
+
+    # ---- the mission (its own thread) ----
+
+    def _say(self, text: str) -> None:
+        print(f"iterplan: {text}")
+
+    def _run(self, target: Path, force: bool) -> None:
+        from iterplan_compiler.prepare import prepare
+        from runtime.controller import Controller
+        from runtime.flight import SetupFailed, fly_plan
+        from runtime.mavlink_vehicle import MavlinkVehicle, VehicleSetupError
+
+        try:
+            plan_path, ctrl_path, notes = prepare(target, self.rundir)
+            for n in notes:
+                self._say(n)
+            plan = json.loads(plan_path.read_text())
+            controller = Controller.load(ctrl_path)
+            # A component id of our own: MAVProxy itself is the ground station (255/230).
+            self.vehicle = MavlinkVehicle(f"udpin:127.0.0.1:{self.port}", plan, rundir=self.rundir,
+                                          source_system=255, source_component=191, status=self._say)
+            self.state = "flying"
+
+            def progress(interp):
+                self.interp = interp
+
+            flight = fly_plan(plan, controller, self.vehicle, self.rundir, force=force, progress=progress,
+                              status=self._say)
+            s = flight.result.summary
+            self.state = f"{flight.result.outcome.reason} ({flight.landing})"
+            self._say(f"{s['task']}: {flight.result.outcome.reason} after {s['mission_time'] / 60:.1f} min, "
+                      f"{s['photos']} photos; outputs in {self.rundir}")
+        except (SetupFailed, VehicleSetupError) as err:
+            self.state = "not started"
+            self._say(f"cannot fly: {err}")
+        except Exception as err:  # the module must report, never take MAVProxy down
+            self.state = "failed"
+            self._say(f"stopped: {type(err).__name__}: {err}")
+        finally:
+            if self.vehicle is not None:
+                self.vehicle.close()
+
+    def unload(self) -> None:
+        """MAVProxy unloads the module: leave the aircraft circling, not following a stale plan."""
+        if self.vehicle is not None and self.state == "flying":
+            self.vehicle.request_pause()
