@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -26,7 +24,6 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))
 
-from iterplan_compiler.compile import compile_task_file  # noqa: E402
 from iterplan_compiler.prepare import prepare  # noqa: E402
 from runtime.controller import Controller  # noqa: E402
 from runtime.interpreter import Interpreter  # noqa: E402

@@ -22,7 +22,6 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from runtime.dubins import dubins_lengths  # noqa: E402
 from runtime.iterator import Iterator  # noqa: E402
 from runtime.sorters import DistanceSorter  # noqa: E402
 

@@ -177,7 +177,7 @@ def vocabulary(task: Task) -> Vocabulary:
     ctrl = ["takeoff", "has_next", "remove_next", "reset_iterator", "go_next"]
     unc = ["airborne", "yes_next", "no_next", "arrived"]
     b = v.bindings
-    for label, (kind, op) in ITERATOR_LABELS.items():
+    for label, (_kind, op) in ITERATOR_LABELS.items():
         b[label] = {"kind": "iterator", "op": op}
     b["takeoff"] = {"kind": "capability", "op": "takeoff", "mode": doc["vehicle"].get("takeoff", "automatic")}
     b["airborne"] = {"kind": "capability", "op": "takeoff_done"}

@@ -77,8 +77,8 @@ def explicit_spec(plan: dict) -> str:
     return render(rows, cols, targets, pattern, plan["name"])
 
 
-def neighbours(l: int, rows: int, cols: int) -> list[int]:
-    r, c = divmod(l, cols)
+def neighbours(loc: int, rows: int, cols: int) -> list[int]:
+    r, c = divmod(loc, cols)
     out = []
     for dr, dc in ((-1, 0), (1, 0), (0, -1), (0, 1)):
         rr, cc = r + dr, c + dc
@@ -117,16 +117,16 @@ def render(rows: int, cols: int, targets: list[int], pattern: str, name: str = "
         return f"go[{m}] -> arrived[{m}] -> {'ARR' if m in tset else 'AT'}[{m}]"
 
     lines = ["UAV = (takeoff -> airborne -> AT[0])"]
-    for l in range(n):
-        moves = [arrive(m) for m in neighbours(l, rows, cols)]
+    for loc in range(n):
+        moves = [arrive(m) for m in neighbours(loc, rows, cols)]
         if not patrol:
             moves.append("land -> landed -> OVER")
-        lines.append(f"AT[{l}] = (" + " | ".join(moves) + ")")
-        if l in tset:
+        lines.append(f"AT[{loc}] = (" + " | ".join(moves) + ")")
+        if loc in tset:
             if patrol:
-                lines.append(f"ARR[{l}] = (sense_fire -> (yes_fire -> take_photo -> AT[{l}] | no_fire -> AT[{l}]))")
+                lines.append(f"ARR[{loc}] = (sense_fire -> (yes_fire -> take_photo -> AT[{loc}] | no_fire -> AT[{loc}]))")
             else:
-                lines.append(f"ARR[{l}] = (take_photo -> AT[{l}])")
+                lines.append(f"ARR[{loc}] = (take_photo -> AT[{loc}])")
     if not patrol:
         lines.append("OVER = (end_mission -> OVER)")
     out.append(",\n".join(lines) + ".")

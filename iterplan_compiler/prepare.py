@@ -52,10 +52,11 @@ def prepare(target: Path, workdir: Path) -> tuple[Path, Path, list[str]]:
 
 
 def _synthesise(spec_text: str, filename: str, composite: str, out: Path) -> None:
+    import hashlib
+
+    from .fsp import load_spec
     from .synthesis.api import solve
     from .synthesis.output import result_document
-    from .fsp import load_spec
-    import hashlib
 
     spec = load_spec(spec_text, filename)
     result = solve(spec.synthesis_problem(composite))

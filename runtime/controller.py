@@ -39,7 +39,7 @@ class Controller:
     spec_sha256: str = ""
 
     @classmethod
-    def load(cls, path: str | Path) -> "Controller":
+    def load(cls, path: str | Path) -> Controller:
         """Read a controller JSON file; a bad file is a PlanError."""
         try:
             doc = json.loads(Path(path).read_text(encoding="utf-8"))

@@ -947,7 +947,7 @@ class MavlinkVehicle:
     def set_param(self, name: str, value: float) -> None:
         """PARAM_SET, checked by the autopilot's PARAM_VALUE echo (with retries)."""
         ptype = self._param_types.get(name, mavlink.MAV_PARAM_TYPE_REAL32)
-        for attempt in range(self.retries):
+        for _attempt in range(self.retries):
             self.params.pop(name, None)
             self.conn.mav.param_set_send(self.sysid, self.compid, name.encode(), float(value), ptype)
             try:
@@ -965,7 +965,7 @@ class MavlinkVehicle:
         self._mission_inbox.clear()
         self._uploading = True
         try:
-            for attempt in range(self.retries):
+            for _attempt in range(self.retries):
                 self.conn.mav.mission_count_send(self.sysid, self.compid, len(items), mission_type)
                 vt0, wall0 = self._tboot, time.monotonic()
                 while True:

@@ -15,7 +15,6 @@ parsing a command and setting a flag.
 from __future__ import annotations
 
 import json
-import shlex
 import socket
 import threading
 from pathlib import Path

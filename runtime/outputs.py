@@ -23,7 +23,7 @@ def write_json(path: Path, data) -> None:
 def track_geojson(track, latlon, photos, arrivals, start) -> dict:
     """A FeatureCollection: the flown path, photos, arrivals and the start, in lat/lon."""
     coords = []
-    for t, x, y, alt, _ in track:
+    for _t, x, y, alt, _ in track:
         lat, lon = latlon(x, y)
         coords.append([round(float(lon), 7), round(float(lat), 7), round(float(alt), 1)])
     features = [{"type": "Feature", "properties": {"kind": "path"},

@@ -44,7 +44,7 @@ class Sensor:
         self.labels: dict = {}
         self._maps: list[TargetMap] = []
 
-    def subscribe(self, target_map: "TargetMap") -> None:
+    def subscribe(self, target_map: TargetMap) -> None:
         """Add every location this sensor says yes at to ``target_map``."""
         if target_map not in self._maps:
             self._maps.append(target_map)
@@ -210,7 +210,7 @@ class ScenarioSensor(Sensor):
 
     @classmethod
     def from_scenario(cls, scenario: dict, locations: Locations, *, seed: int | None = None,
-                      name: str = "", about: str = "current") -> "ScenarioSensor":
+                      name: str = "", about: str = "current") -> ScenarioSensor:
         """Build from a plan's ``scenario`` entry (``cells`` | ``region``, rates, seed).
 
         Without ``cells`` or ``region`` every location is a candidate. ``seed``

@@ -107,7 +107,7 @@ class Locations:
     # ---- construction -------------------------------------------------------
 
     @classmethod
-    def from_plan(cls, plan: dict) -> "Locations":
+    def from_plan(cls, plan: dict) -> Locations:
         """The locations of ``plan["workspace"]``, with ``plan["regions"]`` for region masks."""
         grid = grid_of(plan)
         ws = plan["workspace"]

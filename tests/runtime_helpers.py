@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 from iterplan_compiler.compile import compile_task_file
@@ -32,7 +32,7 @@ def write_task(path: Path, text: str) -> Path:
     return path
 
 
-@lru_cache(maxsize=None)
+@cache
 def spec_of(task: str) -> str:
     """The compiled spec text of a task file (cached)."""
     return compile_task_file(task).spec_text

@@ -9,9 +9,10 @@ from pathlib import Path
 
 import pytest
 
-from conftest import REPO, TASKS, shipped_tasks
 from iterplan_compiler.compile import compile_task_file
 from iterplan_compiler.patterns import load_pattern, pattern_names
+
+from conftest import REPO, TASKS, shipped_tasks
 
 GOLDEN = Path(__file__).parent / "golden"
 

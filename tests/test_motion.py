@@ -22,7 +22,7 @@ from hypothesis import strategies as st
 
 from runtime import dubins
 from runtime import dubins_reference as ref
-from runtime.motion import ArrivalDetector, Path, arrival_headings, plan_path
+from runtime.motion import ArrivalDetector, arrival_headings, plan_path
 from runtime.vehicle import FixedWingModel, Pose
 
 RHO = 50.0

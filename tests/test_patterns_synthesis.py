@@ -8,13 +8,14 @@ import os
 
 import pytest
 
-from conftest import TASKS, shipped_tasks
 from iterplan_compiler.compile import compile_task_file
 from iterplan_compiler.fsp import load_spec
 from iterplan_compiler.lts import LTS
 from iterplan_compiler.synthesis.api import solve, solve_composite
 from iterplan_compiler.synthesis.check import check_controller
 from iterplan_compiler.synthesis.minimise import minimise, trace_equivalent
+
+from conftest import TASKS, shipped_tasks
 
 
 def _lts(edges: list[tuple[int, str, int]], name: str = "expected") -> LTS:

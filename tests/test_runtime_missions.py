@@ -4,11 +4,9 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
-import pytest
+from runtime.mission import run_mission
 
 from conftest import TASKS
-from runtime.mission import run_mission
 from runtime_helpers import prepared, sim_vehicle
 
 

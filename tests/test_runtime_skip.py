@@ -7,12 +7,12 @@ import json
 import numpy as np
 import pytest
 
-from conftest import TASKS
 from runtime.controller import Controller, Monitor, MonitorViolation
 from runtime.interpreter import Interpreter
 from runtime.layer import HybridLayer
-from runtime.log import EventLog
 from runtime.mission import run_mission
+
+from conftest import TASKS
 from runtime_helpers import prepared, sim_vehicle, write_task
 
 GRID = """pattern: {pattern}

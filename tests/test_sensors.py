@@ -8,11 +8,20 @@ import math
 import numpy as np
 import pytest
 
-from conftest import TASKS, shipped_tasks
 from iterplan_compiler.compile import compile_task_file
-from runtime.sensors import (AdjacencySensor, HookSensor, PhotoLog, RegionSensor, ScenarioSensor,
-                             SensorError, TargetMap, build_sensors)
+from runtime.sensors import (
+    AdjacencySensor,
+    HookSensor,
+    PhotoLog,
+    RegionSensor,
+    ScenarioSensor,
+    SensorError,
+    TargetMap,
+    build_sensors,
+)
 from runtime.workspace import Locations
+
+from conftest import TASKS, shipped_tasks
 
 LAT0, LON0 = -35.37, 149.15
 

@@ -8,8 +8,16 @@ from hypothesis import strategies as st
 from runtime import sorters
 from runtime.dubins import dubins_lengths
 from runtime.sorters import (
-    DistanceSorter, EuclideanSorter, GivenSorter, IdSorter, LastSorter, LazyOrder, RandomSorter,
-    full_order, make_sorter, pack_keys,
+    DistanceSorter,
+    EuclideanSorter,
+    GivenSorter,
+    IdSorter,
+    LastSorter,
+    LazyOrder,
+    RandomSorter,
+    full_order,
+    make_sorter,
+    pack_keys,
 )
 
 

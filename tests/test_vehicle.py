@@ -77,7 +77,7 @@ def mixed_flight():
     rng = np.random.default_rng(7)
     model = FixedWingModel(Pose(0.0, 0.0, 0.0), SPEED, RHO)
     tracks = []
-    for k in range(12):
+    for _ in range(12):
         start = (model.pose.x, model.pose.y, model.pose.heading)
         end = (start[0] + rng.uniform(-700, 700), start[1] + rng.uniform(-700, 700), rng.uniform(-3, 3))
         length, word, params = ref.shortest_path(start, end, RHO, ref.CSC_WORDS)

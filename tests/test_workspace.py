@@ -7,13 +7,15 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
-from conftest import shipped_tasks
 from iterplan_compiler.compile import compile_task, compile_task_file
 from iterplan_compiler.geometry import Grid, bounding_grid, points_in_polygon
 from iterplan_compiler.task import load_task_text
 from runtime.workspace import Locations, grid_of, home_pose, ring_grid_mask
+
+from conftest import shipped_tasks
 
 LAT0, LON0 = -35.37, 149.15
 

@@ -6,8 +6,17 @@ from __future__ import annotations
 import tempfile
 from pathlib import Path
 
-from .runner import (MODES, Settings, mode_label, mode_params, prepare_task, run_jobs, seed_for, sim_job,
-                     write_csv)
+from .runner import (
+    MODES,
+    Settings,
+    mode_label,
+    mode_params,
+    prepare_task,
+    run_jobs,
+    seed_for,
+    sim_job,
+    write_csv,
+)
 
 SORTERS = ("distance", "last", "random")
 COLUMNS = ["experiment", "mode", "cpu_scale", "skip_fast", "point", "locations", "targets", "sorter", "run",

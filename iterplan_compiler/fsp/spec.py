@@ -623,7 +623,7 @@ class Spec:
                             f"{OPERATOR_TEXT[op]}: liveness and assumption formulas must be "
                             "propositional over fluents, the []<> is implicit "
                             "(MTSA: UnsupportedOperationException)")
-        actions = sorted(l for a in atoms(formula) if a[0] == "action" for l in a[1])
+        actions = sorted(lab for a in atoms(formula) if a[0] == "action" for lab in a[1])
         if actions:
             raise self._err(self.asserts[name],
                             "Liveness goals and assumptions may not use events. Please define a "

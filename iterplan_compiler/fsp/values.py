@@ -199,11 +199,11 @@ class Scope:
                 raise self.err(node.children[0], f"set not defined: {name}")
             return list(self.sets[name])
         if kind == "set_literal":
-            return _dedupe(l for c in node.children for l in self.labels(c, env))
+            return _dedupe(lab for c in node.children for lab in self.labels(c, env))
         if kind == "set_diff":
             first = self.set_labels(node.children[0], env)
-            drop = {l for c in node.children[1:] for l in self.set_labels(c, env)}
-            return [l for l in first if l not in drop]
+            drop = {lab for c in node.children[1:] for lab in self.set_labels(c, env)}
+            return [lab for lab in first if lab not in drop]
         if kind in ("action_labels", "ltl_action", "prefix_labels"):
             return self.labels(node, env)
         raise self.err(node, f"label set expected, got {kind}")

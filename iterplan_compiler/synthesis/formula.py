@@ -6,7 +6,7 @@ MTSA only accepts propositional liveness/assumption formulas over fluents
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 from ..lts import Formula
 from .errors import SynthesisError

@@ -331,7 +331,7 @@ def _invoke_driver(spec: Path, composite: str | None, jar: Path, java: str, clas
             raise MtsaBackendError(f"MTSA did not finish within {timeout:.0f}s on {composite} "
                                    f"({spec}); raise the timeout or simplify the spec") from e
         seconds = time.monotonic() - t0
-        printed = [l for l in (proc.stdout + proc.stderr).splitlines() if l.strip()]
+        printed = [line for line in (proc.stdout + proc.stderr).splitlines() if line.strip()]
         if not out.is_file():
             tail = "\n".join(printed[-20:])
             raise MtsaBackendError(f"the MTSA driver exited with code {proc.returncode} without a result "

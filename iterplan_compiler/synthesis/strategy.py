@@ -16,8 +16,8 @@ from __future__ import annotations
 from collections import deque
 
 from ..lts import LTS
-from .gr1 import INF, Ranks
 from .game import Game
+from .gr1 import INF, Ranks
 
 
 def kept_successors(game: Game, ranks: Ranks, s: int, j: int) -> set[int]:

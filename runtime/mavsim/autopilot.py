@@ -65,8 +65,19 @@ from . import fence
 from .battery import Battery
 from .commands import ABSOLUTE_FRAMES, CommandsMixin
 from .mission import FENCE, MISSION, MissionItem, MissionProtocol
-from .modes import (AUTO, CIRCLE, FBWA, GUIDED, LOITER, MANUAL, MODE_NAMES, RTL, SETTABLE_MODES,
-                    STABILISED_MODES, TAKEOFF)
+from .modes import (
+    AUTO,
+    CIRCLE,
+    FBWA,
+    GUIDED,
+    LOITER,
+    MANUAL,
+    MODE_NAMES,
+    RTL,
+    SETTABLE_MODES,
+    STABILISED_MODES,
+    TAKEOFF,
+)
 from .params import Params
 from .telemetry import Telemetry
 

@@ -59,7 +59,7 @@ class MissionItem:
     mission_type: int = MISSION
 
     @classmethod
-    def from_msg(cls, msg) -> "MissionItem":
+    def from_msg(cls, msg) -> MissionItem:
         """From a MISSION_ITEM_INT, or a float MISSION_ITEM (lat/lon converted)."""
         x, y = msg.x, msg.y
         if msg.get_type() == "MISSION_ITEM":

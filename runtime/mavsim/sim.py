@@ -91,7 +91,7 @@ class SimVehicle:
         return (f"iterplan sim-vehicle: ArduPlane simulator listening on {self.address}, "
                 f"home {lat:.6f},{lon:.6f},{alt:g},{hdg:g}, speed-up {self.speedup:g}")
 
-    def start(self) -> "SimVehicle":
+    def start(self) -> SimVehicle:
         """Run the simulation loop in a background (daemon) thread."""
         if self._thread is None:
             self._thread = threading.Thread(target=self._run_safely, name="mavsim", daemon=True)
@@ -105,7 +105,7 @@ class SimVehicle:
             self._thread.join(timeout)
         self.link.close()
 
-    def __enter__(self) -> "SimVehicle":
+    def __enter__(self) -> SimVehicle:
         return self.start()
 
     def __exit__(self, *exc) -> None:
