@@ -441,10 +441,10 @@ def test_killed_runtime_resumes_from_the_journal(tmp_path):
     rundir = tmp_path / "run"
     sim = start_sim(speedup=15.0)
     url = f"udpout:127.0.0.1:{sim.port}"
-    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
     try:
+        # The installed command, run outside the source tree (it must not import the sources).
         proc = subprocess.Popen([sys.executable, "-m", "iterplan_compiler.fly_commands", str(task), "--connect",
-                                 url, "-o", str(rundir), "--quiet"], env=env, stdout=subprocess.PIPE,
+                                 url, "-o", str(rundir), "--quiet"], cwd=tmp_path, stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE)
         deadline = time.monotonic() + 60
         while len(labels(rundir, "arrived")) < 2 and proc.poll() is None and time.monotonic() < deadline:

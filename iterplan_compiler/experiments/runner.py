@@ -25,7 +25,6 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-REPO = Path(__file__).resolve().parents[2]
 
 #: Default --cpu-scale of the paper mode (see docs/results.md, "Paper mode").
 PAPER_CPU_SCALE = 10.0
@@ -120,7 +119,10 @@ def run_jobs(fn, jobs: list, settings: Settings, label: str) -> list:
 
 
 def load_task(name: str) -> dict:
-    return yaml.safe_load((REPO / "tasks" / f"{name}.yaml").read_text())
+    """A shipped task (package data, so installed copies have them too)."""
+    from importlib import resources
+
+    return yaml.safe_load((resources.files("iterplan_compiler.task_data") / f"{name}.yaml").read_text())
 
 
 def write_task(doc: dict, path: Path) -> Path:

@@ -1,0 +1,1 @@
+"""Data package: the ready tasks shipped with iterplan (one YAML file each)."""
