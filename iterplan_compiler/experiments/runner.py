@@ -25,7 +25,6 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-
 #: Default --cpu-scale of the paper mode (see docs/results.md, "Paper mode").
 PAPER_CPU_SCALE = 10.0
 #: The paper's onboard sort rate: 40 000 locations in 2.9 s on a Raspberry Pi 3B+.
