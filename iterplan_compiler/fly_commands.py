@@ -20,14 +20,12 @@ connection string, no heartbeat, not a plane, failed checks, refused arm).
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 from pathlib import Path
 
 import click
 
-from .errors import TaskError
 from .sim_commands import RunFailed
 
 # Parameters of the built-in simulator for --sim: a correctly configured plane
@@ -128,8 +126,6 @@ def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, se
     name = target.stem if target.is_file() else target.name
     rundir = rundir or Path("runs") / name
     plan, controller = _load(target, rundir, InputError)
-    # Sensor and camera hooks ("module:function") may live beside the task, as for `iterplan sim`.
-    sys.path.insert(0, str((target if target.is_dir() else target.parent).resolve()))
 
     from runtime import journal as journal_mod
     from runtime.flight import SetupFailed, fly_plan
@@ -202,25 +198,14 @@ def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, se
 
 
 def _load(target: Path, rundir: Path, InputError):
-    from .prepare import PrepareError, prepare
+    from .prepare import PrepareError, load_mission
 
     try:
-        plan_path, ctrl_path, notes = prepare(target, rundir)
-    except (TaskError, PrepareError) as err:
+        plan, controller, notes = load_mission(target, rundir)
+    except PrepareError as err:
         raise InputError(str(err)) from None
-    except Exception as err:  # FspError and friends: located input errors
-        if hasattr(err, "line"):
-            raise InputError(str(err)) from None
-        raise
     for n in notes:
         click.echo(n, err=True)
-    from runtime.controller import Controller, PlanError
-
-    try:
-        plan = json.loads(plan_path.read_text())
-        controller = Controller.load(ctrl_path)
-    except (OSError, json.JSONDecodeError, PlanError) as err:
-        raise InputError(str(err)) from None
     return plan, controller
 
 

@@ -51,6 +51,32 @@ def prepare(target: Path, workdir: Path) -> tuple[Path, Path, list[str]]:
     return plan_path, ctrl_path, notes
 
 
+def load_mission(target: Path, workdir: Path):
+    """(plan dict, runtime Controller, notes) for a task file or a compiled directory.
+
+    Every input problem (a bad task, a bad spec, an unreadable controller) is a
+    PrepareError whose message is the located one. Sensor and camera hooks
+    ("module:function") may live beside the task, so its directory joins the
+    import path.
+    """
+    import sys
+
+    from runtime.controller import Controller, PlanError
+
+    try:
+        plan_path, ctrl_path, notes = prepare(target, workdir)
+        plan = json.loads(plan_path.read_text())
+        controller = Controller.load(ctrl_path)
+    except (TaskError, PrepareError, PlanError, OSError, json.JSONDecodeError) as err:
+        raise PrepareError(str(err)) from None
+    except Exception as err:  # FspError and friends: located input errors
+        if hasattr(err, "line"):
+            raise PrepareError(str(err)) from None
+        raise
+    sys.path.insert(0, str((target if target.is_dir() else target.parent).resolve()))
+    return plan, controller, notes
+
+
 def _synthesise(spec_text: str, filename: str, composite: str, out: Path) -> None:
     import hashlib
 
@@ -68,4 +94,4 @@ def _synthesise(spec_text: str, filename: str, composite: str, out: Path) -> Non
     out.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
 
 
-__all__ = ["prepare", "PrepareError", "TaskError"]
+__all__ = ["prepare", "load_mission", "PrepareError", "TaskError"]

@@ -2,14 +2,11 @@
 
 from __future__ import annotations
 
-import json
 import sys
 import time
 from pathlib import Path
 
 import click
-
-from .errors import TaskError
 
 
 class RunFailed(click.ClickException):
@@ -71,34 +68,22 @@ class Progress:
 def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet) -> None:
     """Simulate a mission of TASK.yaml (or a compiled DIR) in accelerated time."""
     from .cli import InputError
-    from .prepare import PrepareError, prepare
+    from .prepare import PrepareError, load_mission
 
     limit = parse_until(until)
     name = target.stem if target.is_file() else target.name
     rundir = rundir or Path("runs") / name
     try:
-        plan_path, ctrl_path, notes = prepare(target, rundir)
-    except (TaskError, PrepareError) as err:
+        plan, controller, notes = load_mission(target, rundir)
+    except PrepareError as err:
         raise InputError(str(err)) from None
-    except Exception as err:  # FspError and friends: located input errors
-        if hasattr(err, "line"):
-            raise InputError(str(err)) from None
-        raise
     for n in notes:
         click.echo(n, err=True)
-    # Sensor and camera hooks ("module:function") may live beside the task.
-    sys.path.insert(0, str((target if target.is_dir() else target.parent).resolve()))
-    from runtime.controller import Controller, PlanError
     from runtime.mission import run_mission
     from runtime.simvehicle import SimError, SimVehicle
     from runtime.vehicle import Pose
     from runtime.workspace import Locations, home_pose
 
-    try:
-        plan = json.loads(plan_path.read_text())
-        controller = Controller.load(ctrl_path)
-    except (OSError, json.JSONDecodeError, PlanError) as err:
-        raise InputError(str(err)) from None
     locations = Locations.from_plan(plan)
     v = plan["vehicle"]
     vehicle = SimVehicle(Pose(*home_pose(plan)), float(v["speed"]), float(v["min_turn_radius"]),

@@ -7,9 +7,10 @@ import json
 
 import numpy as np
 
-from conftest import TASKS
 from runtime.layer import HybridLayer
 from runtime.mission import run_mission
+
+from conftest import TASKS
 from runtime_helpers import prepared, sim_vehicle, write_task
 
 
