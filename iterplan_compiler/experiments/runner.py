@@ -74,6 +74,8 @@ class Bar:
     def __init__(self, total: int, label: str, enabled: bool = True):
         self.total, self.label, self.enabled = total, label, enabled
         self.done, self.t0, self.last = 0, time.perf_counter(), 0.0
+        # On a terminal the line is redrawn in place; into a log, one line every ten seconds.
+        self.tty = sys.stderr.isatty()
         self.draw(force=True)
 
     def step(self) -> None:
@@ -84,13 +86,13 @@ class Bar:
         if not self.enabled:
             return
         now = time.perf_counter()
-        if not force and now - self.last < 0.5:
+        if not force and now - self.last < (0.5 if self.tty else 10.0):
             return
         self.last = now
         k = int(30 * self.done / max(1, self.total))
-        sys.stderr.write(f"\r{self.label}: [{'#' * k}{'.' * (30 - k)}] {self.done}/{self.total} "
-                         f"{now - self.t0:6.0f} s")
-        if self.done >= self.total:
+        sys.stderr.write(f"{chr(13) if self.tty else ''}{self.label}: [{'#' * k}{'.' * (30 - k)}] "
+                         f"{self.done}/{self.total} {now - self.t0:6.0f} s")
+        if self.done >= self.total or not self.tty:
             sys.stderr.write("\n")
         sys.stderr.flush()
 
