@@ -15,7 +15,6 @@ import sys
 
 import pytest
 
-from runtime.mavsim import SimVehicle
 from runtime.mavsim.testing import GroundStation, mavlink
 
 SPEEDUP = 100
@@ -28,24 +27,6 @@ def local(lat, lon):
     """East/north metres from home."""
     return (lon - HOME[1]) * K * math.cos(math.radians(HOME[0])), (lat - HOME[0]) * K
 
-
-@pytest.fixture
-def make():
-    made = []
-
-    def factory(**kw):
-        kw.setdefault("speedup", SPEEDUP)
-        sim = SimVehicle("udp:127.0.0.1:0", home=HOME, **kw).start()
-        gcs = GroundStation(f"udpout:127.0.0.1:{sim.port}")
-        made.append((sim, gcs))
-        gcs.connect(timeout=10)
-        return sim, gcs
-
-    yield factory
-    for sim, gcs in made:
-        gcs.close()
-        sim.stop()
-        assert sim.error is None
 
 
 def takeoff_mission(extra=(), alt=60):

@@ -11,25 +11,6 @@ SPEEDUP = 50
 HOME = (-35.363262, 149.165237, 584.0, 353.0)
 
 
-@pytest.fixture
-def make():
-    """make(**SimVehicle kwargs) -> (sim, gcs), both closed after the test."""
-    made = []
-
-    def factory(**kw):
-        kw.setdefault("speedup", SPEEDUP)
-        sim = SimVehicle("udp:127.0.0.1:0", home=HOME, **kw).start()
-        gcs = GroundStation(f"udpout:127.0.0.1:{sim.port}")
-        made.append((sim, gcs))
-        gcs.connect(timeout=10)
-        return sim, gcs
-
-    yield factory
-    for sim, gcs in made:
-        gcs.close()
-        sim.stop()
-        assert sim.error is None
-
 
 def test_heartbeat_identifies_an_arduplane_in_manual(make):
     sim, gcs = make()
