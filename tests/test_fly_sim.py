@@ -107,10 +107,10 @@ def write_task(tmp_path: Path, text: str, name: str) -> Path:
     return path
 
 
-def start_sim(speedup: float = SPEEDUP, **kw) -> SimVehicle:
+def start_sim(speedup: float = SPEEDUP, listen: str = "udp:127.0.0.1:0", **kw) -> SimVehicle:
     params = dict(SIM_PARAMS)
     params.update(kw.pop("params", {}))
-    return SimVehicle(listen="udp:127.0.0.1:0", speedup=speedup, home=(-35.365, 149.163, 584.0, 90.0),
+    return SimVehicle(listen=listen, speedup=speedup, home=(-35.365, 149.163, 584.0, 90.0),
                       params=params, **kw).start()
 
 
@@ -119,6 +119,15 @@ def run_fly(args: list[str]):
     result = runner.invoke(fly, args, catch_exceptions=False)
     stderr = result.stderr if hasattr(result, "stderr") else ""
     return result.exit_code, result.stdout, stderr
+
+
+def fly_on_new_sim(task, rundir, *extra, scheme: str = "udpout", **sim_kw):
+    """Start a simulator (``start_sim(**sim_kw)``), fly ``task`` on it into ``rundir``, stop it."""
+    sim = start_sim(**sim_kw)
+    try:
+        return run_fly([str(task), "--connect", f"{scheme}:127.0.0.1:{sim.port}", "-o", str(rundir), *extra])
+    finally:
+        sim.stop()
 
 
 def events(rundir: Path) -> list[dict]:
@@ -522,12 +531,7 @@ def test_not_a_plane_exits_2(tmp_path):
 def test_refused_arm_exits_2_and_keeps_the_logs(tmp_path):
     task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
     rundir = tmp_path / "run"
-    sim = start_sim(refuse_arming=True)
-    try:
-        code, _out, err = run_fly([str(task), "--connect", f"udpout:127.0.0.1:{sim.port}", "-o", str(rundir),
-                                  "--quiet"])
-    finally:
-        sim.stop()
+    code, _out, err = fly_on_new_sim(task, rundir, "--quiet", refuse_arming=True)
     assert code == 2 and "refused to arm" in err
     assert (rundir / "flight.tlog").stat().st_size > 0
     assert any(e.get("label") == "takeoff" for e in events(rundir))
@@ -535,12 +539,7 @@ def test_refused_arm_exits_2_and_keeps_the_logs(tmp_path):
 
 def test_failed_preflight_exits_2_unless_forced(tmp_path):
     task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
-    sim = start_sim(params={"FS_LONG_ACTN": 0})
-    try:
-        code, _out, err = run_fly([str(task), "--connect", f"udpout:127.0.0.1:{sim.port}", "-o",
-                                  str(tmp_path / "run")])
-    finally:
-        sim.stop()
+    code, _out, err = fly_on_new_sim(task, tmp_path / "run", params={"FS_LONG_ACTN": 0})
     assert code == 2 and "FS_LONG_ACTN = 0" in err and "FS_LONG_ACTN = 1" in err and "--force" in err
 
 
@@ -548,12 +547,7 @@ def test_failed_preflight_exits_2_unless_forced(tmp_path):
 def test_legacy_firmware_parameter_names(tmp_path, legacy):
     task = write_task(tmp_path, ORDERED, "ordered_small")
     rundir = tmp_path / "run"
-    sim = start_sim(legacy_firmware=legacy)
-    try:
-        code, out, err = run_fly([str(task), "--connect", f"udpout:127.0.0.1:{sim.port}", "-o", str(rundir),
-                                  "--quiet"])
-    finally:
-        sim.stop()
+    code, out, err = fly_on_new_sim(task, rundir, "--quiet", legacy_firmware=legacy)
     assert code == 0, out + err
     assert cells(labels(rundir, "arrived")) == [(2, 2), (7, 4), (4, 8), (2, 2)]
 
@@ -613,14 +607,7 @@ def test_camera_hook_and_mavlink_camera(tmp_path, monkeypatch):
 def test_tcp_link(tmp_path):
     task = write_task(tmp_path, ORDERED, "ordered_small")
     rundir = tmp_path / "run"
-    params = dict(SIM_PARAMS)
-    sim = SimVehicle(listen="tcp:127.0.0.1:0", speedup=SPEEDUP, home=(-35.365, 149.163, 584.0, 90.0),
-                     params=params).start()
-    try:
-        code, out, err = run_fly([str(task), "--connect", f"tcp:127.0.0.1:{sim.port}", "-o", str(rundir),
-                                  "--quiet"])
-    finally:
-        sim.stop()
+    code, out, err = fly_on_new_sim(task, rundir, "--quiet", scheme="tcp", listen="tcp:127.0.0.1:0")
     assert code == 0, out + err
     assert cells(labels(rundir, "arrived")) == [(2, 2), (7, 4), (4, 8), (2, 2)]
 
