@@ -24,12 +24,12 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))
 
-from iterplan_compiler.prepare import prepare  # noqa: E402
+from iterplan.loader import prepare  # noqa: E402
 from runtime.controller import Controller  # noqa: E402
 from runtime.interpreter import Interpreter  # noqa: E402
 from runtime.layer import HybridLayer  # noqa: E402
 from runtime.mission import run_mission  # noqa: E402
-from runtime.simvehicle import SimVehicle  # noqa: E402
+from iterplan.simulators.kinematic import KinematicVehicle  # noqa: E402
 from runtime.vehicle import Pose  # noqa: E402
 from runtime.workspace import home_pose  # noqa: E402
 
@@ -50,9 +50,9 @@ def ordered_patrol_task(tmp: Path, rows: int, cols: int, sorter: str, seed: int 
     return path
 
 
-def sim_vehicle(plan: dict) -> SimVehicle:
+def sim_vehicle(plan: dict) -> KinematicVehicle:
     v = plan["vehicle"]
-    return SimVehicle(Pose(*home_pose(plan)), float(v["speed"]), float(v["min_turn_radius"]), float(v["altitude"]))
+    return KinematicVehicle(Pose(*home_pose(plan)), float(v["speed"]), float(v["min_turn_radius"]), float(v["altitude"]))
 
 
 def overhead(sizes, sorters, runs, cpu_scale, skip_fast=True):
@@ -141,7 +141,7 @@ MEMORY_PROBE = r"""
 import json, resource, sys, tempfile
 from pathlib import Path
 sys.path.insert(0, sys.argv[3])
-from iterplan_compiler.prepare import prepare
+from iterplan.loader import prepare
 from runtime.controller import Controller
 from runtime.layer import HybridLayer
 from bench_runtime import sim_vehicle

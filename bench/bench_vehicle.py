@@ -20,7 +20,8 @@ import numpy as np
 
 from runtime import dubins_reference as ref
 from runtime.motion import ArrivalDetector, plan_path
-from runtime.vehicle import FixedWingModel, Pose
+from iterplan.simulators.fixedwing import FixedWingModel
+from runtime.vehicle import Pose
 
 SPEED, RHO, DT = 17.0, 50.0, 0.1
 

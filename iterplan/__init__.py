@@ -1,13 +1,14 @@
-"""MAVProxy's entry point for iterplan: ``module load iterplan``.
+"""iterplan, the application: the command line, the mission loader, the
+experiments, the simulators and the MAVProxy module.
 
 MAVProxy imports ``MAVProxy.modules.mavproxy_NAME`` or, failing that, a module
-named NAME, and calls its ``init(mpstate)``. This package exists for that
-alone; the module itself is ``runtime.mavproxy_module``.
+named NAME, and calls its ``init(mpstate)``: ``module load iterplan`` lands
+here, and the module itself is ``iterplan.mavproxy``.
 """
 
 
 def init(mpstate):
     """Create the iterplan MAVProxy module."""
-    from runtime.mavproxy_module import IterplanModule
+    from iterplan.mavproxy import IterplanModule
 
     return IterplanModule(mpstate)

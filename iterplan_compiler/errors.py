@@ -6,18 +6,11 @@ the CLI prints ``str(err)`` and exits with code 2, never a traceback.
 
 from __future__ import annotations
 
+from runtime.errors import InputError
 
-class TaskError(Exception):
+
+class TaskError(InputError):
     """A problem in a task file, located by file, line, column and document path."""
-
-    def __init__(self, message: str, file: str | None = None, line: int | None = None,
-                 column: int | None = None, path: str | None = None):
-        super().__init__(message)
-        self.message = message
-        self.file = file
-        self.line = line
-        self.column = column
-        self.path = path
 
     def __str__(self) -> str:
         where = self.file or "<task>"

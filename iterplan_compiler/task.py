@@ -21,7 +21,7 @@ import jsonschema
 import numpy as np
 
 from .errors import TaskError
-from .geometry import Grid, bounding_grid, points_in_polygon
+from runtime.geometry import Grid, bounding_grid, points_in_polygon
 from .mtsa_words import KEYWORDS
 from .patterns import Pattern, load_pattern, pattern_names
 from .yamlsource import Located, load_yaml_file, load_yaml_text

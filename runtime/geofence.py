@@ -26,7 +26,7 @@ import json
 import math
 from pathlib import Path
 
-from iterplan_compiler.geometry import Grid
+from runtime.geometry import Grid
 from runtime.workspace import grid_of
 
 Ring = list[tuple[float, float]]  # (x, y) metres, not closed

@@ -1,7 +1,7 @@
 r"""The runtime's vehicle interface over MAVLink, for an ArduPilot ArduPlane (SITL or hardware).
 
 ``MavlinkVehicle`` implements exactly the interface of the fast simulator's
-``runtime.simvehicle.SimVehicle`` (``takeoff``, ``go``, ``land``, ``loiter``,
+``iterplan.simulators.kinematic.KinematicVehicle`` (``takeoff``, ``go``, ``land``, ``loiter``,
 ``photo``, ``safe_state``, ``pose``, ``now``, ``altitude``, ``events``,
 ``spend``, ``wait_event``, ``track``, ``distance``), so the hybrid layer and
 the interpreter fly a real aircraft unchanged, as the paper's hybrid layer did
@@ -1475,7 +1475,7 @@ class MavlinkVehicle:
     # ---- end of flight ----------------------------------------------------------------------------------------------
 
     def finish(self) -> None:
-        """Record the last pose, so the drawn track ends where the UAV is (as SimVehicle.finish)."""
+        """Record the last pose, so the drawn track ends where the UAV is (as KinematicVehicle.finish)."""
         p = self._pose
         self.track.append((self.now(), p.x, p.y, self._alt, p.heading))
 

@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from iterplan_compiler.geometry import Grid
+from runtime.geometry import Grid
 
 # Rows are processed in blocks of about this many cells so that float64
 # temporaries stay a few MB even for 10^7-cell workspaces.

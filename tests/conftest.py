@@ -36,17 +36,17 @@ def shipped_tasks() -> list[Path]:
 
 @pytest.fixture
 def make(request):
-    """make(**SimVehicle kwargs) -> (sim, gcs): the built-in ArduPlane simulator and a ground
+    """make(**ArduPlaneSimulator kwargs) -> (sim, gcs): the built-in ArduPlane simulator and a ground
     station on loopback, both closed after the test; speed-up and home come from the test
     module's SPEEDUP and HOME."""
-    from runtime.mavsim import SimVehicle
-    from runtime.mavsim.testing import GroundStation
+    from iterplan.simulators.arduplane import ArduPlaneSimulator
+    from iterplan.simulators.arduplane.testing import GroundStation
 
     made = []
 
     def factory(**kw):
         kw.setdefault("speedup", request.module.SPEEDUP)
-        sim = SimVehicle("udp:127.0.0.1:0", home=request.module.HOME, **kw).start()
+        sim = ArduPlaneSimulator("udp:127.0.0.1:0", home=request.module.HOME, **kw).start()
         gcs = GroundStation(f"udpout:127.0.0.1:{sim.port}")
         made.append((sim, gcs))
         gcs.connect(timeout=10)

@@ -7,9 +7,9 @@ from functools import cache
 from pathlib import Path
 
 from iterplan_compiler.compile import compile_task_file
-from iterplan_compiler.prepare import prepare
+from iterplan.loader import prepare
 from runtime.controller import Controller
-from runtime.simvehicle import SimVehicle
+from iterplan.simulators.kinematic import KinematicVehicle
 from runtime.vehicle import Pose
 from runtime.workspace import Locations, home_pose
 
@@ -20,10 +20,10 @@ def prepared(task: Path, workdir: Path) -> tuple[dict, Controller]:
     return json.loads(plan_path.read_text()), Controller.load(ctrl_path)
 
 
-def sim_vehicle(plan: dict) -> SimVehicle:
+def sim_vehicle(plan: dict) -> KinematicVehicle:
     """A simulated UAV at the plan's home."""
     v = plan["vehicle"]
-    return SimVehicle(Pose(*home_pose(plan)), float(v["speed"]), float(v["min_turn_radius"]), float(v["altitude"]))
+    return KinematicVehicle(Pose(*home_pose(plan)), float(v["speed"]), float(v["min_turn_radius"]), float(v["altitude"]))
 
 
 def write_task(path: Path, text: str) -> Path:

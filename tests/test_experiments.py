@@ -11,9 +11,9 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-from iterplan_compiler.experiment_commands import experiment
-from iterplan_compiler.experiments import EXPERIMENTS
-from iterplan_compiler.experiments.runner import CLOCK_COLUMNS, MACHINE_DEPENDENT, seed_for
+from iterplan.commands.experiment import experiment
+from iterplan.experiments import EXPERIMENTS
+from iterplan.experiments.runner import CLOCK_COLUMNS, MACHINE_DEPENDENT, seed_for
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -83,7 +83,7 @@ def test_same_csv_with_one_and_two_workers(name, tmp_path):
 
 
 def test_explicit_encoding_synthesises_and_refuses_large(tmp_path):
-    from iterplan_compiler.cli import main
+    from iterplan.cli import main
     from iterplan_compiler.explicit import render
     from iterplan_compiler.fsp import load_spec
     from iterplan_compiler.synthesis.api import solve

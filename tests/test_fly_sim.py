@@ -25,9 +25,9 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from iterplan_compiler.fly_commands import SIM_PARAMS, fly
+from iterplan.commands.fly import SIM_PARAMS, fly
 from runtime.controller import Controller, Monitor
-from runtime.mavsim import SimVehicle
+from iterplan.simulators.arduplane import ArduPlaneSimulator
 
 SPEEDUP = 25.0
 LOITER, GUIDED, RTL = 12, 15, 11
@@ -107,10 +107,10 @@ def write_task(tmp_path: Path, text: str, name: str) -> Path:
     return path
 
 
-def start_sim(speedup: float = SPEEDUP, listen: str = "udp:127.0.0.1:0", **kw) -> SimVehicle:
+def start_sim(speedup: float = SPEEDUP, listen: str = "udp:127.0.0.1:0", **kw) -> ArduPlaneSimulator:
     params = dict(SIM_PARAMS)
     params.update(kw.pop("params", {}))
-    return SimVehicle(listen=listen, speedup=speedup, home=(-35.365, 149.163, 584.0, 90.0),
+    return ArduPlaneSimulator(listen=listen, speedup=speedup, home=(-35.365, 149.163, 584.0, 90.0),
                       params=params, **kw).start()
 
 
@@ -452,7 +452,7 @@ def test_killed_runtime_resumes_from_the_journal(tmp_path):
     url = f"udpout:127.0.0.1:{sim.port}"
     try:
         # The installed command, run outside the source tree (it must not import the sources).
-        proc = subprocess.Popen([sys.executable, "-m", "iterplan_compiler.fly_commands", str(task), "--connect",
+        proc = subprocess.Popen([sys.executable, "-m", "iterplan.commands.fly", str(task), "--connect",
                                  url, "-o", str(rundir), "--quiet"], cwd=tmp_path, stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE)
         deadline = time.monotonic() + 60

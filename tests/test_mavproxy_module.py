@@ -27,9 +27,9 @@ SIM_PARAMS = {"FS_LONG_ACTN": 1, "FS_GCS_ENABL": 1, "BATT_FS_LOW_ACT": 1, "BATT_
 
 
 def test_module_flies_pauses_and_resumes(tmp_path):
-    from runtime.mavsim import SimVehicle
+    from iterplan.simulators.arduplane import ArduPlaneSimulator
 
-    sim = SimVehicle(listen="udp:127.0.0.1:0", speedup=10, home=(-35.3650, 149.1630, 584, 90), params=SIM_PARAMS)
+    sim = ArduPlaneSimulator(listen="udp:127.0.0.1:0", speedup=10, home=(-35.3650, 149.1630, 584, 90), params=SIM_PARAMS)
     sim.start()
     proc = subprocess.Popen([MAVPROXY, f"--master=udpout:127.0.0.1:{sim.port}",
                              f"--state-basedir={tmp_path}",

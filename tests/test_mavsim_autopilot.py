@@ -8,10 +8,10 @@ import socket
 import pytest
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from runtime.mavsim import Autopilot, Params
-from runtime.mavsim.link import Link, parse_endpoint
-from runtime.mavsim.mission import MissionItem
-from runtime.mavsim.sim import parse_home
+from iterplan.simulators.arduplane import Autopilot, Params
+from iterplan.simulators.arduplane.link import Link, parse_endpoint
+from iterplan.simulators.arduplane.mission import MissionItem
+from iterplan.simulators.arduplane.sim import parse_home
 
 HOME = (-35.363262, 149.165237, 584.0, 353.0)
 REL = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT

@@ -15,7 +15,7 @@ import sys
 
 import pytest
 
-from runtime.mavsim.testing import GroundStation, mavlink
+from iterplan.simulators.arduplane.testing import GroundStation, mavlink
 
 SPEEDUP = 100
 HOME = (-35.363262, 149.165237, 584.0, 353.0)
@@ -246,7 +246,7 @@ def test_landing_sequence_lands_and_disarms(make):
 
 def test_cli_listens_and_stops_on_ctrl_c():
     env = dict(os.environ)
-    proc = subprocess.Popen([sys.executable, "-m", "runtime.mavsim", "--listen", "udp:127.0.0.1:0",
+    proc = subprocess.Popen([sys.executable, "-m", "iterplan.simulators.arduplane", "--listen", "udp:127.0.0.1:0",
                              "--speedup", "50", "--home", "-35.36,149.16,584,90"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
     try:

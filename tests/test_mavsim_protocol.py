@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from runtime.mavsim import SimVehicle
-from runtime.mavsim.testing import GroundStation, mavlink
+from iterplan.simulators.arduplane import ArduPlaneSimulator
+from iterplan.simulators.arduplane.testing import GroundStation, mavlink
 
 SPEEDUP = 50
 HOME = (-35.363262, 149.165237, 584.0, 353.0)
@@ -231,12 +231,12 @@ def _free_udp_port():
 @pytest.mark.parametrize("kind", ["tcp", "udpout"])
 def test_other_endpoints(kind):
     if kind == "tcp":
-        sim = SimVehicle("tcp:127.0.0.1:0", speedup=SPEEDUP, home=HOME).start()
+        sim = ArduPlaneSimulator("tcp:127.0.0.1:0", speedup=SPEEDUP, home=HOME).start()
         gcs = GroundStation(f"tcp:127.0.0.1:{sim.port}")  # pymavlink's tcp: is a client
     else:
         port = _free_udp_port()
         gcs = GroundStation(f"udpin:127.0.0.1:{port}")  # the GCS listens, SITL --out style
-        sim = SimVehicle(f"udpout:127.0.0.1:{port}", speedup=SPEEDUP, home=HOME).start()
+        sim = ArduPlaneSimulator(f"udpout:127.0.0.1:{port}", speedup=SPEEDUP, home=HOME).start()
     try:
         hb = gcs.connect(timeout=10)
         assert hb.type == mavlink.MAV_TYPE_FIXED_WING

@@ -23,7 +23,8 @@ from hypothesis import strategies as st
 from runtime import dubins
 from runtime import dubins_reference as ref
 from runtime.motion import ArrivalDetector, arrival_headings, plan_path
-from runtime.vehicle import FixedWingModel, Pose
+from iterplan.simulators.fixedwing import FixedWingModel
+from runtime.vehicle import Pose
 
 RHO = 50.0
 SPEED = 17.0

@@ -75,7 +75,7 @@ def test_target_map_adjacency_including_grid_edges():
 
 def test_target_map_on_a_polygon_workspace_stays_on_locations():
     # A triangle of a 6 x 6 grid: cells near the cut have fewer neighbours.
-    from iterplan_compiler.geometry import bounding_grid
+    from runtime.geometry import bounding_grid
     ring = [[LAT0, LON0], [LAT0, LON0 + 0.003], [LAT0 + 0.0027, LON0], [LAT0, LON0]]
     g = bounding_grid([p[0] for p in ring], [p[1] for p in ring], 50.0)
     plan = {"workspace": {"kind": "polygon", "origin": {"lat": g.lat0, "lon": g.lon0}, "cell_size": 50.0,

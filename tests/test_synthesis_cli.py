@@ -10,7 +10,7 @@ import pytest
 from click.testing import CliRunner
 
 from iterplan_compiler.fsp import load_spec
-from iterplan_compiler.synth_commands import check, synth
+from iterplan.commands.synth import check, synth
 from iterplan_compiler.synthesis import check_controller, trace_equivalent
 from iterplan_compiler.synthesis.output import read_controller
 

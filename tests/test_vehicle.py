@@ -25,7 +25,8 @@ import numpy as np
 import pytest
 
 from runtime import dubins_reference as ref
-from runtime.vehicle import FixedWingModel, Pose, wrap_pi
+from iterplan.simulators.fixedwing import FixedWingModel
+from runtime.vehicle import Pose, wrap_pi
 
 RHO = 50.0
 SPEED = 17.0

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from iterplan_compiler.compile import compile_task, compile_task_file
-from iterplan_compiler.geometry import Grid, bounding_grid, points_in_polygon
+from runtime.geometry import Grid, bounding_grid, points_in_polygon
 from iterplan_compiler.task import load_task_text
 from runtime.workspace import Locations, grid_of, home_pose, ring_grid_mask
 

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import click
 
-from .experiments import EXPERIMENTS
-from .experiments.runner import PAPER_CPU_SCALE, Settings, default_workers
+from iterplan.experiments import EXPERIMENTS
+from iterplan.experiments.runner import PAPER_CPU_SCALE, Settings, default_workers
 
 
 @click.command("experiment")
@@ -28,7 +28,7 @@ from .experiments.runner import PAPER_CPU_SCALE, Settings, default_workers
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def experiment(name, quick, tiny, workers, cpu_scale, as_is_cpu_scale, outdir, quiet) -> None:
     """Run experiment NAME (or all) and write NAME.csv, NAME.png and NAME.md into -o DIR."""
-    from .experiments import get
+    from iterplan.experiments import get
 
     if os.environ.get("ITERPLAN_EXPERIMENT_TINY") == "1":
         tiny = True
@@ -42,5 +42,5 @@ def experiment(name, quick, tiny, workers, cpu_scale, as_is_cpu_scale, outdir, q
                    + " ".join(str(out[k]) for k in ("csv", "png", "md")))
 
 
-if __name__ == "__main__":  # pragma: no cover - `python -m iterplan_compiler.experiment_commands NAME`
+if __name__ == "__main__":  # pragma: no cover - `python -m iterplan.commands.experiment NAME`
     experiment(prog_name="iterplan experiment")

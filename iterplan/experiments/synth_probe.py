@@ -1,6 +1,6 @@
 """Child process of synthesis-scaling: load one spec, solve one composite, print JSON.
 
-    python -m iterplan_compiler.experiments.synth_probe SPEC.lts COMPOSITE
+    python -m iterplan.experiments.synth_probe SPEC.lts COMPOSITE
 
 The parent sets the time and memory limits; this prints seconds (load_spec + solve),
 the verdict, plant and game states and the peak resident memory.

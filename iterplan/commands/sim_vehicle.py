@@ -7,7 +7,7 @@ import sys
 
 import click
 
-from .sim import DEFAULT_HOME, SimVehicle, parse_home
+from iterplan.simulators.arduplane.sim import DEFAULT_HOME, ArduPlaneSimulator, parse_home
 
 
 def _params(values) -> dict[str, float]:
@@ -53,7 +53,7 @@ def sim_vehicle(listen, speedup, home_text, param_values, old_firmware, refuse_a
     if speedup <= 0:
         raise click.BadParameter("must be positive", param_hint="--speedup")
     try:
-        sim = SimVehicle(listen, speedup, home, params=_params(param_values), legacy_firmware=old_firmware,
+        sim = ArduPlaneSimulator(listen, speedup, home, params=_params(param_values), legacy_firmware=old_firmware,
                          refuse_arming=refuse_arming, low_battery=low_battery, gps_warmup=gps_warmup)
     except (ValueError, KeyError) as exc:
         raise click.UsageError(str(exc.args[0] if exc.args else exc)) from None

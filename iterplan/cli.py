@@ -11,8 +11,8 @@ from pathlib import Path
 
 import click
 
-from . import __version__
-from .errors import TaskError
+from iterplan_compiler import __version__
+from iterplan_compiler.errors import TaskError
 
 
 class InputError(click.ClickException):
@@ -47,7 +47,7 @@ def main() -> None:
               "(every location named; fire_patrol and cover on small grids only).")
 def compile_cmd(task: Path, outdir: Path, explicit: bool = False) -> None:
     """Compile TASK.yaml into an MTSA spec (NAME.lts) and a plan (NAME.plan.json)."""
-    from .compile import compile_task_file
+    from iterplan_compiler.compile import compile_task_file
 
     try:
         compiled = compile_task_file(task)
@@ -55,7 +55,7 @@ def compile_cmd(task: Path, outdir: Path, explicit: bool = False) -> None:
         raise fail(err) from None
     _warn(compiled.warnings)
     if explicit:
-        from .explicit import explicit_spec
+        from iterplan_compiler.explicit import explicit_spec
 
         try:
             text = explicit_spec(compiled.plan)
@@ -77,7 +77,7 @@ def compile_cmd(task: Path, outdir: Path, explicit: bool = False) -> None:
 @click.argument("task", type=click.Path(dir_okay=False, path_type=Path))
 def validate_cmd(task: Path) -> None:
     """Check TASK.yaml without writing anything."""
-    from .compile import compile_task_file
+    from iterplan_compiler.compile import compile_task_file
 
     try:
         compiled = compile_task_file(task)
@@ -92,7 +92,7 @@ def validate_cmd(task: Path) -> None:
 @click.argument("name", required=False)
 def patterns_cmd(name: str | None) -> None:
     """List the task patterns, or show pattern NAME with its parameters."""
-    from .patterns import describe, load_pattern, pattern_names
+    from iterplan_compiler.patterns import describe, load_pattern, pattern_names
 
     if name is None:
         for n in pattern_names():
@@ -113,20 +113,20 @@ def _warn(warnings: list[str]) -> None:
 def _register_commands() -> None:
     # Each stage keeps its commands in a module of its own; they join the one
     # group here, after the compiler's own commands are defined.
-    from .synth_commands import check, synth
+    from .commands.synth import check, synth
 
     main.add_command(synth)
     main.add_command(check)
-    from .sim_commands import sim
+    from .commands.sim import sim
 
     main.add_command(sim)
-    from runtime.mavsim.cli import sim_vehicle
+    from iterplan.commands.sim_vehicle import sim_vehicle
 
     main.add_command(sim_vehicle)
-    from .fly_commands import fly
+    from .commands.fly import fly
 
     main.add_command(fly)
-    from .experiment_commands import experiment
+    from .commands.experiment import experiment
 
     main.add_command(experiment)
 

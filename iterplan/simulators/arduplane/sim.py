@@ -1,4 +1,4 @@
-"""SimVehicle: the simulated ArduPlane on a MAVLink endpoint, with its own clock.
+"""ArduPlaneSimulator: the simulated ArduPlane on a MAVLink endpoint, with its own clock.
 
 One loop advances vehicle time in fixed steps and sleeps (in ``select`` on the
 socket, so input is handled at once) so that vehicle time runs ``speedup``
@@ -40,10 +40,10 @@ def normalise_home(home) -> tuple[float, float, float, float]:
     return parse_home(",".join(repr(v) for v in values))
 
 
-class SimVehicle:
+class ArduPlaneSimulator:
     """A simulated ArduPlane reachable over MAVLink.
 
-    ``listen`` is a connection string (see :mod:`runtime.mavsim.link`); port 0
+    ``listen`` is a connection string (see :mod:`iterplan.simulators.arduplane.link`); port 0
     picks a free port, reported by :attr:`port`.  ``speedup`` scales vehicle time
     against wall time (``math.inf``: as fast as possible).  ``home`` = (lat, lon,
     alt MSL, runway heading deg), or a ``"LAT,LON,ALT,HDG"`` string.
@@ -91,7 +91,7 @@ class SimVehicle:
         return (f"iterplan sim-vehicle: ArduPlane simulator listening on {self.address}, "
                 f"home {lat:.6f},{lon:.6f},{alt:g},{hdg:g}, speed-up {self.speedup:g}")
 
-    def start(self) -> SimVehicle:
+    def start(self) -> ArduPlaneSimulator:
         """Run the simulation loop in a background (daemon) thread."""
         if self._thread is None:
             self._thread = threading.Thread(target=self._run_safely, name="mavsim", daemon=True)
@@ -105,7 +105,7 @@ class SimVehicle:
             self._thread.join(timeout)
         self.link.close()
 
-    def __enter__(self) -> SimVehicle:
+    def __enter__(self) -> ArduPlaneSimulator:
         return self.start()
 
     def __exit__(self, *exc) -> None:

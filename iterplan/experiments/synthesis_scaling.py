@@ -44,7 +44,7 @@ def synthesise(spec_text: str, composite: str, timeout: float, memory_mb: int) -
         path = Path(tmp) / "spec.lts"
         path.write_text(spec_text)
         try:
-            out = subprocess.run([sys.executable, "-m", "iterplan_compiler.experiments.synth_probe", str(path),
+            out = subprocess.run([sys.executable, "-m", "iterplan.experiments.synth_probe", str(path),
                                   composite], capture_output=True, text=True, timeout=timeout,
                                  preexec_fn=_limits(memory_mb))
         except subprocess.TimeoutExpired:

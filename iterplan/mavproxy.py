@@ -106,7 +106,7 @@ class IterplanModule(mp_module.MPModule):
         print(f"iterplan: {text}")
 
     def _run(self, target: Path, force: bool) -> None:
-        from iterplan_compiler.prepare import prepare
+        from iterplan.loader import prepare
         from runtime.controller import Controller
         from runtime.flight import SetupFailed, fly_plan
         from runtime.mavlink_vehicle import MavlinkVehicle, VehicleSetupError

@@ -2,12 +2,12 @@
 
 :class:`Autopilot` is transport-free: ``handle(msg)`` takes a parsed MAVLink
 message, ``step(dt)`` advances vehicle time, and everything the vehicle says
-goes out through the ``send`` callback.  :class:`runtime.mavsim.sim.SimVehicle`
+goes out through the ``send`` callback.  :class:`iterplan.simulators.arduplane.sim.ArduPlaneSimulator`
 ties it to a socket and a clock.
 
 The flight model is the runtime's :class:`runtime.vehicle.FixedWingModel`
 (constant airspeed, bounded turn rate, L1 guidance), on an ENU frame centred
-on home (equirectangular, :class:`iterplan_compiler.geometry.Grid`).  Altitudes
+on home (equirectangular, :class:`runtime.geometry.Grid`).  Altitudes
 inside are metres above home; the ground is flat at home altitude.
 
 ArduPlane behaviour reproduced, quirks included (as observed on 4.7-dev SITL):
@@ -58,8 +58,9 @@ import math
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from iterplan_compiler.geometry import Grid
-from runtime.vehicle import FixedWingModel, Pose
+from runtime.geometry import Grid
+from iterplan.simulators.fixedwing import FixedWingModel
+from runtime.vehicle import Pose
 
 from . import fence
 from .battery import Battery

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import click
 
-from .sim_commands import RunFailed
+from .sim import RunFailed
 
 # Parameters of the built-in simulator for --sim: a correctly configured plane
 # (failsafes on, polygon fence), so that the pre-flight checks pass as they
@@ -115,7 +115,7 @@ class FlyProgress:
 def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, seed, source_system,
         heartbeat_timeout, link_timeout, fence_margin, quiet) -> None:
     """Fly TASK.yaml (or a compiled DIR) on an ArduPlane over MAVLink."""
-    from .cli import InputError
+    from iterplan.cli import InputError
 
     if bool(connect) == bool(sim):
         raise InputError("give exactly one of --connect URL or --sim")
@@ -198,7 +198,7 @@ def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, se
 
 
 def _load(target: Path, rundir: Path, InputError):
-    from .prepare import PrepareError, load_mission
+    from iterplan.loader import PrepareError, load_mission
 
     try:
         plan, controller, notes = load_mission(target, rundir)
@@ -211,16 +211,16 @@ def _load(target: Path, rundir: Path, InputError):
 
 def _start_sim(plan: dict, speedup: float):
     """The built-in simulator at the plan's home (the grid origin without one)."""
-    from runtime.mavsim import SimVehicle
+    from iterplan.simulators.arduplane import ArduPlaneSimulator
 
     ws = plan["workspace"]
     home = (plan.get("vehicle") or {}).get("home") or {}
     lat = float(home.get("lat", ws["origin"]["lat"]))
     lon = float(home.get("lon", ws["origin"]["lon"]))
     heading = float(home.get("heading", ws.get("heading", 90.0)))
-    return SimVehicle(listen="udp:127.0.0.1:0", speedup=speedup, home=(lat, lon, 584.0, heading % 360.0),
+    return ArduPlaneSimulator(listen="udp:127.0.0.1:0", speedup=speedup, home=(lat, lon, 584.0, heading % 360.0),
                       params=dict(SIM_PARAMS)).start()
 
 
-if __name__ == "__main__":  # python -m iterplan_compiler.fly_commands ...
+if __name__ == "__main__":  # python -m iterplan.commands.fly ...
     fly()

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import click
 
-from .synthesis.errors import SynthesisError
+from iterplan_compiler.synthesis.errors import SynthesisError
 
 YAML_SUFFIXES = (".yaml", ".yml")
 
@@ -45,7 +45,7 @@ class _Loaded:
 
 def _fsp():
     try:
-        from .fsp import FspError, load_spec, load_spec_file
+        from iterplan_compiler.fsp import FspError, load_spec, load_spec_file
     except ImportError as exc:  # the front end is a separate component
         raise BadInput(f"the FSP front end is not available: {exc}") from exc
     return FspError, load_spec, load_spec_file
@@ -59,10 +59,10 @@ def _load(path_str: str) -> _Loaded:
         raise BadInput(f"{path}: no such file")
     if path.suffix.lower() in YAML_SUFFIXES:
         try:
-            from .compile import compile_task_file
+            from iterplan_compiler.compile import compile_task_file
         except ImportError as exc:
             raise BadInput(f"{path}: task compilation is not available: {exc}") from exc
-        from .errors import TaskError
+        from iterplan_compiler.errors import TaskError
 
         try:
             task = compile_task_file(path)
@@ -135,9 +135,9 @@ def _ms(seconds) -> str:
               show_default=True, help="Directory for NAME.controller.{json,lts,dot}.")
 def synth(spec, controller_name, backend, mtsa_jar, minimise, out_dir):
     """Synthesise a controller for SPEC (exit 0 realizable, 1 unrealizable, 2 bad input)."""
-    from .synthesis.api import solve_composite
-    from .synthesis.minimise import minimise as minimise_lts
-    from .synthesis.output import write_controller_files
+    from iterplan_compiler.synthesis.api import solve_composite
+    from iterplan_compiler.synthesis.minimise import minimise as minimise_lts
+    from iterplan_compiler.synthesis.output import write_controller_files
 
     loaded = _load(spec)
     name = _pick(loaded, controller_name)
@@ -184,7 +184,7 @@ def synth(spec, controller_name, backend, mtsa_jar, minimise, out_dir):
 
 def _run_mtsa(loaded: _Loaded, name: str, jar, out_dir):
     try:
-        from .synthesis.mtsa import synthesise_with_mtsa
+        from iterplan_compiler.synthesis.mtsa import synthesise_with_mtsa
     except ImportError as exc:
         raise BadInput(f"the MTSA backend is not available: {exc}") from exc
     spec_path = loaded.path
@@ -206,8 +206,8 @@ def _run_mtsa(loaded: _Loaded, name: str, jar, out_dir):
               help="Controller file written by `iterplan synth`.")
 def check(spec, controller_name, controller_json):
     """Verify CONTROLLER.json against SPEC (exit 0 passes, 1 fails, 2 bad input)."""
-    from .synthesis.check import check_controller
-    from .synthesis.output import ControllerFileError, read_controller
+    from iterplan_compiler.synthesis.check import check_controller
+    from iterplan_compiler.synthesis.output import ControllerFileError, read_controller
 
     loaded = _load(spec)
     name = _pick(loaded, controller_name)

@@ -151,7 +151,7 @@ _PREPARED: dict = {}
 
 def prepare_task(doc: dict, workdir: Path) -> tuple[str, str]:
     """Compile and synthesise a task document once (cached by its text); (plan path, controller path)."""
-    from iterplan_compiler.prepare import prepare
+    from iterplan.loader import prepare
 
     text = yaml.safe_dump(doc, sort_keys=True)
     key = hashlib.sha256(text.encode()).hexdigest()[:16]
@@ -174,7 +174,7 @@ def sim_job(job: dict) -> dict:
     """Run one mission: job = {plan, controller, sorter, seed, cpu_scale, skip_fast, row: {...}}."""
     from runtime.controller import Controller
     from runtime.mission import run_mission
-    from runtime.simvehicle import SimVehicle
+    from iterplan.simulators.kinematic import KinematicVehicle
     from runtime.vehicle import Pose
     from runtime.workspace import home_pose
 
@@ -182,7 +182,7 @@ def sim_job(job: dict) -> dict:
     plan["iterator"]["sorter"] = job["sorter"]
     plan["iterator"]["seed"] = job["seed"]
     v = plan["vehicle"]
-    vehicle = SimVehicle(Pose(*home_pose(plan)), float(v["speed"]), float(v["min_turn_radius"]), float(v["altitude"]))
+    vehicle = KinematicVehicle(Pose(*home_pose(plan)), float(v["speed"]), float(v["min_turn_radius"]), float(v["altitude"]))
     with tempfile.TemporaryDirectory(prefix="iterplan-exp-") as tmp:
         res = run_mission(plan, Controller.load(Path(job["controller"])), vehicle, tmp, seed=job["seed"],
                           cpu_scale=job["cpu_scale"], skip_fast=job["skip_fast"])

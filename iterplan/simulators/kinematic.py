@@ -14,15 +14,16 @@ import copy
 import math
 from collections import deque
 
-from .motion import ArrivalDetector, plan_path
-from .vehicle import FixedWingModel, Pose
+from runtime.motion import ArrivalDetector, plan_path
+from iterplan.simulators.fixedwing import FixedWingModel
+from runtime.vehicle import Pose
 
 
-class SimError(Exception):
+class KinematicError(Exception):
     """The simulation cannot go on (for example nothing will ever happen)."""
 
 
-class SimVehicle:
+class KinematicVehicle:
     """A simulated fixed-wing UAV driven through the runtime's vehicle interface."""
 
     def __init__(self, home: Pose, speed: float, min_turn_radius: float, altitude: float, *,
@@ -116,7 +117,7 @@ class SimVehicle:
             if deadline is not None and self.t >= deadline:
                 return
             if waited > self.max_wait:
-                raise SimError(f"no vehicle event in {self.max_wait:.0f} s of mission time "
+                raise KinematicError(f"no vehicle event in {self.max_wait:.0f} s of mission time "
                                f"(phase {self.phase}): the plan waits for something that cannot happen")
             self._advance(self.dt * 10, stop_on_event=True)
             waited += self.dt * 10

@@ -12,7 +12,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from .errors import TaskError
+from iterplan_compiler.errors import TaskError
 
 
 class PrepareError(Exception):
@@ -40,7 +40,7 @@ def prepare(target: Path, workdir: Path) -> tuple[Path, Path, list[str]]:
         return plan_path, ctrl_path, notes
     if not target.exists():
         raise PrepareError(f"{target}: no such task file or directory")
-    from .compile import compile_task_file
+    from iterplan_compiler.compile import compile_task_file
 
     compiled = compile_task_file(target)
     notes.extend(compiled.warnings)
@@ -80,9 +80,9 @@ def load_mission(target: Path, workdir: Path):
 def _synthesise(spec_text: str, filename: str, composite: str, out: Path) -> None:
     import hashlib
 
-    from .fsp import load_spec
-    from .synthesis.api import solve
-    from .synthesis.output import result_document
+    from iterplan_compiler.fsp import load_spec
+    from iterplan_compiler.synthesis.api import solve
+    from iterplan_compiler.synthesis.output import result_document
 
     spec = load_spec(spec_text, filename)
     result = solve(spec.synthesis_problem(composite))

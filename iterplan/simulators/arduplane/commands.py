@@ -1,6 +1,6 @@
 """COMMAND_LONG / COMMAND_INT handling for the simulated ArduPlane, with ArduPlane's answers.
 
-A mixin of :class:`runtime.mavsim.autopilot.Autopilot`: it uses the autopilot's
+A mixin of :class:`iterplan.simulators.arduplane.autopilot.Autopilot`: it uses the autopilot's
 state and helpers (``set_mode``, ``arm``, ``guided_target``...).  Replies that
 ArduPilot sends after the COMMAND_ACK (a requested message, a camera picture)
 are queued in ``_post_command``.
@@ -12,7 +12,7 @@ import math
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from iterplan_compiler.geometry import Grid
+from runtime.geometry import Grid
 
 from .modes import AUTO, GUIDED, LOITER, RTL, TAKEOFF
 from .telemetry import NAMES_BY_ID

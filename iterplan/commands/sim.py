@@ -67,8 +67,8 @@ class Progress:
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet) -> None:
     """Simulate a mission of TASK.yaml (or a compiled DIR) in accelerated time."""
-    from .cli import InputError
-    from .prepare import PrepareError, load_mission
+    from iterplan.cli import InputError
+    from iterplan.loader import PrepareError, load_mission
 
     limit = parse_until(until)
     name = target.stem if target.is_file() else target.name
@@ -80,19 +80,19 @@ def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet) -> None:
     for n in notes:
         click.echo(n, err=True)
     from runtime.mission import run_mission
-    from runtime.simvehicle import SimError, SimVehicle
+    from iterplan.simulators.kinematic import KinematicError, KinematicVehicle
     from runtime.vehicle import Pose
     from runtime.workspace import Locations, home_pose
 
     locations = Locations.from_plan(plan)
     v = plan["vehicle"]
-    vehicle = SimVehicle(Pose(*home_pose(plan)), float(v["speed"]), float(v["min_turn_radius"]),
+    vehicle = KinematicVehicle(Pose(*home_pose(plan)), float(v["speed"]), float(v["min_turn_radius"]),
                          float(v["altitude"]))
     progress = Progress(locations.n, enabled=not quiet and sys.stderr.isatty())
     try:
         result = run_mission(plan, controller, vehicle, rundir, seed=seed, until=limit, cpu_scale=cpu_scale,
                              progress=progress, skip_fast=not no_skip, locations=locations)
-    except SimError as err:
+    except KinematicError as err:
         progress.close()
         raise RunFailed(str(err)) from None
     progress.close()
