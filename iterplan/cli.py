@@ -65,12 +65,12 @@ def compile_cmd(task: Path, outdir: Path, explicit: bool = False) -> None:
         outdir.mkdir(parents=True, exist_ok=True)
         path = outdir / f"{compiled.name}.explicit.lts"
         path.write_text(text, encoding="utf-8")
-        click.echo(f"compiled {compiled.name} ({compiled.plan['pattern']}, explicit-location encoding, "
-                   f"{compiled.plan['workspace']['locations']} locations, controller C): {path}")
+        click.echo(f"compiled {compiled.name} ({compiled.plan.pattern}, explicit-location encoding, "
+                   f"{compiled.plan.workspace.locations} locations, controller C): {path}")
         return
     spec, plan = compiled.write(outdir)
-    click.echo(f"compiled {compiled.name} ({compiled.plan['pattern']}, "
-               f"{compiled.plan['workspace']['locations']} locations): {spec} {plan}")
+    click.echo(f"compiled {compiled.name} ({compiled.plan.pattern}, "
+               f"{compiled.plan.workspace.locations} locations): {spec} {plan}")
 
 
 @main.command("validate")
@@ -84,8 +84,8 @@ def validate_cmd(task: Path) -> None:
     except TaskError as err:
         raise fail(err) from None
     _warn(compiled.warnings)
-    click.echo(f"{task}: valid {compiled.plan['pattern']} task '{compiled.name}' "
-               f"({compiled.plan['workspace']['locations']} locations)")
+    click.echo(f"{task}: valid {compiled.plan.pattern} task '{compiled.name}' "
+               f"({compiled.plan.workspace.locations} locations)")
 
 
 @main.command("patterns")

@@ -10,18 +10,22 @@ controller can be matched to the spec it was synthesised from.
 from __future__ import annotations
 
 import hashlib
-import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import jinja2
+
+from runtime import plan as p
+from runtime.plan import PLAN_FORMAT, Plan
 
 from . import __version__
 from .errors import TaskError
 from .patterns import template_text
 from .task import Task, load_task_file
 
-PLAN_FORMAT = "iterplan-plan/1"
+__all__ = ["PLAN_FORMAT", "CONTROLLER_COMPOSITE", "CompiledTask", "compile_task", "compile_task_file",
+           "build_plan", "vocabulary", "render_spec"]
+
 CONTROLLER_COMPOSITE = "C"
 ITERATOR_LABELS = {
     "has_next": ("c", "has_next"), "yes_next": ("u", "yes_next"), "no_next": ("u", "no_next"),
@@ -81,16 +85,20 @@ class SensorLabels:
             return f"{self.query}[{r}]", [f"{self.yes}[{r}]", f"{self.no}[{r}]"]
         return self.query, [self.yes, self.no]
 
-    def bindings(self) -> dict[str, dict]:
+    def bindings(self) -> dict[str, p.Binding]:
         """Expanded label -> hybrid-layer binding."""
         out = {}
         names = [(f".{i}", f"{self.role}.{i}") for i in range(1, self.count + 1)] if self.indexed \
             else [("", self.role)]
         for suffix, sensor in names:
-            for answer, label in (("query", self.query), ("yes", self.yes), ("no", self.no)):
-                out[label + suffix] = {"kind": "sensor", "sensor": sensor, "about": self.about,
-                                       "answer": answer}
+            for answer, label in ((p.Answer.QUERY, self.query), (p.Answer.YES, self.yes), (p.Answer.NO, self.no)):
+                out[label + suffix] = p.Binding(p.BindingKind.SENSOR, sensor=sensor, about=p.About(self.about),
+                                                answer=answer)
         return out
+
+    def plan_labels(self, suffix: str = "") -> p.SensorLabels:
+        """The labels of this sensor (of its ``suffix``-th instance when indexed), as the plan holds them."""
+        return p.SensorLabels(self.query + suffix, self.yes + suffix, self.no + suffix)
 
 
 @dataclass
@@ -105,7 +113,7 @@ class Vocabulary:
     uncontrollable: list[str] = field(default_factory=list)
     constants: list[dict] = field(default_factory=list)
     ranges: list[dict] = field(default_factory=list)
-    bindings: dict[str, dict] = field(default_factory=dict)
+    bindings: dict[str, p.Binding] = field(default_factory=dict)
 
 
 @dataclass
@@ -114,7 +122,7 @@ class CompiledTask:
 
     name: str
     spec_text: str
-    plan: dict
+    plan: Plan
     controller_name: str = CONTROLLER_COMPOSITE
     warnings: list[str] = field(default_factory=list)
 
@@ -129,7 +137,7 @@ class CompiledTask:
         out.mkdir(parents=True, exist_ok=True)
         spec_path, plan_path = out / f"{self.name}.lts", out / f"{self.name}.plan.json"
         spec_path.write_text(self.spec_text, encoding="utf-8")
-        plan_path.write_text(json.dumps(self.plan, indent=1, sort_keys=False) + "\n", encoding="utf-8")
+        self.plan.dump(plan_path)
         return spec_path, plan_path
 
 
@@ -142,9 +150,8 @@ def compile_task(task: Task) -> CompiledTask:
     """Render the spec and build the plan of a validated task."""
     vocab = vocabulary(task)
     spec = render_spec(task, vocab)
-    compiled = CompiledTask(task.name, spec, {}, warnings=list(task.warnings))
-    compiled.plan = build_plan(task, vocab, compiled.spec_sha256)
-    return compiled
+    sha = hashlib.sha256(spec.encode("utf-8")).hexdigest()
+    return CompiledTask(task.name, spec, build_plan(task, vocab, sha), warnings=list(task.warnings))
 
 
 def end_of(task: Task) -> str:
@@ -177,15 +184,17 @@ def vocabulary(task: Task) -> Vocabulary:
     ctrl = ["takeoff", "has_next", "remove_next", "reset_iterator", "go_next"]
     unc = ["airborne", "yes_next", "no_next", "arrived"]
     b = v.bindings
+    cap, it = p.BindingKind.CAPABILITY, p.BindingKind.ITERATOR
     for label, (_kind, op) in ITERATOR_LABELS.items():
-        b[label] = {"kind": "iterator", "op": op}
-    b["takeoff"] = {"kind": "capability", "op": "takeoff", "mode": doc["vehicle"].get("takeoff", "automatic")}
-    b["airborne"] = {"kind": "capability", "op": "takeoff_done"}
-    b["go_next"] = {"kind": "capability", "op": "go_next"}
-    b["arrived"] = {"kind": "capability", "op": "arrived"}
+        b[label] = p.Binding(it, op=op)
+    b["takeoff"] = p.Binding(cap, op="takeoff", mode=doc["vehicle"].get("takeoff", "automatic"))
+    b["airborne"] = p.Binding(cap, op="takeoff_done")
+    b["go_next"] = p.Binding(cap, op="go_next")
+    b["arrived"] = p.Binding(cap, op="arrived")
     for label, extra in pattern.extra_labels.items():
         (ctrl if extra.get("controllable", True) else unc).append(label)
-        b[label] = dict(extra.get("binding") or {"kind": "capability", "op": label})
+        b[label] = p.parse(p.Binding, extra.get("binding") or {"kind": "capability", "op": label},
+                           f"pattern {pattern.name}", f"extra_labels.{label}.binding")
     for s in sensors.values():
         c, u = s.fsp_labels()
         ctrl.append(c)
@@ -193,17 +202,18 @@ def vocabulary(task: Task) -> Vocabulary:
         b.update(s.bindings())
     for a in pattern.actions:
         ctrl.append(a)
-        b[a] = {"kind": "action", "action": a, **((doc.get("actions") or {}).get(a) or {})}
+        act = _action(doc, a)
+        b[a] = p.Binding(p.BindingKind.ACTION, action=a, camera=act.camera, hook=act.hook)
     if end == "land":
         ctrl += ["land", "end_mission"]
         unc.append("landed")
-        b["land"] = {"kind": "capability", "op": "land", "mode": doc["vehicle"].get("landing", "automatic")}
-        b["landed"] = {"kind": "capability", "op": "land_done"}
+        b["land"] = p.Binding(cap, op="land", mode=doc["vehicle"].get("landing", "automatic"))
+        b["landed"] = p.Binding(cap, op="land_done")
     elif end == "loiter":
         ctrl += ["loiter", "end_mission"]
-        b["loiter"] = {"kind": "capability", "op": "loiter"}
+        b["loiter"] = p.Binding(cap, op="loiter")
     if end != "none":
-        b["end_mission"] = {"kind": "end"}
+        b["end_mission"] = p.Binding(p.BindingKind.END)
     v.controllable, v.uncontrollable = ctrl, unc
     return v
 
@@ -273,66 +283,78 @@ def _tidy(text: str) -> str:
     return "\n".join(out) + "\n"
 
 
-def build_plan(task: Task, vocab: Vocabulary, spec_sha256: str) -> dict:
-    """Everything the runtime needs besides the controller, as JSON-ready data."""
+def build_plan(task: Task, vocab: Vocabulary, spec_sha256: str) -> Plan:
+    """Everything the runtime needs besides the controller: the typed plan contract."""
     doc = task.doc
-    vehicle = dict(doc["vehicle"])
-    vehicle.setdefault("takeoff", "automatic")
-    vehicle.setdefault("landing", "automatic")
-    vehicle.setdefault("acceptance_radius", task.workspace.grid.cell_size / 2)
-    iterator = dict(doc.get("iterator") or {})
-    iterator.setdefault("sorter", "distance")
-    iterator.setdefault("arrival", "free")
-    iterator.setdefault("words", "csc")
-    return {
-        "format": PLAN_FORMAT,
-        "name": task.name,
-        "pattern": task.pattern.name,
-        "description": doc.get("description", ""),
-        "spec": f"{task.name}.lts",
-        "spec_sha256": spec_sha256,
-        "controller_composite": CONTROLLER_COMPOSITE,
-        "end": vocab.end,
-        "labels": dict(sorted(vocab.bindings.items())),
-        "workspace": task.workspace.to_json(),
-        "regions": {name: r.to_json() for name, r in task.regions.items()},
-        "no_fly": list(doc.get("no_fly") or []),
-        "sensors": _plan_sensors(task, vocab),
-        "actions": {a: dict((doc.get("actions") or {}).get(a) or {}) for a in task.pattern.actions},
-        "vehicle": vehicle,
-        "iterator": iterator,
-        "parameters": _params(task),
-        "done": _done(task),
-        "ideal": task.pattern.sim.get("ideal"),
-    }
+    return Plan(
+        name=task.name, pattern=task.pattern.name, description=doc.get("description", ""),
+        spec=f"{task.name}.lts", spec_sha256=spec_sha256, controller_composite=CONTROLLER_COMPOSITE,
+        end=p.End(vocab.end), labels=dict(sorted(vocab.bindings.items())),
+        workspace=task.workspace, regions=dict(task.regions), no_fly=tuple(doc.get("no_fly") or ()),
+        sensors=_plan_sensors(task, vocab),
+        actions={a: _action(doc, a) for a in task.pattern.actions},
+        vehicle=_vehicle(doc["vehicle"], task.workspace.grid.cell_size / 2),
+        iterator=_iterator(doc.get("iterator") or {}),
+        parameters=_params(task), done=_done(task),
+        ideal=None if task.pattern.sim.get("ideal") is None else p.Ideal(task.pattern.sim["ideal"]),
+    )
 
 
-def _done(task: Task) -> dict:
+def _action(doc: dict, name: str) -> p.Action:
+    given = (doc.get("actions") or {}).get(name) or {}
+    camera = given.get("camera")
+    return p.Action(None if camera is None else p.Camera(camera), given.get("hook"))
+
+
+def _vehicle(v: dict, half_cell: float) -> p.Vehicle:
+    home = v.get("home")
+    return p.Vehicle(v["speed"], v["min_turn_radius"], v["altitude"], p.Mode(v.get("takeoff", "automatic")),
+                     p.Mode(v.get("landing", "automatic")), v.get("acceptance_radius", half_cell),
+                     None if home is None else p.Home(home["lat"], home["lon"], home.get("heading")))
+
+
+def _iterator(it: dict) -> p.IteratorSettings:
+    arrival = it.get("arrival", "free")
+    arrival = p.Arrival(p.ArrivalKind.HEADING, arrival["heading"]) if isinstance(arrival, dict) \
+        else p.Arrival(p.ArrivalKind(arrival))
+    order = it.get("order")
+    return p.IteratorSettings(p.Sorter(it.get("sorter", "distance")), arrival, p.Words(it.get("words", "csc")),
+                              it.get("seed"), None if order is None else _cells(order))
+
+
+def _cells(cells) -> tuple:
+    return tuple((int(r), int(c)) for r, c in cells)
+
+
+def _done(task: Task) -> p.Done:
     """When `iterplan sim --until done` stops: the n-th occurrence of a label."""
     spec = dict(task.pattern.sim.get("done") or {"label": "end_mission", "count": 1})
     count = spec.get("count", 1)
     if isinstance(count, str):
         env = jinja2.Environment(undefined=jinja2.StrictUndefined)
         count = env.compile_expression(count)(parameters=_params(task), task=task.doc)
-    return {"label": spec["label"], "count": int(count), "doc": spec.get("doc", "")}
+    return p.Done(spec["label"], int(count), spec.get("doc", ""))
 
 
-def _plan_sensors(task: Task, vocab: Vocabulary) -> dict:
+def _plan_sensors(task: Task, vocab: Vocabulary) -> dict[str, p.SensorSpec]:
     out = {}
     given = task.doc.get("sensors") or {}
     params = _params(task)
     for role, s in vocab.sensors.items():
+        about = p.About(s.about)
         if s.indexed:
             cells = params[task.pattern.sensors[role].indexed_by]
             for i, cell in enumerate(cells, start=1):
-                out[f"{role}.{i}"] = {"about": s.about, "source": "cells", "cells": [list(cell)],
-                                      "labels": {"query": f"{s.query}.{i}", "yes": f"{s.yes}.{i}",
-                                                 "no": f"{s.no}.{i}"}}
+                out[f"{role}.{i}"] = p.SensorSpec(about, p.SensorSource.CELLS, s.plan_labels(f".{i}"),
+                                                  cells=_cells([cell]))
             continue
-        spec = dict(given[role])
-        about = spec.pop("about")
-        spec.pop("label", None)
-        source = next(k for k in ("region", "adjacent_to", "scenario", "hook") if k in spec)
-        out[role] = {"about": about, "source": source, **spec,
-                     "labels": {"query": s.query, "yes": s.yes, "no": s.no}}
+        spec = given[role]
+        source = p.SensorSource(next(k for k in ("region", "adjacent_to", "scenario", "hook") if k in spec))
+        sc = spec.get("scenario")
+        scenario = None if sc is None else p.Scenario(
+            None if "cells" not in sc else _cells(sc["cells"]), sc.get("region"), sc.get("appear_rate"),
+            sc.get("disappear_rate"), sc.get("initially_present"), sc.get("seed"))
+        out[role] = p.SensorSpec(about, source, s.plan_labels(), region=spec.get("region"),
+                                 adjacent_to=spec.get("adjacent_to"), scenario=scenario, hook=spec.get("hook"),
+                                 period=spec.get("period"))
     return out

@@ -26,6 +26,8 @@ builtin engine) for small workspaces only: at most ``MAX_LOCATIONS`` cells and
 
 from __future__ import annotations
 
+from runtime.plan import About, Plan, SensorSource, WorkspaceKind
+
 from .errors import TaskError
 
 #: Largest workspace (cells) the explicit encoding accepts.
@@ -42,39 +44,39 @@ class ExplicitError(TaskError):
         super().__init__(message)
 
 
-def _targets(plan: dict) -> list[int]:
+def _targets(plan: Plan) -> list[int]:
     from runtime.workspace import Locations
 
     locations = Locations.from_plan(plan)
-    names = [s["region"] for s in plan.get("sensors", {}).values()
-             if s.get("about") == "next" and s.get("source") == "region"]
+    names = [s.region for s in plan.sensors.values()
+             if s.about is About.NEXT and s.source is SensorSource.REGION]
     if not names:
-        raise ExplicitError(f"{plan['name']}: the explicit encoding needs a next-location sensor over a region")
-    mask = locations.region_mask(plan["regions"][names[0]], plan["regions"])
+        raise ExplicitError(f"{plan.name}: the explicit encoding needs a next-location sensor over a region")
+    mask = locations.region_mask(plan.regions[names[0]], plan.regions)
     return [int(i) for i in mask.nonzero()[0]]
 
 
-def explicit_spec(plan: dict) -> str:
+def explicit_spec(plan: Plan) -> str:
     """The explicit-location MTSA FSP spec of a compiled plan (composite ``C``)."""
-    pattern = plan["pattern"]
+    pattern = plan.pattern
     if pattern not in PATTERNS:
-        raise ExplicitError(f"{plan['name']}: no explicit encoding for pattern '{pattern}' "
+        raise ExplicitError(f"{plan.name}: no explicit encoding for pattern '{pattern}' "
                             f"(expected one of: {', '.join(PATTERNS)})")
-    ws = plan["workspace"]
-    if ws.get("kind") != "grid":
-        raise ExplicitError(f"{plan['name']}: the explicit encoding needs a grid workspace")
-    rows, cols = int(ws["rows"]), int(ws["cols"])
+    ws = plan.workspace
+    if ws.kind is not WorkspaceKind.GRID:
+        raise ExplicitError(f"{plan.name}: the explicit encoding needs a grid workspace")
+    rows, cols = int(ws.grid.rows), int(ws.grid.cols)
     n = rows * cols
     if n > MAX_LOCATIONS:
-        raise ExplicitError(f"{plan['name']}: the explicit encoding is limited to {MAX_LOCATIONS} locations "
+        raise ExplicitError(f"{plan.name}: the explicit encoding is limited to {MAX_LOCATIONS} locations "
                             f"(this workspace has {n} = {rows} x {cols}); its state space grows like 2^|P|")
     targets = _targets(plan)
     if not targets:
-        raise ExplicitError(f"{plan['name']}: no location of interest")
+        raise ExplicitError(f"{plan.name}: no location of interest")
     if len(targets) > MAX_TARGETS:
-        raise ExplicitError(f"{plan['name']}: the explicit encoding is limited to {MAX_TARGETS} locations of "
+        raise ExplicitError(f"{plan.name}: the explicit encoding is limited to {MAX_TARGETS} locations of "
                             f"interest (this task has {len(targets)})")
-    return render(rows, cols, targets, pattern, plan["name"])
+    return render(rows, cols, targets, pattern, plan.name)
 
 
 def neighbours(loc: int, rows: int, cols: int) -> list[int]:

@@ -12,11 +12,16 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
+from .plan import PlanError
+
 CONTROLLER_FORMAT = "iterplan-controller/1"
 
+__all__ = ["CONTROLLER_FORMAT", "Controller", "ControllerFileError", "ControllerTable", "Monitor",
+           "MonitorViolation", "PlanError", "read_controller_file"]
 
-class PlanError(Exception):
-    """A plan or controller file that cannot be run (exit code 2 at the CLI)."""
+
+class ControllerFileError(PlanError):
+    """A controller JSON file that does not follow ``iterplan-controller/1`` (exit code 2)."""
 
 
 class MonitorViolation(Exception):
@@ -26,6 +31,85 @@ class MonitorViolation(Exception):
         super().__init__(f"monitor violation: '{label}' is not allowed in controller state {state} "
                          f"(allowed: {', '.join(allowed) or 'nothing'})")
         self.state, self.label, self.allowed = state, label, allowed
+
+
+@dataclass(frozen=True)
+class ControllerTable:
+    """The ``controller`` object of a controller file, checked: states 0..states-1, the initial
+    one, the alphabet, its controllable part and the transitions (src, label, dst)."""
+
+    states: int
+    initial: int
+    alphabet: tuple[str, ...]
+    controllable: frozenset[str]
+    transitions: tuple[tuple[int, str, int], ...]
+
+
+def read_controller_file(path: str | Path, *, deterministic: bool = True,
+                         error_state: int | None = None) -> tuple[dict, ControllerTable]:
+    """Read and check a controller JSON file: (whole document, its controller).
+
+    The one reader of the format, for the runtime and ``iterplan check`` alike.
+    Checked: the format tag, a controller object, the state count, the initial
+    state and every transition's states in range (``error_state``, if given,
+    is also a valid target: the checker's ERROR), every label in the alphabet,
+    the controllable labels in the alphabet and, if ``deterministic``, at most
+    one transition per state and label. Any problem is a ControllerFileError
+    naming the file (exit code 2).
+    """
+    file = str(path)
+    try:
+        doc = json.loads(Path(path).read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise ControllerFileError(f"cannot read the controller: {err}", file=file) from None
+    if not isinstance(doc, dict) or doc.get("format") != CONTROLLER_FORMAT:
+        raise ControllerFileError(f"not an {CONTROLLER_FORMAT} file", file=file)
+    c = doc.get("controller")
+    if not isinstance(c, dict):
+        raise ControllerFileError(f"no controller (verdict {doc.get('verdict')!r})", file=file)
+    for key in ("states", "alphabet", "controllable", "transitions"):
+        if key not in c:
+            raise ControllerFileError(f"malformed controller: missing key '{key}'", file=file, path=f"controller.{key}")
+    n, initial = c["states"], c.get("initial", 0)
+    if not _is_int(n) or n < 1:
+        raise ControllerFileError(f"malformed controller: expected at least one state, got {n!r}", file=file,
+                                  path="controller.states")
+    if not _is_int(initial) or not 0 <= initial < n:
+        raise ControllerFileError(f"bad initial state {initial!r} (states 0..{n - 1})", file=file,
+                                  path="controller.initial")
+    alphabet, controllable = c["alphabet"], c["controllable"]
+    for key, labels in (("alphabet", alphabet), ("controllable", controllable)):
+        if not isinstance(labels, list) or not all(isinstance(a, str) for a in labels):
+            raise ControllerFileError("malformed controller: expected a list of labels", file=file,
+                                      path=f"controller.{key}")
+    known = frozenset(alphabet)
+    stray = sorted(set(controllable) - known)
+    if stray:
+        raise ControllerFileError(f"controllable label '{stray[0]}' is not in the alphabet", file=file,
+                                  path="controller.controllable")
+    trans = c["transitions"]
+    if not isinstance(trans, list):
+        raise ControllerFileError("malformed controller: expected a list of transitions", file=file,
+                                  path="controller.transitions")
+    seen: set[tuple[int, str]] = set()
+    out = []
+    for i, t in enumerate(trans):
+        ok = isinstance(t, list) and len(t) == 3 and _is_int(t[0]) and isinstance(t[1], str) and _is_int(t[2])
+        if not ok or not (0 <= t[0] < n and (0 <= t[2] < n or t[2] == error_state)) or t[1] not in known:
+            raise ControllerFileError(f"bad transition {t!r}: expected [source, label, target] with states "
+                                      f"0..{n - 1} and a label of the alphabet", file=file,
+                                      path=f"controller.transitions[{i}]")
+        if deterministic:
+            if (t[0], t[1]) in seen:
+                raise ControllerFileError(f"nondeterministic controller: state {t[0]}, label {t[1]}", file=file,
+                                          path=f"controller.transitions[{i}]")
+            seen.add((t[0], t[1]))
+        out.append((t[0], t[1], t[2]))
+    return doc, ControllerTable(n, initial, tuple(alphabet), frozenset(controllable), tuple(out))
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
 
 
 @dataclass
@@ -40,23 +124,15 @@ class Controller:
 
     @classmethod
     def load(cls, path: str | Path) -> Controller:
-        """Read a controller JSON file; a bad file is a PlanError."""
-        try:
-            doc = json.loads(Path(path).read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as err:
-            raise PlanError(f"{path}: cannot read the controller: {err}") from None
-        if not isinstance(doc, dict) or doc.get("format") != CONTROLLER_FORMAT:
-            raise PlanError(f"{path}: not an {CONTROLLER_FORMAT} file")
-        c = doc.get("controller")
-        if doc.get("verdict") != "realizable" or not isinstance(c, dict):
-            raise PlanError(f"{path}: no controller to run (verdict: {doc.get('verdict')})")
-        out: list[dict[str, int]] = [{} for _ in range(int(c["states"]))]
-        for src, label, dst in c["transitions"]:
-            if label in out[src]:
-                raise PlanError(f"{path}: nondeterministic controller: state {src}, label {label}")
+        """Read a controller JSON file (``read_controller_file``); it must hold a realizable verdict."""
+        doc, table = read_controller_file(path)
+        if doc.get("verdict") != "realizable":
+            raise ControllerFileError(f"no controller to run (verdict: {doc.get('verdict')})", file=str(path))
+        out: list[dict[str, int]] = [{} for _ in range(table.states)]
+        for src, label, dst in table.transitions:
             out[src][label] = dst
-        return cls(out, frozenset(c["controllable"]), tuple(c["alphabet"]), int(c.get("initial", 0)),
-                   doc.get("spec_sha256", ""))
+        spec = doc.get("spec_sha256", "")
+        return cls(out, table.controllable, table.alphabet, table.initial, spec if isinstance(spec, str) else "")
 
     def enabled(self, state: int) -> dict[str, int]:
         """Labels allowed in ``state`` and where they lead."""

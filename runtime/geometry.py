@@ -1,4 +1,4 @@
-"""Grid geometry: lat/lon <-> local metres, cell centres, point-in-polygon.
+"""Grid geometry: lat/lon <-> local metres, cell centres, cells in a polygon.
 
 The local frame is east-north (ENU, metres) about the grid origin, with an
 equirectangular projection: accurate to well under a cell over the few
@@ -14,6 +14,11 @@ north)::
    origin +------> column axis (h)
 
 A cell's location id is ``row * cols + col``.
+
+Cells in a polygon: a cell is inside a (lat, lon) ring when its centre is, by
+the even-odd rule of ``points_in_polygon`` in grid coordinates. Compiler and
+runtime both use ``ring_grid_mask`` (and ``cells_in_ring``,
+``count_cells_in_ring`` built on it), which evaluates that rule by scanlines.
 """
 
 from __future__ import annotations
@@ -121,3 +126,106 @@ def bounding_grid(ring_lat, ring_lon, cell_size: float, heading: float = 90.0) -
     corner = (c0 * u_col + r0 * u_row) * cell_size
     lat, lon = probe.to_latlon(corner[0], corner[1])
     return Grid(float(lat), float(lon), cell_size, rows, cols, heading)
+
+
+def ring_grid_mask(grid: Grid, ring, rows: tuple[int, int] | None = None,
+                   cols: tuple[int, int] | None = None) -> np.ndarray:
+    """Cells of ``grid`` whose centre lies inside a (lat, lon) ring, as a (rows, cols) bool array.
+
+    The same even-odd rule as ``points_in_polygon`` on the same grid
+    coordinates (centre = (row + 1/2, col + 1/2)), evaluated by scanlines: for
+    each row of centres the ring's crossings are found edge by edge and each
+    crossing toggles the centres left of it. That costs O(rows * edges + cells)
+    instead of O(cells * edges), so a GeoJSON ring of many vertices over 10^7
+    cells stays fast. ``rows``/``cols`` (inclusive) restrict the window; the
+    result then covers only that window.
+    """
+    r0, r1 = rows if rows is not None else (0, grid.rows - 1)
+    c0, c1 = cols if cols is not None else (0, grid.cols - 1)
+    nr, nc = r1 - r0 + 1, c1 - c0 + 1
+    if nr <= 0 or nc <= 0:
+        return np.zeros((max(nr, 0), max(nc, 0)), dtype=bool)
+    east, north = grid.to_local([p[0] for p in ring], [p[1] for p in ring])
+    ring_r, ring_c = grid.to_grid(east, north)
+    # toggles[i, m] ^= 1 means "the centres at window columns < m are crossed once more".
+    toggles = np.zeros((nr, nc + 1), dtype=np.uint8)
+    ys = np.arange(r0, r1 + 1, dtype=float) + 0.5
+    for i in range(len(ring_r) - 1):
+        y1, y2 = float(ring_r[i]), float(ring_r[i + 1])
+        if y1 == y2:
+            continue
+        x1, x2 = float(ring_c[i]), float(ring_c[i + 1])
+        crosses = np.flatnonzero((y1 > ys) != (y2 > ys))
+        if crosses.size == 0:
+            continue
+        y = ys[crosses]
+        x_at = x1 + (y - y1) * (x2 - x1) / (y2 - y1)  # the very expression points_in_polygon uses
+        # Centre (col + 1/2) is left of x_at iff col < x_at - 1/2: ceil() counts those columns.
+        m = np.clip(np.ceil(x_at - 0.5) - c0, 0, nc).astype(np.int64)
+        np.bitwise_xor.at(toggles, (crosses, m), 1)
+    # Parity of the crossings right of each centre: a reversed cumulative XOR.
+    parity = np.bitwise_xor.accumulate(toggles[:, ::-1], axis=1)[:, ::-1]
+    return parity[:, 1:].astype(bool)
+
+
+def ring_window(grid: Grid, ring) -> tuple[tuple[int, int], tuple[int, int]] | None:
+    """The inclusive (rows, cols) window of cells a ring can cover, or None if off the grid."""
+    east, north = grid.to_local([p[0] for p in ring], [p[1] for p in ring])
+    rr, rc = grid.to_grid(east, north)
+    r0, r1 = max(0, math.floor(float(np.min(rr)))), min(grid.rows - 1, math.ceil(float(np.max(rr))))
+    c0, c1 = max(0, math.floor(float(np.min(rc)))), min(grid.cols - 1, math.ceil(float(np.max(rc))))
+    if r0 > r1 or c0 > c1:
+        return None
+    return (r0, r1), (c0, c1)
+
+
+def cells_in_ring(grid: Grid, ring, rows, cols) -> np.ndarray:
+    """Which cells (rows[i], cols[i]) of ``grid`` have their centre inside a (lat, lon) ring.
+
+    The one cells-in-polygon rule of compiler and runtime: ``ring_grid_mask``
+    evaluated on the window the query cells and the ring share (cells off the
+    grid or outside the ring's window are outside).
+    """
+    rows = np.asarray(rows, dtype=np.int64)
+    cols = np.asarray(cols, dtype=np.int64)
+    out = np.zeros(rows.shape, dtype=bool)
+    window = ring_window(grid, ring)
+    if window is None or rows.size == 0:
+        return out
+    (wr0, wr1), (wc0, wc1) = window
+    r0, r1 = max(wr0, int(rows.min())), min(wr1, int(rows.max()))
+    c0, c1 = max(wc0, int(cols.min())), min(wc1, int(cols.max()))
+    if r0 > r1 or c0 > c1:
+        return out
+    mask = ring_grid_mask(grid, ring, (r0, r1), (c0, c1))
+    ok = (rows >= r0) & (rows <= r1) & (cols >= c0) & (cols <= c1)
+    out[ok] = mask[rows[ok] - r0, cols[ok] - c0]
+    return out
+
+
+def count_cells_in_ring(grid: Grid, ring, within=None, rows: tuple[int, int] | None = None,
+                        cols: tuple[int, int] | None = None, block: int = 1 << 20) -> int:
+    """How many cells of ``grid`` (in the inclusive ``rows``/``cols`` window, default all) have their
+    centre inside ``ring`` and, if given, inside the ring ``within`` too.
+
+    Blocks of about ``block`` cells keep memory bounded for 10^7-cell workspaces.
+    """
+    window = ring_window(grid, ring)
+    if window is None:
+        return 0
+    (r0, r1), (c0, c1) = window
+    if rows is not None:
+        r0, r1 = max(r0, rows[0]), min(r1, rows[1])
+    if cols is not None:
+        c0, c1 = max(c0, cols[0]), min(c1, cols[1])
+    if r0 > r1 or c0 > c1:
+        return 0
+    step = max(1, block // (c1 - c0 + 1))
+    total = 0
+    for a in range(r0, r1 + 1, step):
+        b = min(r1, a + step - 1)
+        inside = ring_grid_mask(grid, ring, (a, b), (c0, c1))
+        if within is not None:
+            inside &= ring_grid_mask(grid, within, (a, b), (c0, c1))
+        total += int(inside.sum())
+    return total

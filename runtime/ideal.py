@@ -17,22 +17,24 @@ import math
 
 import numpy as np
 
+from .plan import Ideal, Plan
+
 METHODS = {
     "loop": "closed polygon through the patrol locations in order, straight segments",
     "cover": "start to the nearest cell to cover, then one cell size per further cell to cover",
 }
 
 
-def ideal_distance(plan: dict, locations, start_xy, masks: dict) -> tuple[float, str] | None:
+def ideal_distance(plan: Plan, locations, start_xy, masks: dict) -> tuple[float, str] | None:
     """(metres, method) for the plan's pattern, or None where the pattern defines none."""
-    method = plan.get("ideal")
-    if method == "loop":
-        cells = plan["parameters"]["locations"]
+    method = plan.ideal
+    if method is Ideal.LOOP:
+        cells = plan.patrol_cells()
         idx = [locations.index_of_cell(r, c) for r, c in cells]
         pts = [(float(locations.x[i]), float(locations.y[i])) for i in idx]
         total = sum(math.dist(pts[k], pts[(k + 1) % len(pts)]) for k in range(len(pts))) if len(pts) > 1 else 0.0
         return total, METHODS["loop"]
-    if method == "cover":
+    if method is Ideal.COVER:
         mask = next(iter(masks.values()))
         ids = np.flatnonzero(mask)
         if len(ids) == 0:

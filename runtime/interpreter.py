@@ -23,10 +23,11 @@ import time
 from dataclasses import dataclass
 
 from .controller import Controller, Monitor, MonitorViolation
+from .plan import About, BindingKind
 from .skip import find_skip_loops
 
 
-def choose(controller: Controller, state: int, options: list[str]) -> str:
+def choose(options: list[str]) -> str:
     """The interpreter's choice among enabled controllable labels: alphabetical first."""
     return min(options)
 
@@ -55,7 +56,7 @@ class Interpreter:
         self.counts: dict[str, int] = {}
         self.cpu_seconds = 0.0
         self.events = 0
-        self.loops = find_skip_loops(controller, layer.labels, lambda s, o: choose(controller, s, o)) \
+        self.loops = find_skip_loops(controller, layer.labels, choose) \
             if skip_fast else {}
         self._mask_cache: dict[tuple, object] = {}
         self.until: float | None = None
@@ -82,7 +83,7 @@ class Interpreter:
             return None
         options = [a for a in self.controller.out[state] if a in self.controller.controllable]
         if options:
-            label = choose(self.controller, state, options)
+            label = choose(options)
             self._take(label)
             layer.execute(label)
             self._charge(t0)
@@ -99,9 +100,9 @@ class Interpreter:
         self.log.event(self.vehicle.now(), label, before, self.monitor.state, self._where(label))
 
     def _where(self, label: str):
-        b = self.layer.labels.get(label, {})
-        if (b.get("kind") == "sensor" and b.get("about") == "next" or b.get("kind") == "iterator"
-                or b.get("op") == "go_next"):
+        b = self.layer.labels.get(label)
+        if b is not None and (b.kind is BindingKind.SENSOR and b.about is About.NEXT
+                              or b.kind is BindingKind.ITERATOR or b.op == "go_next"):
             return self.layer.location_info(self.layer.iterator.next)
         return self.layer.location_info(self.layer.target)
 

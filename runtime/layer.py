@@ -19,6 +19,7 @@ import numpy as np
 
 from .iterator import Iterator
 from .motion import arrival_headings, plan_path
+from .plan import About, Binding, BindingKind, IteratorSettings, Plan, Sorter, Words
 from .sensors import build_sensors
 from .sorters import make_sorter
 from .workspace import Locations, home_pose
@@ -45,21 +46,21 @@ class LayerStats:
 class HybridLayer:
     """Iterator, sorter, sensors, motion planner and actuators behind the plan's labels."""
 
-    def __init__(self, plan: dict, vehicle, *, seed: int | None = None, locations: Locations | None = None,
+    def __init__(self, plan: Plan, vehicle, *, seed: int | None = None, locations: Locations | None = None,
                  geofence=None, on_photo=None):
         self.plan = plan
         self.vehicle = vehicle
-        self.labels = plan["labels"]
+        self.labels = plan.labels
         self.locations = locations or Locations.from_plan(plan)
         self.sensors = build_sensors(plan, self.locations, seed=seed)
         self.geofence = geofence
         self.on_photo = on_photo
-        v = plan["vehicle"]
-        self.rho = float(v["min_turn_radius"])
-        self.acceptance = float(v.get("acceptance_radius", self.locations.grid.cell_size / 2))
-        it = plan["iterator"]
-        self.words = it.get("words", "csc")
-        self.arrival = arrival_headings(it.get("arrival", "free"), self.locations.grid.heading)
+        v = plan.vehicle
+        self.rho = float(v.min_turn_radius)
+        self.acceptance = float(v.acceptance_radius)
+        it = plan.iterator
+        self.words = it.words.value
+        self.arrival = arrival_headings(it.arrival.to_json(), self.locations.grid.heading)
         self.sorter = self._make_sorter(it, seed)
         self.iterator = Iterator(self.locations.n, self.sorter, self._pose_tuple(), lazy=True)
         self.events: deque[str] = deque()
@@ -73,23 +74,23 @@ class HybridLayer:
 
     # ---- construction ------------------------------------------------------
 
-    def _make_sorter(self, it: dict, seed: int | None):
-        name = it.get("sorter", "distance")
+    def _make_sorter(self, it: IteratorSettings, seed: int | None):
+        name = it.sorter
         loc = self.locations
-        if name == "distance":
+        if name is Sorter.DISTANCE:
             heading, both_ways = self.arrival, False
             if isinstance(heading, tuple):  # a grid axis: either way along it
                 heading, both_ways = heading[0], True
             return make_sorter("distance", x=loc.x, y=loc.y, rho=self.rho, arrival_heading=heading,
-                               bidirectional=both_ways, words="all" if self.words == "dubins" else "csc")
-        if name == "euclidean":
+                               bidirectional=both_ways, words="all" if it.words is Words.DUBINS else "csc")
+        if name is Sorter.EUCLIDEAN:
             return make_sorter("euclidean", x=loc.x, y=loc.y)
-        if name == "random":
-            return make_sorter("random", seed=it.get("seed", 0) if seed is None else seed)
-        if name == "given":
-            order = np.asarray([loc.index_of_cell(r, c) for r, c in it.get("order", [])], dtype=np.int64)
+        if name is Sorter.RANDOM:
+            return make_sorter("random", seed=(0 if it.seed is None else it.seed) if seed is None else seed)
+        if name is Sorter.GIVEN:
+            order = np.asarray([loc.index_of_cell(r, c) for r, c in it.order or ()], dtype=np.int64)
             return make_sorter("given", order=order, n_locations=loc.n)
-        if name == "last":
+        if name is Sorter.LAST:
             yes = np.zeros(loc.n, dtype=bool)
             for s in self.sensors.values():
                 if s.about == "next" and getattr(s, "static", True) and getattr(s, "mask", None) is not None:
@@ -109,16 +110,16 @@ class HybridLayer:
         b = self.labels.get(label)
         if b is None:
             raise LayerError(f"label '{label}' has no binding in the plan")
-        kind = b["kind"]
-        if kind == "iterator":
-            self._iterator(b["op"], label)
-        elif kind == "sensor":
+        kind = b.kind
+        if kind is BindingKind.ITERATOR:
+            self._iterator(b.op, label)
+        elif kind is BindingKind.SENSOR:
             self._sense(b)
-        elif kind == "action":
+        elif kind is BindingKind.ACTION:
             self._act(label, b)
-        elif kind == "capability":
-            self._capability(b["op"])
-        elif kind == "end":
+        elif kind is BindingKind.CAPABILITY:
+            self._capability(b.op)
+        elif kind is BindingKind.END:
             self.done = True
         else:
             raise LayerError(f"label '{label}': unknown binding kind '{kind}'")
@@ -134,18 +135,18 @@ class HybridLayer:
         else:
             raise LayerError(f"unknown iterator operation '{op}'")
 
-    def _sense(self, b: dict) -> None:
-        sensor = self.sensors[b["sensor"]]
-        if b["about"] == "next":
+    def _sense(self, b: Binding) -> None:
+        sensor = self.sensors[b.sensor]
+        if b.about is About.NEXT:
             where = self.iterator.next
         else:
             where = self.target
         if where is None:
-            raise LayerError(f"sensor '{b['sensor']}' asked with no location")
-        if b["about"] == "current":
-            self._pace(b["sensor"], where)
+            raise LayerError(f"sensor '{b.sensor}' asked with no location")
+        if b.about is About.CURRENT:
+            self._pace(b.sensor, where)
         yes = bool(sensor.answer(where, self.vehicle.now()))
-        self.events.append(self._answer_label(b["sensor"], "yes" if yes else "no"))
+        self.events.append(self._answer_label(b.sensor, "yes" if yes else "no"))
 
     def _pace(self, name: str, where: int) -> None:
         # Asking again at the same location (Find Nemo's "stay until it is gone"):
@@ -156,15 +157,14 @@ class HybridLayer:
             if last[0] != getattr(self, "_circling", None):
                 self.vehicle.circle((float(self.locations.x[where]), float(self.locations.y[where])))
                 self._circling = where
-            period = float(self.plan["sensors"][name].get("period", 2.0))
+            period = self.plan.sensors[name].query_period
             self.vehicle.wait(max(0.0, period - (self.vehicle.now() - last[1])))
         self._last_sense[name] = (where, self.vehicle.now())
 
     def _answer_label(self, sensor: str, answer: str) -> str:
-        entry = self.plan["sensors"][sensor]["labels"]
-        return entry[answer]
+        return self.plan.sensors[sensor].labels.of(answer)
 
-    def _act(self, label: str, b: dict) -> None:
+    def _act(self, label: str, b: Binding) -> None:
         self.vehicle.photo()
         p = self.vehicle.pose()
         lat, lon = self.locations.latlon(p.x, p.y)
@@ -211,15 +211,16 @@ class HybridLayer:
 
     def record_event(self, label: str) -> None:
         """Note the vehicle events the summary needs."""
-        b = self.labels.get(label, {})
-        if b.get("op") == "takeoff_done":
+        b = self.labels.get(label)
+        op = b.op if b is not None else None
+        if op == "takeoff_done":
             self.takeoff_time = self.vehicle.now()
-        elif b.get("op") == "arrived":
+        elif op == "arrived":
             self.record_arrival()
 
     def regions_mask(self, name: str) -> np.ndarray:
         """Mask of a named region of the plan (for the track picture)."""
-        return self.locations.region_mask(self.plan["regions"][name], self.plan["regions"])
+        return self.locations.region_mask(self.plan.regions[name], self.plan.regions)
 
     def record_arrival(self) -> None:
         """Note where and when the UAV arrived (for the track and summary)."""

@@ -12,12 +12,13 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from .controller import Controller, PlanError
+from .controller import Controller
 from .ideal import ideal_distance
 from .interpreter import Interpreter, Outcome
 from .layer import HybridLayer, LayerError
 from .log import EventLog, pose_record
 from .outputs import track_geojson, track_png, write_json
+from .plan import Ideal, Plan, PlanError
 from .workspace import Locations
 
 
@@ -30,18 +31,17 @@ class RunResult:
     rundir: Path
 
 
-def check_match(plan: dict, controller: Controller) -> None:
+def check_match(plan: Plan, controller: Controller) -> None:
     """The controller must come from the plan's spec (same hash), or the labels may mean nothing."""
-    if controller.spec_sha256 and plan.get("spec_sha256") and controller.spec_sha256 != plan["spec_sha256"]:
+    if controller.spec_sha256 and plan.spec_sha256 and controller.spec_sha256 != plan.spec_sha256:
         raise PlanError("the controller was synthesised from another spec than the plan's "
-                        f"(controller spec {controller.spec_sha256[:12]}, plan spec {plan['spec_sha256'][:12]}): "
+                        f"(controller spec {controller.spec_sha256[:12]}, plan spec {plan.spec_sha256[:12]}): "
                         "synthesise it again")
 
 
-def done_condition(plan: dict):
+def done_condition(plan: Plan):
     """The predicate that ends `--until done` for this pattern."""
-    done = plan.get("done") or {"label": "end_mission", "count": 1}
-    label, count = done["label"], int(done["count"])
+    label, count = plan.done.label, int(plan.done.count)
     return lambda taken, counts: taken == label and counts.get(label, 0) >= count
 
 
@@ -62,7 +62,7 @@ class Hooks:
         """Called with the summary before it is written."""
 
 
-def run_mission(plan: dict, controller: Controller, vehicle, rundir: str | Path, *, seed: int | None = None,
+def run_mission(plan: Plan, controller: Controller, vehicle, rundir: str | Path, *, seed: int | None = None,
                 until: float | None = None, cpu_scale: float = 1.0, progress=None, skip_fast: bool = True,
                 locations: Locations | None = None, geofence=None, on_photo=None, state: int | None = None,
                 hooks: Hooks | None = None) -> RunResult:
@@ -81,7 +81,7 @@ def run_mission(plan: dict, controller: Controller, vehicle, rundir: str | Path,
     interp = Interpreter(controller, layer, log, cpu_scale=cpu_scale, skip_fast=skip_fast,
                          done=done_condition(plan) if until is None else None, state=state)
     if not hooks.start(interp, log):
-        log.note(vehicle.now(), start=plan["name"], pattern=plan["pattern"], locations=locations.n, seed=seed,
+        log.note(vehicle.now(), start=plan.name, pattern=plan.pattern, locations=locations.n, seed=seed,
                  cpu_scale=cpu_scale, vehicle=type(vehicle).__name__)
 
     def step(it):
@@ -110,10 +110,10 @@ def run_mission(plan: dict, controller: Controller, vehicle, rundir: str | Path,
 
 def summarise(plan, layer, interp, vehicle, locations, start, outcome, wall) -> dict:
     """The numbers a user looks at first (summary.json)."""
-    speed = float(plan["vehicle"]["speed"])
+    speed = float(plan.vehicle.speed)
     arrivals = layer.stats.arrivals
     summary = {
-        "task": plan["name"], "pattern": plan["pattern"], "outcome": outcome.reason, "message": outcome.message,
+        "task": plan.name, "pattern": plan.pattern, "outcome": outcome.reason, "message": outcome.message,
         "mission_time": round(vehicle.now(), 2),
         "distance": round(getattr(vehicle, "distance", 0.0), 1),
         "locations": locations.n,
@@ -148,12 +148,12 @@ def summarise(plan, layer, interp, vehicle, locations, start, outcome, wall) -> 
 
 
 def _measured_window(plan, interp, arrivals):
-    if plan.get("ideal") == "loop":
-        n = len(plan["parameters"]["locations"])
+    if plan.ideal is Ideal.LOOP:
+        n = len(plan.patrol_cells())
         if len(arrivals) >= n + 1:
             return arrivals[0]["t"], arrivals[n]["t"], f"arrival at location 1 to the next arrival there ({n} legs)"
         return None
-    if plan.get("ideal") == "cover":
+    if plan.ideal is Ideal.COVER:
         if arrivals and interp.layer.takeoff_time is not None:
             return interp.layer.takeoff_time, arrivals[-1]["t"], "airborne to the last covered cell"
     return None
@@ -164,9 +164,9 @@ def write_outputs(rundir: Path, plan, layer, vehicle, locations, start, summary)
     track = getattr(vehicle, "track", [])
     write_json(rundir / "track.geojson",
                track_geojson(track, locations.latlon, layer.stats.photos, layer.stats.arrivals, start))
-    masks = {name: layer.regions_mask(name) for name in plan.get("regions", {})} or layer.next_sensor_masks()
-    track_png(rundir / "track.png", plan, locations, masks, track, layer.stats.photos, start,
-              f"{plan['name']} ({plan['pattern']}): {summary['mission_time'] / 60:.1f} min, "
+    masks = {name: layer.regions_mask(name) for name in plan.regions} or layer.next_sensor_masks()
+    track_png(rundir / "track.png", locations, masks, track, layer.stats.photos, start,
+              f"{plan.name} ({plan.pattern}): {summary['mission_time'] / 60:.1f} min, "
               f"{summary['photos']} photo{'s' if summary['photos'] != 1 else ''}")
     write_json(rundir / "summary.json", summary)
 

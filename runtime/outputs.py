@@ -40,7 +40,7 @@ def track_geojson(track, latlon, photos, arrivals, start) -> dict:
     return {"type": "FeatureCollection", "features": features}
 
 
-def track_png(path: Path, plan: dict, locations, masks: dict, track, photos, start, title: str) -> None:
+def track_png(path: Path, locations, masks: dict, track, photos, start, title: str) -> None:
     """Draw the mission: workspace, regions, path, photos, start."""
     import matplotlib
 

@@ -8,7 +8,7 @@ next location (``is_next_in_p`` -> ``yes_next_in_p``/``no_next_in_p``), a
 location) so the runtime can skip runs of locations at once. ``mask`` is None
 for sensors with no static answer.
 
-Sources (``plan["sensors"][name]["source"]``): ``region`` and ``cells``
+Sources (``SensorSpec.source`` of the plan's sensors): ``region`` and ``cells``
 (static), ``adjacent_to`` (search and map's shared ``TargetMap``), ``scenario``
 (simulated ground truth, possibly coming and going) and ``hook`` (a real sensor,
 ``module:function``). Memory: one bool per location per mask, nothing per
@@ -19,13 +19,12 @@ from __future__ import annotations
 
 import bisect
 import importlib
-import json
 import math
 import zlib
-from typing import IO
 
 import numpy as np
 
+from runtime.plan import About, Plan, Region, Scenario, SensorSource
 from runtime.workspace import Locations
 
 
@@ -41,7 +40,7 @@ class Sensor:
     def __init__(self, name: str = "", about: str = "next"):
         self.name = name
         self.about = about
-        self.labels: dict = {}
+        self.labels = None  # the plan's SensorLabels, once built from a plan
         self._maps: list[TargetMap] = []
 
     def subscribe(self, target_map: TargetMap) -> None:
@@ -139,10 +138,8 @@ class AdjacencySensor(Sensor):
 # (seed, stream, c, b): its event count (Poisson(1), by inverse CDF) and, per
 # event j, a position and a draw. Finding the last event before t looks back
 # 1.6 buckets on average. No state is kept, so an answer depends only on
-# (seed, cell, t), never on which queries came before, and ``present_at``
-# computes the same thing vectorised over all candidates. Only additions and
-# multiplications of exactly representable values touch event times, so the
-# scalar and numpy paths agree bit for bit.
+# (seed, cell, t), never on which queries came before (the tests evaluate the
+# same chain vectorised over every cell, with the same arithmetic).
 
 _M64 = (1 << 64) - 1
 _GOLD = 0x9E3779B97F4A7C15
@@ -150,20 +147,12 @@ _C1, _C2 = 0xBF58476D1CE4E5B9, 0x94D049BB133111EB
 _U53 = 2.0 ** -53
 # Poisson(1) CDF: P(K <= k); K = number of entries <= u (capped at its length).
 _POISSON_CDF = [sum(math.exp(-1.0) / math.factorial(i) for i in range(k + 1)) for k in range(24)]
-_POISSON_NP = np.array(_POISSON_CDF)
-_CHUNK = 1 << 18
 
 
 def _mix(z: int) -> int:
     z = ((z ^ (z >> 30)) * _C1) & _M64
     z = ((z ^ (z >> 27)) * _C2) & _M64
     return z ^ (z >> 31)
-
-
-def _mix_np(z: np.ndarray) -> np.ndarray:
-    z = (z ^ (z >> np.uint64(30))) * np.uint64(_C1)
-    z = (z ^ (z >> np.uint64(27))) * np.uint64(_C2)
-    return z ^ (z >> np.uint64(31))
 
 
 def _cell_key(base: int, cell: int, bucket: int) -> int:
@@ -174,8 +163,6 @@ def _uniform(key: int, slot: int) -> float:
     return (_mix((key + slot * _GOLD) & _M64) >> 11) * _U53
 
 
-def _uniform_np(key: np.ndarray, slot: int) -> np.ndarray:
-    return (_mix_np(key + np.uint64((slot * _GOLD) & _M64)) >> np.uint64(11)).astype(np.float64) * _U53
 
 
 class ScenarioSensor(Sensor):
@@ -209,25 +196,22 @@ class ScenarioSensor(Sensor):
                                                else np.zeros(locations.n, dtype=bool))
 
     @classmethod
-    def from_scenario(cls, scenario: dict, locations: Locations, *, seed: int | None = None,
-                      name: str = "", about: str = "current") -> ScenarioSensor:
-        """Build from a plan's ``scenario`` entry (``cells`` | ``region``, rates, seed).
+    def from_scenario(cls, scenario: Scenario, locations: Locations, *, seed: int | None = None,
+                      name: str = "", about: str = "current", candidates: np.ndarray | None = None) -> ScenarioSensor:
+        """Build from a plan's ``Scenario`` (``cells`` | ``region``, rates, seed).
 
-        Without ``cells`` or ``region`` every location is a candidate. ``seed``
+        Without ``cells`` or ``region`` every location is a candidate
+        (``candidates``, if given, is the mask already computed). ``seed``
         overrides the scenario's own; the sensor name picks an independent
         stream, so two scenarios with the same seed are not correlated.
         """
-        if "cells" in scenario:
-            candidates = locations.region_mask({"kind": "cells", "cells": scenario["cells"]})
-        elif "region" in scenario:
-            candidates = locations.region_mask(scenario["region"])
-        else:
-            candidates = np.ones(locations.n, dtype=bool)
+        if candidates is None:
+            candidates = _candidates(scenario, locations)
         return cls(locations, candidates,
-                   appear_rate=scenario.get("appear_rate", 0.0),
-                   disappear_rate=scenario.get("disappear_rate", 0.0),
-                   initially_present=scenario.get("initially_present", True),
-                   seed=scenario.get("seed", 0) if seed is None else seed,
+                   appear_rate=scenario.appear_rate or 0.0,
+                   disappear_rate=scenario.disappear_rate or 0.0,
+                   initially_present=True if scenario.initially_present is None else scenario.initially_present,
+                   seed=(0 if scenario.seed is None else scenario.seed) if seed is None else seed,
                    stream=zlib.crc32(name.encode("utf-8")), name=name, about=about)
 
     def _answer(self, index: int, t: float) -> bool:
@@ -257,44 +241,14 @@ class ScenarioSensor(Sensor):
             limit = math.inf  # earlier buckets lie wholly before t
         return self.initially_present
 
-    def present_at(self, t: float) -> np.ndarray:
-        """Sorted int64 location indices where the sensed thing is at time ``t`` (for plotting)."""
-        if not self.dynamic:
-            return np.flatnonzero(self.mask)
-        out = []
-        for a in range(0, self.locations.n, _CHUNK):
-            idx = a + np.flatnonzero(self.candidates[a:a + _CHUNK])
-            if idx.size:
-                out.append(idx[self._states(self.locations.cell[idx], float(t))])
-        return np.concatenate(out) if out else np.zeros(0, dtype=np.int64)
 
-    def _states(self, cells: np.ndarray, t: float) -> np.ndarray:
-        """Vectorised ``_state`` (same arithmetic, so the same answers)."""
-        state = np.full(cells.size, self.initially_present)
-        if t < 0:
-            return state
-        B = self._bucket
-        b = math.floor(t / B)
-        limit = t
-        cells = cells.astype(np.uint64)
-        todo = np.arange(cells.size)
-        base = np.uint64(self._base)
-        while b >= 0 and todo.size:
-            key = _mix_np(_mix_np(base + cells[todo] * np.uint64(_GOLD)) + np.uint64((b * _GOLD) & _M64))
-            k = np.searchsorted(_POISSON_NP, _uniform_np(key, 0), side="right")
-            best = np.full(todo.size, -1.0)
-            draw = np.zeros(todo.size)
-            for j in range(1, int(k.max(initial=0)) + 1):
-                s = (b + _uniform_np(key, 2 * j - 1)) * B
-                better = (j <= k) & (s <= limit) & (s > best)
-                best[better] = s[better]
-                draw[better] = _uniform_np(key[better], 2 * j)
-            hit = best >= 0
-            state[todo[hit]] = draw[hit] < self._p_present
-            todo = todo[~hit]
-            b -= 1
-            limit = math.inf
-        return state
+def _candidates(scenario: Scenario, locations: Locations) -> np.ndarray:
+    """Where a scenario's thing can be: its cells, else its region, else everywhere."""
+    if scenario.cells is not None:
+        return locations.region_mask(Region.of_cells(scenario.cells))
+    if scenario.region is not None:
+        return locations.region_mask(scenario.region)
+    return np.ones(locations.n, dtype=bool)
 
 
 # ---------------------------------------------------------------- hooks
@@ -360,14 +314,14 @@ def location_dict(locations: Locations, index: int, t: float | None = None, **ex
 # ---------------------------------------------------------------- building
 
 
-def build_sensors(plan: dict, locations: Locations, seed: int | None = None) -> dict[str, Sensor]:
-    """Every sensor of ``plan["sensors"]``, by name, wired together.
+def build_sensors(plan: Plan, locations: Locations, seed: int | None = None) -> dict[str, Sensor]:
+    """Every sensor of the plan, by name, wired together.
 
     ``seed`` overrides every scenario's seed (the simulator's ``--seed``). An
     ``adjacent_to`` sensor gets a TargetMap that the named current sensor feeds
     with every location it says yes at (one map per current sensor, shared).
     """
-    specs = plan.get("sensors") or {}
+    specs = plan.sensors
     sensors: dict[str, Sensor] = {}
     masks: dict[str, np.ndarray] = {}  # one mask per region, however many sensors use it
 
@@ -377,109 +331,33 @@ def build_sensors(plan: dict, locations: Locations, seed: int | None = None) -> 
         return masks[name]
 
     for name, spec in specs.items():
-        about, source = spec.get("about", "next"), spec.get("source")
-        if source == "region":
-            s = RegionSensor(region(spec["region"]), name, about)
-        elif source == "cells":
-            s = RegionSensor(locations.region_mask({"kind": "cells", "cells": spec["cells"]}), name, about)
-        elif source == "scenario":
-            sc = dict(spec["scenario"])
-            if "region" in sc:  # share the region's mask
-                s = ScenarioSensor(locations, region(sc["region"]),
-                                   appear_rate=sc.get("appear_rate", 0.0),
-                                   disappear_rate=sc.get("disappear_rate", 0.0),
-                                   initially_present=sc.get("initially_present", True),
-                                   seed=sc.get("seed", 0) if seed is None else seed,
-                                   stream=zlib.crc32(name.encode("utf-8")), name=name, about=about)
-            else:
-                s = ScenarioSensor.from_scenario(sc, locations, seed=seed, name=name, about=about)
-        elif source == "hook":
-            s = HookSensor(spec["hook"], locations, name, about)
-        elif source == "adjacent_to":
-            continue  # below, once the sensor it listens to exists
+        about, source = spec.about.value, spec.source
+        if source is SensorSource.REGION:
+            s = RegionSensor(region(spec.region), name, about)
+        elif source is SensorSource.CELLS:
+            s = RegionSensor(locations.region_mask(Region.of_cells(spec.cells)), name, about)
+        elif source is SensorSource.SCENARIO:
+            sc = spec.scenario
+            shared = region(sc.region) if sc.region is not None else None  # a region shares its mask
+            s = ScenarioSensor.from_scenario(sc, locations, seed=seed, name=name, about=about, candidates=shared)
+        elif source is SensorSource.HOOK:
+            s = HookSensor(spec.hook, locations, name, about)
         else:
-            raise SensorError(f"sensor '{name}': unknown source {source!r}")
-        s.labels = dict(spec.get("labels") or {})
+            continue  # adjacent_to: below, once the sensor it listens to exists
+        s.labels = spec.labels
         sensors[name] = s
     maps: dict[str, TargetMap] = {}
     for name, spec in specs.items():
-        if spec.get("source") != "adjacent_to":
+        if spec.source is not SensorSource.ADJACENT_TO:
             continue
-        feeder = sensors.get(spec["adjacent_to"])
-        if feeder is None or feeder.about != "current":
+        feeder = sensors.get(spec.adjacent_to)
+        if feeder is None or feeder.about != About.CURRENT:
             raise SensorError(f"sensor '{name}': adjacent_to must name a current-location sensor, "
-                              f"got '{spec['adjacent_to']}'")
-        if spec["adjacent_to"] not in maps:
-            maps[spec["adjacent_to"]] = TargetMap(locations)
-            feeder.subscribe(maps[spec["adjacent_to"]])
-        s = AdjacencySensor(maps[spec["adjacent_to"]], name, spec.get("about", "next"))
-        s.labels = dict(spec.get("labels") or {})
+                              f"got '{spec.adjacent_to}'")
+        if spec.adjacent_to not in maps:
+            maps[spec.adjacent_to] = TargetMap(locations)
+            feeder.subscribe(maps[spec.adjacent_to])
+        s = AdjacencySensor(maps[spec.adjacent_to], name, spec.about.value)
+        s.labels = spec.labels
         sensors[name] = s
     return {name: sensors[name] for name in specs}
-
-
-# ---------------------------------------------------------------- photos
-
-
-class PhotoLog:
-    """The photos taken: (t, index, row, col, lat, lon, x, y, heading) each.
-
-    Kept in growing numpy columns (40 bytes a photo, no dict per photo) and,
-    given a path or a text file, written as JSON lines as they are taken,
-    flushed each time so that a crashed mission keeps its log. ``heading`` is
-    radians CCW from east (ENU); the line also gives ``bearing`` in degrees.
-    """
-
-    _COLUMNS = (("t", np.float64), ("index", np.int64), ("x", np.float64), ("y", np.float64),
-                ("heading", np.float64))
-
-    def __init__(self, locations: Locations, file: str | IO[str] | None = None):
-        self.locations = locations
-        self._n = 0
-        self._cols = {k: np.zeros(16, dtype=d) for k, d in self._COLUMNS}
-        self._own = isinstance(file, (str, bytes)) or hasattr(file, "__fspath__")
-        self._file = open(file, "a", encoding="utf-8") if self._own else file
-
-    def record(self, t: float, index: int, heading: float = float("nan"), x: float | None = None,
-               y: float | None = None, **extra) -> dict:
-        """Log a take_photo at location ``index``; ``x``, ``y`` default to the cell centre."""
-        x = float(self.locations.x[index]) if x is None else float(x)
-        y = float(self.locations.y[index]) if y is None else float(y)
-        if self._n == len(self._cols["t"]):
-            for k in self._cols:
-                self._cols[k] = np.resize(self._cols[k], 2 * self._n)
-        for k, v in (("t", t), ("index", index), ("x", x), ("y", y), ("heading", heading)):
-            self._cols[k][self._n] = v
-        self._n += 1
-        entry = self._entry(self._n - 1)
-        entry.update(extra)
-        if self._file is not None:
-            self._file.write(json.dumps(entry) + "\n")
-            self._file.flush()
-        return entry
-
-    def _entry(self, i: int) -> dict:
-        c = self._cols
-        index = int(c["index"][i])
-        row, col = self.locations.row_col(index)
-        x, y, heading = float(c["x"][i]), float(c["y"][i]), float(c["heading"][i])
-        lat, lon = self.locations.latlon(x, y)
-        bearing = None if math.isnan(heading) else round(90.0 - math.degrees(heading), 9) % 360.0
-        return {"t": float(c["t"][i]), "index": index, "row": row, "col": col, "lat": lat, "lon": lon,
-                "x": x, "y": y, "heading": None if math.isnan(heading) else heading, "bearing": bearing}
-
-    def __len__(self) -> int:
-        return self._n
-
-    def __iter__(self):
-        return (self._entry(i) for i in range(self._n))
-
-    def indices(self) -> np.ndarray:
-        """Location indices photographed, in order (a copy)."""
-        return self._cols["index"][:self._n].copy()
-
-    def close(self) -> None:
-        """Close the file if this log opened it."""
-        if self._own and self._file is not None:
-            self._file.close()
-        self._file = None

@@ -23,10 +23,12 @@ that processing them one by one would.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Mapping
 
 import numpy as np
 
 from .controller import Controller
+from .plan import About, Answer, Binding, BindingKind
 
 MAX_ROUND = 64  # labels in one round; a longer round is not an iteration loop
 
@@ -60,18 +62,18 @@ class SkipLoop:
         return None
 
 
-def find_skip_loops(controller: Controller, labels: dict[str, dict], choose) -> dict[int, SkipLoop]:
+def find_skip_loops(controller: Controller, labels: Mapping[str, Binding], choose) -> dict[int, SkipLoop]:
     """Every controller state with an iteration-only round back to itself.
 
-    ``labels`` is the plan's label binding; ``choose(state, options)`` the
+    ``labels`` is the plan's label binding; ``choose(options)`` the
     interpreter's own choice among enabled controllable labels, so the round
     found is the one the interpreter would take.
     """
     static = {label for label, b in labels.items()
-              if b["kind"] == "sensor" and b["about"] == "next"}
+              if b.kind is BindingKind.SENSOR and b.about is About.NEXT}
     loops = {}
     for s in range(len(controller.out)):
-        if "has_next" not in controller.out[s] or choose(s, _controllable(controller, s)) != "has_next":
+        if "has_next" not in controller.out[s] or choose(_controllable(controller, s)) != "has_next":
             continue
         ways = _rounds(controller, labels, static, choose, s)
         if ways:
@@ -110,12 +112,12 @@ def _rounds(controller, labels, static, choose, start):
         options = _controllable(controller, state)
         if not options or any(a not in controller.controllable for a in out):
             continue  # waiting on the world, or a race with an uncontrollable event
-        action = choose(state, options)
-        binding = labels.get(action, {})
+        action = choose(options)
+        binding = labels.get(action)
         if action == "has_next" and walked:
             continue
-        if action in static and binding.get("answer") == "query":
-            sensor = binding["sensor"]
+        if action in static and binding.answer is Answer.QUERY:
+            sensor = binding.sensor
             if any(sensor == s for s, _ in answers):
                 continue  # asked twice in a round: not the simple loop we skip
             yes = _answer_label(labels, sensor, "yes")
@@ -126,8 +128,8 @@ def _rounds(controller, labels, static, choose, start):
     return found
 
 
-def _answer_label(labels: dict[str, dict], sensor: str, answer: str) -> str:
+def _answer_label(labels: Mapping[str, Binding], sensor: str, answer: str) -> str:
     for label, b in labels.items():
-        if b.get("kind") == "sensor" and b.get("sensor") == sensor and b.get("answer") == answer:
+        if b.kind is BindingKind.SENSOR and b.sensor == sensor and b.answer == answer:
             return label
     raise KeyError((sensor, answer))

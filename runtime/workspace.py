@@ -17,7 +17,8 @@ import math
 
 import numpy as np
 
-from runtime.geometry import Grid
+from runtime.geometry import Grid, ring_grid_mask, ring_window
+from runtime.plan import Plan, Region, RegionKind, Workspace
 
 # Rows are processed in blocks of about this many cells so that float64
 # temporaries stay a few MB even for 10^7-cell workspaces.
@@ -27,62 +28,9 @@ _BLOCK = 1 << 20
 _NEIGHBOURHOOD = [(dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1)]
 
 
-def grid_of(plan: dict) -> Grid:
+def grid_of(plan: Plan) -> Grid:
     """The plan's grid (for a polygon workspace: the ring's bounding grid)."""
-    ws = plan["workspace"]
-    return Grid(float(ws["origin"]["lat"]), float(ws["origin"]["lon"]), float(ws["cell_size"]),
-                int(ws["rows"]), int(ws["cols"]), float(ws.get("heading", 90.0)))
-
-
-def ring_grid_mask(grid: Grid, ring, rows: tuple[int, int] | None = None,
-                   cols: tuple[int, int] | None = None) -> np.ndarray:
-    """Cells of ``grid`` whose centre lies inside a (lat, lon) ring, as a (rows, cols) bool array.
-
-    The same even-odd rule as ``geometry.points_in_polygon`` on the same grid
-    coordinates (centre = (row + 1/2, col + 1/2)), evaluated by scanlines: for
-    each row of centres the ring's crossings are found edge by edge and each
-    crossing toggles the centres left of it. That costs O(rows * edges + cells)
-    instead of O(cells * edges), so a GeoJSON ring of many vertices over 10^7
-    cells stays fast. ``rows``/``cols`` (inclusive) restrict the window; the
-    result then covers only that window.
-    """
-    r0, r1 = rows if rows is not None else (0, grid.rows - 1)
-    c0, c1 = cols if cols is not None else (0, grid.cols - 1)
-    nr, nc = r1 - r0 + 1, c1 - c0 + 1
-    if nr <= 0 or nc <= 0:
-        return np.zeros((max(nr, 0), max(nc, 0)), dtype=bool)
-    east, north = grid.to_local([p[0] for p in ring], [p[1] for p in ring])
-    ring_r, ring_c = grid.to_grid(east, north)
-    # toggles[i, m] ^= 1 means "the centres at window columns < m are crossed once more".
-    toggles = np.zeros((nr, nc + 1), dtype=np.uint8)
-    ys = np.arange(r0, r1 + 1, dtype=float) + 0.5
-    for i in range(len(ring_r) - 1):
-        y1, y2 = float(ring_r[i]), float(ring_r[i + 1])
-        if y1 == y2:
-            continue
-        x1, x2 = float(ring_c[i]), float(ring_c[i + 1])
-        crosses = np.flatnonzero((y1 > ys) != (y2 > ys))
-        if crosses.size == 0:
-            continue
-        y = ys[crosses]
-        x_at = x1 + (y - y1) * (x2 - x1) / (y2 - y1)  # the very expression points_in_polygon uses
-        # Centre (col + 1/2) is left of x_at iff col < x_at - 1/2: ceil() counts those columns.
-        m = np.clip(np.ceil(x_at - 0.5) - c0, 0, nc).astype(np.int64)
-        np.bitwise_xor.at(toggles, (crosses, m), 1)
-    # Parity of the crossings right of each centre: a reversed cumulative XOR.
-    parity = np.bitwise_xor.accumulate(toggles[:, ::-1], axis=1)[:, ::-1]
-    return parity[:, 1:].astype(bool)
-
-
-def _ring_window(grid: Grid, ring) -> tuple[tuple[int, int], tuple[int, int]] | None:
-    """The inclusive (rows, cols) window of cells a ring can cover, or None if off the grid."""
-    east, north = grid.to_local([p[0] for p in ring], [p[1] for p in ring])
-    rr, rc = grid.to_grid(east, north)
-    r0, r1 = max(0, math.floor(float(np.min(rr)))), min(grid.rows - 1, math.ceil(float(np.max(rr))))
-    c0, c1 = max(0, math.floor(float(np.min(rc)))), min(grid.cols - 1, math.ceil(float(np.max(rc))))
-    if r0 > r1 or c0 > c1:
-        return None
-    return (r0, r1), (c0, c1)
+    return plan.workspace.grid
 
 
 class Locations:
@@ -90,10 +38,10 @@ class Locations:
 
     ``n``: number of locations; ``cell``: int64 cell id per location index;
     ``x``, ``y``: float32 ENU metres of the cell centres about the grid origin;
-    ``grid``: the ``Grid``; ``regions``: the plan's regions (for unions).
+    ``grid``: the ``Grid``; ``regions``: the plan's regions, by name (for unions).
     """
 
-    def __init__(self, grid: Grid, cell: np.ndarray | None = None, regions: dict | None = None,
+    def __init__(self, grid: Grid, cell: np.ndarray | None = None, regions: dict[str, Region] | None = None,
                  ring=None):
         self.grid = grid
         self.ring = ring
@@ -107,14 +55,17 @@ class Locations:
     # ---- construction -------------------------------------------------------
 
     @classmethod
-    def from_plan(cls, plan: dict) -> Locations:
-        """The locations of ``plan["workspace"]``, with ``plan["regions"]`` for region masks."""
-        grid = grid_of(plan)
-        ws = plan["workspace"]
-        regions = plan.get("regions") or {}
-        if ws.get("kind", "grid") != "polygon":
+    def from_plan(cls, plan: Plan) -> Locations:
+        """The locations of the plan's workspace, with its regions for region masks."""
+        return cls.from_workspace(plan.workspace, plan.regions)
+
+    @classmethod
+    def from_workspace(cls, workspace: Workspace, regions: dict[str, Region] | None = None) -> Locations:
+        """The locations of a workspace (a grid, or the cells of a grid inside a ring)."""
+        grid = workspace.grid
+        if not workspace.ring:
             return cls(grid, None, regions)
-        ring = [tuple(p) for p in ws["ring"]]
+        ring = [tuple(p) for p in workspace.ring]
         inside = ring_grid_mask(grid, ring)
         return cls(grid, np.flatnonzero(inside.ravel()), regions, ring)
 
@@ -194,8 +145,8 @@ class Locations:
 
     # ---- regions ---------------------------------------------------------------
 
-    def region_mask(self, region, regions: dict | None = None) -> np.ndarray:
-        """Bool mask over location indices of a region: its name or its plan JSON.
+    def region_mask(self, region: str | Region, regions: dict[str, Region] | None = None) -> np.ndarray:
+        """Bool mask over location indices of a region: its name or a ``Region``.
 
         Kinds: rect, cells, polygon (a lat/lon ring), all, union (of regions
         named in ``regions``, default the plan's).
@@ -209,36 +160,34 @@ class Locations:
             if region not in regions:
                 raise KeyError(f"unknown region '{region}' (regions: {', '.join(regions) or 'none'})")
             return self._region_mask(regions[region], regions, seen + (region,))
-        kind = region.get("kind")
-        if kind == "all":
+        kind = region.kind
+        if kind is RegionKind.ALL:
             return np.ones(self.n, dtype=bool)
-        if kind == "union":
+        if kind is RegionKind.UNION:
             mask = np.zeros(self.n, dtype=bool)
-            for member in region["members"]:
+            for member in region.members:
                 mask |= self._region_mask(member, regions, seen)
             return mask
-        if kind == "cells":
+        if kind is RegionKind.CELLS:
             mask = np.zeros(self.n, dtype=bool)
-            cells = np.asarray(region["cells"], dtype=np.int64).reshape(-1, 2)
+            cells = np.asarray(region.cells, dtype=np.int64).reshape(-1, 2)
             i = self.indices_of_cells(cells[:, 0], cells[:, 1])
             mask[i[i >= 0]] = True
             return mask
         g = self.grid
-        if kind == "rect":
-            (r0, r1), (c0, c1) = region["rows"], region["cols"]
+        if kind is RegionKind.RECT:
+            (r0, r1), (c0, c1) = region.rows, region.cols
             if self._dense:
                 mask = np.zeros((g.rows, g.cols), dtype=bool)
                 mask[max(r0, 0):r1 + 1, max(c0, 0):c1 + 1] = True
                 return mask.ravel()
             window = ((max(r0, 0), min(r1, g.rows - 1)), (max(c0, 0), min(c1, g.cols - 1)))
             return self._window_to_locations(window, None)
-        if kind == "polygon":
-            ring = [tuple(p) for p in region["ring"]]
-            window = _ring_window(g, ring)
-            if window is None:
-                return np.zeros(self.n, dtype=bool)
-            return self._window_to_locations(window, ring_grid_mask(g, ring, *window))
-        raise ValueError(f"unknown region kind {kind!r} (expected rect, cells, polygon, all or union)")
+        ring = [tuple(p) for p in region.ring]
+        window = ring_window(g, ring)
+        if window is None:
+            return np.zeros(self.n, dtype=bool)
+        return self._window_to_locations(window, ring_grid_mask(g, ring, *window))
 
     def _window_to_locations(self, window, inside: np.ndarray | None) -> np.ndarray:
         """Mask over locations of a (rows, cols) window, optionally masked by ``inside``."""
@@ -264,21 +213,21 @@ class Locations:
         return mask
 
 
-def home_pose(plan: dict) -> tuple[float, float, float]:
-    """(x, y, heading) of ``plan["vehicle"]["home"]``: ENU metres, radians CCW from east.
+def home_pose(plan: Plan) -> tuple[float, float, float]:
+    """(x, y, heading) of the plan's vehicle home: ENU metres, radians CCW from east.
 
     The plan's heading is a bearing (degrees clockwise from north). Without a
     home, or a home without heading, the pose is the grid origin (resp. the
     home) headed along the grid's column axis.
     """
-    grid = grid_of(plan)
-    home = (plan.get("vehicle") or {}).get("home")
+    grid = plan.workspace.grid
+    home = plan.vehicle.home
     x = y = 0.0
     bearing = grid.heading
-    if home:
-        east, north = grid.to_local(home["lat"], home["lon"])
+    if home is not None:
+        east, north = grid.to_local(home.lat, home.lon)
         x, y = float(east), float(north)
-        bearing = float(home.get("heading", grid.heading))
+        bearing = float(grid.heading if home.heading is None else home.heading)
     heading = math.radians(90.0 - bearing)
     heading = math.remainder(heading, math.tau)  # wrap to (-pi, pi]
     if heading <= -math.pi:

@@ -20,14 +20,14 @@ import json
 import re
 from pathlib import Path
 
+from runtime.controller import CONTROLLER_FORMAT as FORMAT
+from runtime.controller import ControllerFileError, read_controller_file
+
 from ..lts import ERROR, LTS
 from .minimise import reachable
 
-FORMAT = "iterplan-controller/1"
-
-
-class ControllerFileError(ValueError):
-    """A controller JSON file that does not follow ``iterplan-controller/1``."""
+__all__ = ["FORMAT", "ControllerFileError", "read_controller", "result_document", "dump_document",
+           "write_controller_files", "controller_dict", "to_fsp", "to_dot"]
 
 
 def sha256_of(path: str | Path) -> str:
@@ -74,33 +74,19 @@ def dump_document(doc: dict) -> str:
 
 
 def read_controller(path: str | Path) -> tuple[LTS, frozenset[str], dict]:
-    """Read a controller JSON file: (LTS, controllable labels, whole document)."""
-    try:
-        doc = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise ControllerFileError(f"{path}: cannot read controller JSON: {exc}") from exc
-    if not isinstance(doc, dict) or doc.get("format") != FORMAT:
-        raise ControllerFileError(f"{path}: not an {FORMAT} file")
-    c = doc.get("controller")
-    if not isinstance(c, dict):
-        raise ControllerFileError(f"{path}: no controller (verdict {doc.get('verdict')!r})")
-    try:
-        n = int(c["states"])
-        alphabet = frozenset(c["alphabet"])
-        trans: list[dict[str, list[int]]] = [{} for _ in range(n)]
-        for src, label, dst in c["transitions"]:
-            if not (0 <= src < n and (0 <= dst < n or dst == ERROR)) or label not in alphabet:
-                raise ControllerFileError(f"{path}: bad transition {[src, label, dst]}")
-            trans[src].setdefault(label, []).append(dst)
-        initial = int(c.get("initial", 0))
-        if not 0 <= initial < n:
-            raise ControllerFileError(f"{path}: bad initial state {initial}")
-        lts = LTS(name=Path(path).name.split(".")[0], alphabet=alphabet, trans=trans, initial=initial)
-        return lts, frozenset(c.get("controllable", [])), doc
-    except (KeyError, TypeError, ValueError) as exc:
-        if isinstance(exc, ControllerFileError):
-            raise
-        raise ControllerFileError(f"{path}: malformed controller: {exc}") from exc
+    """Read a controller JSON file: (LTS, controllable labels, whole document).
+
+    The checks are the runtime's (``runtime.controller.read_controller_file``);
+    here a transition may also lead to ERROR and the LTS may be nondeterministic,
+    since ``iterplan check`` is there to find out.
+    """
+    doc, table = read_controller_file(path, deterministic=False, error_state=ERROR)
+    trans: list[dict[str, list[int]]] = [{} for _ in range(table.states)]
+    for src, label, dst in table.transitions:
+        trans[src].setdefault(label, []).append(dst)
+    lts = LTS(name=Path(path).name.split(".")[0], alphabet=frozenset(table.alphabet), trans=trans,
+              initial=table.initial)
+    return lts, table.controllable, doc
 
 
 def process_name(name: str) -> str:

@@ -1,0 +1,200 @@
+"""A task's workspace and regions, resolved and checked: the plan's ``Workspace`` and ``Region``s.
+
+Nothing is listed: a grid stays its parameters, a polygon its ring, and cells
+are counted in blocks (``runtime.geometry.count_cells_in_ring``), so a
+workspace of 10^7 cells resolves in the time of a small one. Which cells lie
+in a polygon is decided by the one rule compiler and runtime share
+(``runtime.geometry.ring_grid_mask``: a cell is in when its centre is).
+Every problem is a located ``TaskError`` at the node to fix.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+
+from runtime.geometry import Grid, bounding_grid, count_cells_in_ring, ring_grid_mask, ring_window
+from runtime.plan import Region, RegionKind, Workspace
+
+from .errors import TaskError
+from .yamlsource import Located
+
+
+def workspace_of(src: Located, spec: dict, base: Path) -> Workspace:
+    """The task's ``workspace``: a grid, or the cells of a GeoJSON polygon's bounding grid."""
+    if "grid" in spec:
+        g = spec["grid"]
+        grid = Grid(g["origin"]["lat"], g["origin"]["lon"], float(g["cell_size"]),
+                    int(g["rows"]), int(g["cols"]), float(g.get("heading", 90.0)))
+        return Workspace(grid, grid.n_cells)
+    path = ("workspace", "geojson")
+    if "cell_size" not in spec:
+        raise src.error("missing key 'cell_size' (a GeoJSON workspace needs a cell size)", ("workspace",))
+    ring = _geojson_ring(src, spec["geojson"], base, path)
+    grid = bounding_grid([p[0] for p in ring], [p[1] for p in ring], float(spec["cell_size"]),
+                         float(spec.get("heading", 90.0)))
+    count = count_cells_in_ring(grid, ring)
+    if count == 0:
+        raise src.error("the polygon covers no cell centre: expected a larger polygon or smaller cells", path)
+    return Workspace(grid, count, tuple(ring))
+
+
+def regions_of(src: Located, specs: dict, workspace: Workspace, base: Path) -> dict[str, Region]:
+    """The task's ``regions``, by name, in the task's order (unions resolved after plain regions)."""
+    regions: dict[str, Region] = {}
+    for name, spec in specs.items():
+        if "union" not in spec:
+            regions[name] = _region(src, name, spec, workspace, base)
+    for name, spec in specs.items():
+        if "union" in spec:
+            regions[name] = _union(src, name, spec["union"], regions, specs, workspace)
+    return {name: regions[name] for name in specs}
+
+
+def _region(src: Located, name: str, spec: dict, ws: Workspace, base: Path) -> Region:
+    path = ("regions", name)
+    grid = ws.grid
+    if "all" in spec:
+        return Region(RegionKind.ALL, count=ws.locations)
+    if "rect" in spec:
+        return _rect(src, spec["rect"], ws, path)
+    if "cells" in spec:
+        cells = spec["cells"]
+        if not cells:
+            raise src.error("empty region: expected at least one cell", path + ("cells",))
+        check_cells_inside(src, cells, ws, path + ("cells",))
+        unique = tuple(sorted({(int(r), int(c)) for r, c in cells}))
+        return Region(RegionKind.CELLS, cells=unique, count=len(unique))
+    if "polygon" in spec:
+        ring = [(float(a), float(b)) for a, b in spec["polygon"]]
+        _check_ring(src, ring, path + ("polygon",))
+    else:
+        ring = _geojson_ring(src, spec["geojson"], base, path + ("geojson",))
+    count = count_cells_in_ring(grid, ring, within=ws.ring)
+    if count == 0:
+        raise src.error("empty region: the polygon holds no location of the workspace", path)
+    return Region(RegionKind.POLYGON, ring=tuple(ring), count=count)
+
+
+def _rect(src: Located, rect: dict, ws: Workspace, path: tuple) -> Region:
+    grid = ws.grid
+    (r0, r1), (c0, c1) = rect["rows"], rect["cols"]
+    for axis, lo, hi, size in (("rows", r0, r1, grid.rows), ("cols", c0, c1, grid.cols)):
+        if lo > hi:
+            raise src.error(f"expected [first, last] with first <= last, got [{lo}, {hi}]", path + ("rect", axis))
+        if hi >= size:
+            raise src.error(f"{axis} {hi} is outside the workspace (it has {size} {axis}: 0..{size - 1})",
+                            path + ("rect", axis))
+    count = (r1 - r0 + 1) * (c1 - c0 + 1)
+    if ws.ring:
+        count = count_cells_in_ring(grid, ws.ring, rows=(r0, r1), cols=(c0, c1))
+        if count == 0:
+            raise src.error("the rectangle holds no location of the polygon workspace", path)
+    return Region(RegionKind.RECT, rows=(r0, r1), cols=(c0, c1), count=count)
+
+
+def _union(src: Located, name: str, members: list[str], regions: dict[str, Region], specs: dict,
+           ws: Workspace) -> Region:
+    path = ("regions", name, "union")
+    for i, m in enumerate(members):
+        if m not in specs:
+            raise src.error(f"unknown region '{m}' (regions: {', '.join(specs)})", path + (i,))
+        if m not in regions:
+            raise src.error(f"region '{m}' is itself a union: expected plain regions", path + (i,))
+    count = _union_count(ws, [regions[m] for m in members])
+    return Region(RegionKind.UNION, members=tuple(members), count=count)
+
+
+def _union_count(ws: Workspace, parts: list[Region]) -> int:
+    """Cells in a union of regions, counted on a mask over their bounding box."""
+    if any(p.kind is RegionKind.ALL for p in parts):
+        return ws.locations
+    g = ws.grid
+    boxes = [_bbox(g, p) for p in parts]
+    r0, c0 = min(b[0] for b in boxes), min(b[2] for b in boxes)
+    r1, c1 = max(b[1] for b in boxes), max(b[3] for b in boxes)
+    mask = np.zeros((r1 - r0 + 1, c1 - c0 + 1), dtype=bool)
+    for p in parts:
+        if p.kind is RegionKind.RECT:
+            mask[p.rows[0] - r0:p.rows[1] - r0 + 1, p.cols[0] - c0:p.cols[1] - c0 + 1] = True
+        elif p.kind is RegionKind.CELLS:
+            cells = np.asarray(p.cells)
+            mask[cells[:, 0] - r0, cells[:, 1] - c0] = True
+        else:
+            mask |= ring_grid_mask(g, p.ring, (r0, r1), (c0, c1))
+    if ws.ring:
+        mask &= ring_grid_mask(g, ws.ring, (r0, r1), (c0, c1))
+    return int(mask.sum())
+
+
+def _bbox(g: Grid, p: Region) -> tuple[int, int, int, int]:
+    if p.kind is RegionKind.RECT:
+        return p.rows[0], p.rows[1], p.cols[0], p.cols[1]
+    if p.kind is RegionKind.CELLS:
+        rows, cols = [c[0] for c in p.cells], [c[1] for c in p.cells]
+        return min(rows), max(rows), min(cols), max(cols)
+    (r0, r1), (c0, c1) = ring_window(g, p.ring)  # not None: the region holds a location
+    return r0, r1, c0, c1
+
+
+def check_cells_inside(src: Located, cells, ws: Workspace, path: tuple) -> None:
+    """Every [row, col] of ``cells`` must be a location of the workspace."""
+    arr = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
+    ok = ws.contains_cells(arr[:, 0], arr[:, 1])
+    if not ok.all():
+        i = int(np.flatnonzero(~ok)[0])
+        r, c = cells[i]
+        g = ws.grid
+        why = (f"the workspace has rows 0..{g.rows - 1} and cols 0..{g.cols - 1}"
+               if not (0 <= r < g.rows and 0 <= c < g.cols) else "its centre is outside the workspace polygon")
+        raise src.error(f"cell [{r}, {c}] is outside the workspace ({why})", path + (i,))
+
+
+def _check_ring(src: Located, ring, path: tuple) -> None:
+    if len(ring) < 4:
+        raise src.error(f"expected a closed ring of at least 4 points (3 corners and the first again), "
+                        f"got {len(ring)}", path)
+    if ring[0] != ring[-1]:
+        raise src.error("open polygon: expected the last point to repeat the first "
+                        f"({list(ring[0])}), got {list(ring[-1])}", path)
+
+
+def _geojson_ring(src: Located, rel: str, base: Path, path: tuple) -> list[tuple[float, float]]:
+    file = (base / rel) if not Path(rel).is_absolute() else Path(rel)
+    try:
+        text = file.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as err:
+        reason = getattr(err, "strerror", None) or "not UTF-8 text"
+        raise src.error(f"cannot read GeoJSON file '{rel}': {reason}", path) from None
+    try:
+        gj = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise TaskError(f"malformed GeoJSON: {err.msg}", str(file), err.lineno, err.colno) from None
+    geom = _single_polygon(gj)
+    if geom is None:
+        raise TaskError("expected GeoJSON holding exactly one Polygon (a Polygon geometry, a Feature, "
+                        "or a FeatureCollection of one Feature)", str(file), 1, 1)
+    try:
+        outer = geom["coordinates"][0]
+        ring = [(float(p[1]), float(p[0])) for p in outer]  # GeoJSON is [lon, lat]
+    except (KeyError, IndexError, TypeError, ValueError):
+        raise TaskError("malformed GeoJSON Polygon: expected coordinates [[[lon, lat], ...]]",
+                        str(file), 1, 1) from None
+    if len(ring) < 4 or ring[0] != ring[-1]:
+        raise TaskError("open polygon: a GeoJSON ring must have at least 4 positions and end where "
+                        "it starts", str(file), 1, 1)
+    return ring
+
+
+def _single_polygon(gj):
+    if not isinstance(gj, dict):
+        return None
+    if gj.get("type") == "Polygon":
+        return gj
+    if gj.get("type") == "Feature":
+        return _single_polygon(gj.get("geometry"))
+    if gj.get("type") == "FeatureCollection" and len(gj.get("features") or []) == 1:
+        return _single_polygon(gj["features"][0])
+    return None

@@ -1,0 +1,97 @@
+"""Schema messages: JSON Schema validation errors as the one message a user can act on.
+
+``check_schema`` validates a document (or a part of it) against a schema and
+raises a located ``TaskError`` for the deepest, most specific problem, worded
+as what was expected (``missing key 'speed'``, ``expected a number > 0, got
+-3``) rather than as jsonschema's own message.
+"""
+
+from __future__ import annotations
+
+import json
+from importlib import resources
+
+import jsonschema
+
+from .errors import TaskError
+from .yamlsource import Located
+
+
+def task_schema() -> dict:
+    """The JSON Schema of the task format, as shipped in the package."""
+    text = (resources.files("iterplan_compiler") / "schema" / "task.schema.json").read_text("utf-8")
+    return json.loads(text)
+
+
+def check_schema(src: Located, schema: dict, instance, prefix: tuple) -> None:
+    """Validate ``instance`` (found at ``prefix`` in the document) against ``schema``; raise the
+    located TaskError of its most specific problem."""
+    validator = jsonschema.Draft202012Validator(schema)
+    errors = list(validator.iter_errors(instance))
+    if not errors:
+        return
+    err = min(errors, key=_error_rank)
+    raise _schema_error(src, err, prefix)
+
+
+def _error_rank(err: jsonschema.ValidationError):
+    # Report the deepest, most specific problem first: that is the node to fix.
+    return (-len(err.absolute_path), err.validator in ("oneOf", "anyOf"), str(err.absolute_path))
+
+
+def _schema_error(src: Located, err: jsonschema.ValidationError, prefix: tuple) -> TaskError:
+    path = prefix + tuple(err.absolute_path)
+    v, value = err.validator, err.instance
+    if v == "required":
+        missing = [k for k in err.validator_value if k not in value]
+        return src.error(f"missing key '{missing[0]}'", path)
+    if v == "additionalProperties" and err.validator_value is False:
+        allowed = sorted((err.schema.get("properties") or {}).keys())
+        extra = sorted(set(value) - set(allowed))
+        hint = f" (expected one of: {', '.join(allowed)})" if allowed else ""
+        return src.error(f"unknown key '{extra[0]}'{hint}", path + (extra[0],), key=True)
+    if v == "type":
+        want = err.validator_value
+        want = " or ".join(want) if isinstance(want, list) else want
+        return src.error(f"expected {_article(want)}, got {_show(value)}", path)
+    if v == "enum":
+        opts = ", ".join(str(o) for o in err.validator_value)
+        return src.error(f"expected one of {opts}, got {_show(value)}", path)
+    if v == "const":
+        return src.error(f"expected {_show(err.validator_value)}, got {_show(value)}", path)
+    if v in ("minimum", "exclusiveMinimum", "maximum", "exclusiveMaximum"):
+        rel = {"minimum": ">=", "exclusiveMinimum": ">", "maximum": "<=", "exclusiveMaximum": "<"}[v]
+        return src.error(f"expected a number {rel} {err.validator_value}, got {_show(value)}", path)
+    if v in ("minItems", "maxItems"):
+        n = err.validator_value
+        rel = "at least" if v == "minItems" else "at most"
+        return src.error(f"expected {rel} {n} item{'s' if n != 1 else ''}, got {len(value)}", path)
+    if v in ("minProperties", "maxProperties"):
+        keys = ", ".join(sorted((err.schema.get("properties") or {}).keys()))
+        return src.error(f"expected exactly one of: {keys}", path)
+    if v == "pattern":
+        return src.error(f"{_show(value)} does not match the expected form {err.validator_value}", path)
+    if v == "uniqueItems":
+        return src.error("expected items without repetition", path)
+    if v == "oneOf" and isinstance(value, dict) and "workspace" in path[-1:]:
+        return src.error("expected exactly one of 'grid' or 'geojson'", path)
+    if v == "oneOf":
+        return src.error(f"{_show(value)} is not a valid value here"
+                         f"{': ' + err.schema['description'] if 'description' in err.schema else ''}", path)
+    return src.error(err.message, path)
+
+
+def _article(word: str) -> str:
+    names = {"object": "a mapping", "array": "a list", "string": "a string", "integer": "an integer",
+             "number": "a number", "boolean": "true or false", "null": "nothing"}
+    return names.get(word, word)
+
+
+def _show(value) -> str:
+    if isinstance(value, dict):
+        return "a mapping"
+    if isinstance(value, list):
+        return "a list"
+    if value is None:
+        return "nothing"
+    return repr(value)

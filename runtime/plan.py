@@ -1,0 +1,813 @@
+"""The plan contract: ``NAME.plan.json``, the one thing the compiler hands the runtime.
+
+A ``Plan`` is everything the runtime needs besides the controller: which
+hybrid-layer operation each label stands for (``labels``), the workspace, the
+named regions, the sensors, actions, vehicle and iterator settings, when a
+simulation is done, and the hash of the spec the controller must come from.
+The compiler builds one (``iterplan_compiler.compile``) and writes it with
+``Plan.dump``; the runtime reads it with ``Plan.load`` and takes it everywhere
+(no module of the runtime reads the JSON itself).
+
+``Plan.load`` checks the format tag, every key (missing, unknown) and every
+type, and the cross references (regions named by ``no_fly``, unions, sensors
+and bindings); a bad file is an ``InputError`` (exit code 2) naming the file
+and the key path, e.g. ``run/x.plan.json: missing key 'vehicle'``. Every class
+here is a frozen dataclass; mappings are plain dicts that nobody mutates (use
+``dataclasses.replace`` to derive a changed plan, as the experiments do).
+
+Optional keys stay optional: a key the compiler did not write (``vehicle.home``,
+``iterator.seed``, a scenario's rates) is ``None`` here and absent again from
+``to_json``, so a plan loads and dumps to the same JSON document.
+
+This module sits at the bottom of the runtime with ``geometry`` and ``errors``;
+the compiler imports it, it imports neither the compiler nor the application.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from enum import StrEnum
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from .errors import InputError
+from .geometry import Grid, cells_in_ring
+
+PLAN_FORMAT = "iterplan-plan/1"
+LOCATION_ID = "row * cols + col"
+#: Seconds between two queries of a current-location sensor at one location, by default.
+DEFAULT_SENSOR_PERIOD = 2.0
+
+Cell = tuple[int, int]
+LatLon = tuple[float, float]
+
+
+class PlanError(InputError):
+    """A plan or controller file that cannot be run (exit code 2)."""
+
+
+# ---------------------------------------------------------------- enums
+
+
+class End(StrEnum):
+    """How the mission ends."""
+
+    NONE = "none"
+    LAND = "land"
+    LOITER = "loiter"
+
+
+class About(StrEnum):
+    """What a sensor asks about: the iterator's next location or where the UAV is."""
+
+    NEXT = "next"
+    CURRENT = "current"
+
+
+class Answer(StrEnum):
+    """Which label of a sensor a binding is: the query or one of its answers."""
+
+    QUERY = "query"
+    YES = "yes"
+    NO = "no"
+
+
+class BindingKind(StrEnum):
+    """What part of the hybrid layer a label drives."""
+
+    ITERATOR = "iterator"
+    SENSOR = "sensor"
+    ACTION = "action"
+    CAPABILITY = "capability"
+    END = "end"
+
+
+class WorkspaceKind(StrEnum):
+    """A whole grid, or the cells of a grid whose centres lie in a polygon."""
+
+    GRID = "grid"
+    POLYGON = "polygon"
+
+
+class RegionKind(StrEnum):
+    """How a region is described (never as a list of its cells when large)."""
+
+    RECT = "rect"
+    CELLS = "cells"
+    POLYGON = "polygon"
+    ALL = "all"
+    UNION = "union"
+
+
+class SensorSource(StrEnum):
+    """Where a sensor's answers come from."""
+
+    REGION = "region"
+    CELLS = "cells"
+    ADJACENT_TO = "adjacent_to"
+    SCENARIO = "scenario"
+    HOOK = "hook"
+
+
+class Mode(StrEnum):
+    """Take-off and landing: by the autopilot or by the pilot."""
+
+    AUTOMATIC = "automatic"
+    MANUAL = "manual"
+
+
+class Camera(StrEnum):
+    """How a photo is taken."""
+
+    MAVLINK = "mavlink"
+    HOOK = "hook"
+    BOTH = "both"
+
+
+class Sorter(StrEnum):
+    """The iterator's order (see ``runtime.sorters``)."""
+
+    DISTANCE = "distance"
+    EUCLIDEAN = "euclidean"
+    RANDOM = "random"
+    LAST = "last"
+    GIVEN = "given"
+
+
+class Words(StrEnum):
+    """Path words of the motion planner: the paper's four CSC words, or all six Dubins words."""
+
+    CSC = "csc"
+    DUBINS = "dubins"
+
+
+class ArrivalKind(StrEnum):
+    """How the UAV arrives at a location."""
+
+    FREE = "free"
+    ROWS = "rows"
+    COLS = "cols"
+    HEADING = "heading"
+
+
+class Ideal(StrEnum):
+    """How the summary computes the ideal mission length (``runtime.ideal``)."""
+
+    LOOP = "loop"
+    COVER = "cover"
+
+
+# ---------------------------------------------------------------- reading
+
+
+def _where(path: tuple) -> str:
+    out = ""
+    for part in path:
+        out += f"[{part}]" if isinstance(part, int) else ("." if out else "") + str(part)
+    return out
+
+
+_KIND_WORDS = {dict: "a mapping", list: "a list", str: "a string", int: "an integer", float: "a number",
+               bool: "true or false"}
+
+
+def _show(value) -> str:
+    if isinstance(value, (dict, list)) or value is None:
+        return {dict: "a mapping", list: "a list"}.get(type(value), "null")
+    return repr(value)
+
+
+class _Node:
+    """One JSON value of a plan file and where it is: every error names the file and the key path."""
+
+    def __init__(self, file: str, value, path: tuple = ()):
+        self.file, self.value, self.path = file, value, path
+
+    def fail(self, message: str, path: tuple | None = None) -> PlanError:
+        """A PlanError at ``path`` (default: this node)."""
+        where = _where(self.path if path is None else path)
+        return PlanError(message, file=self.file, path=where or None)
+
+    def expect(self, kind: type) -> Any:
+        """This value, checked to be of ``kind`` (float accepts integers; bool is never a number)."""
+        v = self.value
+        ok = isinstance(v, kind) and not (kind in (int, float) and isinstance(v, bool))
+        if kind is float:
+            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+        if not ok:
+            raise self.fail(f"expected {_KIND_WORDS[kind]}, got {_show(v)}")
+        return v
+
+    def enum(self, cls: type[StrEnum]):
+        """This value as a member of ``cls``."""
+        v = self.expect(str)
+        try:
+            return cls(v)
+        except ValueError:
+            raise self.fail(f"expected one of {', '.join(m.value for m in cls)}, got {v!r}") from None
+
+    def items(self) -> list[_Node]:
+        """The elements of a list."""
+        return [_Node(self.file, v, self.path + (i,)) for i, v in enumerate(self.expect(list))]
+
+    def entries(self) -> list[tuple[str, _Node]]:
+        """The (key, value) pairs of a mapping."""
+        return [(k, _Node(self.file, v, self.path + (k,))) for k, v in self.expect(dict).items()]
+
+    def obj(self, required: tuple[str, ...], optional: tuple[str, ...] = ()) -> _Obj:
+        """This value as a mapping with exactly these keys (the optional ones may be absent)."""
+        d = self.expect(dict)
+        for k in required:
+            if k not in d:
+                raise self.fail(f"missing key '{k}'")
+        for k in d:
+            if k not in required and k not in optional:
+                allowed = ", ".join(required + optional)
+                raise self.fail(f"unknown key '{k}' (expected one of: {allowed})", self.path + (k,))
+        return _Obj(self.file, d, self.path)
+
+
+class _Obj(_Node):
+    """A checked mapping: typed access to its keys."""
+
+    def at(self, key: str) -> _Node:
+        """The node of ``key`` (which must be present)."""
+        return _Node(self.file, self.value[key], self.path + (key,))
+
+    def has(self, key: str) -> bool:
+        """True when ``key`` is present."""
+        return key in self.value
+
+    def get(self, key: str, kind: type, default=None):
+        """The value of ``key`` checked to be of ``kind``, or ``default`` when absent."""
+        return self.at(key).expect(kind) if key in self.value else default
+
+    def opt(self, key: str, read):
+        """``read(node)`` of ``key``, or None when absent."""
+        return read(self.at(key)) if key in self.value else None
+
+
+def _pair(node: _Node, kind: type) -> tuple:
+    items = node.items()
+    if len(items) != 2:
+        raise node.fail(f"expected a pair of two {'integers' if kind is int else 'numbers'}, got {len(items)} items")
+    return tuple(i.expect(kind) for i in items)
+
+
+def _cells(node: _Node) -> tuple[Cell, ...]:
+    return tuple(_pair(i, int) for i in node.items())
+
+
+def _ring(node: _Node) -> tuple[LatLon, ...]:
+    return tuple(_pair(i, float) for i in node.items())
+
+
+def _strings(node: _Node) -> tuple[str, ...]:
+    return tuple(i.expect(str) for i in node.items())
+
+
+def _drop_none(d: dict) -> dict:
+    return {k: v for k, v in d.items() if v is not None}
+
+
+def _cells_json(cells) -> list:
+    return [list(c) for c in cells]
+
+
+# ---------------------------------------------------------------- workspace and regions
+
+
+@dataclass(frozen=True)
+class Workspace:
+    """The discretised area: a grid, optionally masked by a (lat, lon) ring; ``locations`` counts them."""
+
+    grid: Grid
+    locations: int
+    ring: tuple[LatLon, ...] | None = None
+
+    @property
+    def kind(self) -> WorkspaceKind:
+        """grid or polygon."""
+        return WorkspaceKind.POLYGON if self.ring else WorkspaceKind.GRID
+
+    def contains_cells(self, rows, cols):
+        """Which (row, col) cells are locations of this workspace (the one cells-in-polygon rule)."""
+        r, c = np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64)
+        g = self.grid
+        ok = (r >= 0) & (r < g.rows) & (c >= 0) & (c < g.cols)
+        if self.ring and ok.any():
+            ok[np.flatnonzero(ok)] = cells_in_ring(g, self.ring, r[ok], c[ok])
+        return ok
+
+    @classmethod
+    def from_json(cls, node: _Node) -> Workspace:
+        """Read the ``workspace`` object."""
+        o = node.obj(("kind", "origin", "cell_size", "rows", "cols", "heading", "locations", "location_id"),
+                     ("ring",))
+        kind = o.at("kind").enum(WorkspaceKind)
+        origin = o.at("origin").obj(("lat", "lon"))
+        if o.get("location_id", str) != LOCATION_ID:
+            raise o.fail(f"expected '{LOCATION_ID}'", o.path + ("location_id",))
+        grid = Grid(origin.get("lat", float), origin.get("lon", float), o.get("cell_size", float),
+                    o.get("rows", int), o.get("cols", int), o.get("heading", float))
+        if grid.cell_size <= 0 or grid.rows < 1 or grid.cols < 1:
+            raise o.fail("expected a positive cell_size and at least one row and one column")
+        ring = o.opt("ring", _ring)
+        if (kind is WorkspaceKind.POLYGON) != bool(ring):
+            raise o.fail("a polygon workspace has a 'ring', a grid workspace none")
+        return cls(grid, o.get("locations", int), ring)
+
+    def to_json(self) -> dict:
+        """The ``workspace`` object of plan.json."""
+        g = self.grid
+        out = {"kind": self.kind.value, "origin": {"lat": g.lat0, "lon": g.lon0}, "cell_size": g.cell_size,
+               "rows": g.rows, "cols": g.cols, "heading": g.heading, "locations": self.locations,
+               "location_id": LOCATION_ID}
+        if self.ring:
+            out["ring"] = _cells_json(self.ring)
+        return out
+
+
+@dataclass(frozen=True)
+class Region:
+    """A named cell set, kept as described: ``rows``/``cols`` (rect, inclusive), ``cells``, ``ring``
+    (polygon, lat/lon), ``members`` (union of other regions' names) or all; ``count`` its locations."""
+
+    kind: RegionKind
+    rows: tuple[int, int] | None = None
+    cols: tuple[int, int] | None = None
+    cells: tuple[Cell, ...] | None = None
+    ring: tuple[LatLon, ...] | None = None
+    members: tuple[str, ...] | None = None
+    count: int = 0
+
+    _KEYS = {RegionKind.RECT: ("rows", "cols"), RegionKind.CELLS: ("cells",), RegionKind.POLYGON: ("ring",),
+             RegionKind.ALL: (), RegionKind.UNION: ("members",)}
+
+    @classmethod
+    def of_cells(cls, cells) -> Region:
+        """A cells region (a scenario's or an indexed sensor's cells)."""
+        cells = tuple((int(r), int(c)) for r, c in cells)
+        return cls(RegionKind.CELLS, cells=cells, count=len(set(cells)))
+
+    @classmethod
+    def from_json(cls, node: _Node) -> Region:
+        """Read one region of ``regions``."""
+        kind = node.obj(("kind", "count"), ("rows", "cols", "cells", "ring", "members")).at("kind").enum(RegionKind)
+        o = node.obj(("kind", "count") + cls._KEYS[kind])
+        return cls(kind, rows=o.opt("rows", lambda n: _pair(n, int)), cols=o.opt("cols", lambda n: _pair(n, int)),
+                   cells=o.opt("cells", _cells), ring=o.opt("ring", _ring), members=o.opt("members", _strings),
+                   count=o.get("count", int))
+
+    def to_json(self) -> dict:
+        """The region as plan.json holds it."""
+        out: dict = {"kind": self.kind.value, "count": self.count}
+        if self.kind is RegionKind.UNION:
+            out["members"] = list(self.members)
+        elif self.kind is RegionKind.RECT:
+            out.update(rows=list(self.rows), cols=list(self.cols))
+        elif self.kind is RegionKind.CELLS:
+            out["cells"] = _cells_json(self.cells)
+        elif self.kind is RegionKind.POLYGON:
+            out["ring"] = _cells_json(self.ring)
+        return out
+
+
+# ---------------------------------------------------------------- sensors, actions, bindings
+
+
+@dataclass(frozen=True)
+class SensorLabels:
+    """The labels of one sensor: its query and its two answers."""
+
+    query: str
+    yes: str
+    no: str
+
+    def of(self, answer: Answer | str) -> str:
+        """The label of ``answer`` (query, yes or no)."""
+        return getattr(self, Answer(answer).value)
+
+    def to_json(self) -> dict:
+        """As plan.json holds it."""
+        return {"query": self.query, "yes": self.yes, "no": self.no}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A simulated sensor's ground truth: candidate ``cells`` or ``region`` (else everywhere),
+    and for things that come and go, their rates (per second), initial presence and seed."""
+
+    cells: tuple[Cell, ...] | None = None
+    region: str | None = None
+    appear_rate: float | None = None
+    disappear_rate: float | None = None
+    initially_present: bool | None = None
+    seed: int | None = None
+
+    @classmethod
+    def from_json(cls, node: _Node) -> Scenario:
+        """Read a sensor's ``scenario``."""
+        o = node.obj((), ("cells", "region", "appear_rate", "disappear_rate", "initially_present", "seed"))
+        return cls(o.opt("cells", _cells), o.get("region", str), o.get("appear_rate", float),
+                   o.get("disappear_rate", float), o.get("initially_present", bool), o.get("seed", int))
+
+    def to_json(self) -> dict:
+        """As plan.json holds it (absent keys stay absent)."""
+        return _drop_none({"cells": None if self.cells is None else _cells_json(self.cells), "region": self.region,
+                           "appear_rate": self.appear_rate, "disappear_rate": self.disappear_rate,
+                           "initially_present": self.initially_present, "seed": self.seed})
+
+
+@dataclass(frozen=True)
+class SensorSpec:
+    """One sensor of the plan: what it asks about, where its answers come from, its labels.
+
+    The source's own key holds its value: ``region`` (a region name),
+    ``cells``, ``adjacent_to`` (a current-location sensor's name), ``scenario``
+    or ``hook`` (``module:function``). ``period``: seconds between two queries
+    at one location (current-location sensors; ``query_period`` has the default).
+    """
+
+    about: About
+    source: SensorSource
+    labels: SensorLabels
+    region: str | None = None
+    cells: tuple[Cell, ...] | None = None
+    adjacent_to: str | None = None
+    scenario: Scenario | None = None
+    hook: str | None = None
+    period: float | None = None
+
+    @property
+    def query_period(self) -> float:
+        """``period``, or the default of 2 s."""
+        return DEFAULT_SENSOR_PERIOD if self.period is None else float(self.period)
+
+    @classmethod
+    def from_json(cls, node: _Node) -> SensorSpec:
+        """Read one sensor of ``sensors``."""
+        source = node.obj(("about", "source", "labels"), tuple(SensorSource) + ("period",)) \
+            .at("source").enum(SensorSource)
+        o = node.obj(("about", "source", "labels", source.value), ("period",))
+        labels = o.at("labels").obj(("query", "yes", "no"))
+        period = o.get("period", float)
+        if period is not None and period <= 0:
+            raise o.fail(f"expected a number > 0, got {period!r}", o.path + ("period",))
+        return cls(o.at("about").enum(About), source,
+                   SensorLabels(labels.get("query", str), labels.get("yes", str), labels.get("no", str)),
+                   region=o.get("region", str), cells=o.opt("cells", _cells), adjacent_to=o.get("adjacent_to", str),
+                   scenario=o.opt("scenario", Scenario.from_json), hook=o.get("hook", str), period=period)
+
+    def to_json(self) -> dict:
+        """As plan.json holds it."""
+        value = {SensorSource.REGION: self.region, SensorSource.ADJACENT_TO: self.adjacent_to,
+                 SensorSource.HOOK: self.hook,
+                 SensorSource.CELLS: None if self.cells is None else _cells_json(self.cells),
+                 SensorSource.SCENARIO: None if self.scenario is None else self.scenario.to_json()}[self.source]
+        out = {"about": self.about.value, "source": self.source.value, self.source.value: value}
+        if self.period is not None:
+            out["period"] = self.period
+        out["labels"] = self.labels.to_json()
+        return out
+
+
+@dataclass(frozen=True)
+class Action:
+    """An action of the pattern (a photo): how the camera is driven, and its hook if any."""
+
+    camera: Camera | None = None
+    hook: str | None = None
+
+    @classmethod
+    def from_json(cls, node: _Node) -> Action:
+        """Read one action of ``actions``."""
+        o = node.obj((), ("camera", "hook"))
+        return cls(o.opt("camera", lambda n: n.enum(Camera)), o.get("hook", str))
+
+    def to_json(self) -> dict:
+        """As plan.json holds it."""
+        return _drop_none({"camera": None if self.camera is None else self.camera.value, "hook": self.hook})
+
+
+@dataclass(frozen=True)
+class Binding:
+    """What one label does in the hybrid layer.
+
+    ``iterator``: ``op`` (has_next, yes_next, no_next, remove_next, reset) and
+    maybe a ``mode``; ``sensor``: the ``sensor`` it asks, ``about`` and which
+    ``answer`` the label is; ``action``: the ``action`` with its ``camera`` and
+    ``hook``; ``capability``: a vehicle ``op`` (takeoff, takeoff_done, go_next,
+    arrived, land, land_done, loiter) and maybe a ``mode``; ``end``: the mission ends.
+    """
+
+    kind: BindingKind
+    op: str | None = None
+    mode: str | None = None
+    sensor: str | None = None
+    about: About | None = None
+    answer: Answer | None = None
+    action: str | None = None
+    camera: Camera | None = None
+    hook: str | None = None
+
+    _REQUIRED = {BindingKind.ITERATOR: ("op",), BindingKind.CAPABILITY: ("op",),
+                 BindingKind.SENSOR: ("sensor", "about", "answer"), BindingKind.ACTION: ("action",),
+                 BindingKind.END: ()}
+    _OPTIONAL = {BindingKind.ITERATOR: ("mode",), BindingKind.CAPABILITY: ("mode",), BindingKind.SENSOR: (),
+                 BindingKind.ACTION: ("camera", "hook"), BindingKind.END: ()}
+
+    @classmethod
+    def from_json(cls, node: _Node) -> Binding:
+        """Read one binding of ``labels``."""
+        kind = node.obj(("kind",), ("op", "mode", "sensor", "about", "answer", "action", "camera", "hook")) \
+            .at("kind").enum(BindingKind)
+        o = node.obj(("kind",) + cls._REQUIRED[kind], cls._OPTIONAL[kind])
+        return cls(kind, op=o.get("op", str), mode=o.get("mode", str), sensor=o.get("sensor", str),
+                   about=o.opt("about", lambda n: n.enum(About)), answer=o.opt("answer", lambda n: n.enum(Answer)),
+                   action=o.get("action", str), camera=o.opt("camera", lambda n: n.enum(Camera)),
+                   hook=o.get("hook", str))
+
+    def to_json(self) -> dict:
+        """As plan.json holds it: kind first, then only the fields this kind has."""
+        return _drop_none({"kind": self.kind.value, "op": self.op, "mode": self.mode, "sensor": self.sensor,
+                           "about": None if self.about is None else self.about.value,
+                           "answer": None if self.answer is None else self.answer.value, "action": self.action,
+                           "camera": None if self.camera is None else self.camera.value, "hook": self.hook})
+
+
+# ---------------------------------------------------------------- vehicle and iterator
+
+
+@dataclass(frozen=True)
+class Home:
+    """Where the UAV starts: lat/lon degrees and, maybe, its heading (a bearing in degrees)."""
+
+    lat: float
+    lon: float
+    heading: float | None = None
+
+    @classmethod
+    def from_json(cls, node: _Node) -> Home:
+        """Read ``vehicle.home``."""
+        o = node.obj(("lat", "lon"), ("heading",))
+        return cls(o.get("lat", float), o.get("lon", float), o.get("heading", float))
+
+    def to_json(self) -> dict:
+        """As plan.json holds it."""
+        return _drop_none({"lat": self.lat, "lon": self.lon, "heading": self.heading})
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """The UAV: cruise ``speed`` (m/s), ``min_turn_radius`` (m), ``altitude`` (m above home),
+    take-off and landing modes, ``acceptance_radius`` (m) and ``home``."""
+
+    speed: float
+    min_turn_radius: float
+    altitude: float
+    takeoff: Mode = Mode.AUTOMATIC
+    landing: Mode = Mode.AUTOMATIC
+    acceptance_radius: float = 0.0
+    home: Home | None = None
+
+    @classmethod
+    def from_json(cls, node: _Node) -> Vehicle:
+        """Read ``vehicle``."""
+        o = node.obj(("speed", "min_turn_radius", "altitude", "takeoff", "landing", "acceptance_radius"),
+                     ("home",))
+        for key in ("speed", "min_turn_radius", "altitude", "acceptance_radius"):
+            if o.get(key, float) <= 0:
+                raise o.fail(f"expected a number > 0, got {o.value[key]!r}", o.path + (key,))
+        return cls(o.get("speed", float), o.get("min_turn_radius", float), o.get("altitude", float),
+                   o.at("takeoff").enum(Mode), o.at("landing").enum(Mode), o.get("acceptance_radius", float),
+                   o.opt("home", Home.from_json))
+
+    def to_json(self) -> dict:
+        """As plan.json holds it."""
+        out = {"speed": self.speed, "min_turn_radius": self.min_turn_radius, "altitude": self.altitude,
+               "takeoff": self.takeoff.value, "landing": self.landing.value,
+               "acceptance_radius": self.acceptance_radius}
+        if self.home is not None:
+            out["home"] = self.home.to_json()
+        return out
+
+
+@dataclass(frozen=True)
+class Arrival:
+    """How the UAV arrives at a location: free, along the rows or columns (either way), or at a heading."""
+
+    kind: ArrivalKind = ArrivalKind.FREE
+    heading: float | None = None  # bearing, degrees (kind heading only)
+
+    @classmethod
+    def from_json(cls, node: _Node) -> Arrival:
+        """Read ``iterator.arrival``: "free", "rows", "cols" or {"heading": deg}."""
+        if isinstance(node.value, dict):
+            return cls(ArrivalKind.HEADING, node.obj(("heading",)).get("heading", float))
+        kind = node.enum(ArrivalKind)
+        if kind is ArrivalKind.HEADING:
+            raise node.fail("expected free, rows, cols or {heading: deg}, got 'heading'")
+        return cls(kind)
+
+    def to_json(self):
+        """As plan.json holds it."""
+        return {"heading": self.heading} if self.kind is ArrivalKind.HEADING else self.kind.value
+
+
+@dataclass(frozen=True)
+class IteratorSettings:
+    """The iterator's ``sorter`` (with its ``seed`` or ``order``), the ``arrival`` and the path ``words``."""
+
+    sorter: Sorter = Sorter.DISTANCE
+    arrival: Arrival = field(default_factory=Arrival)
+    words: Words = Words.CSC
+    seed: int | None = None
+    order: tuple[Cell, ...] | None = None
+
+    @classmethod
+    def from_json(cls, node: _Node) -> IteratorSettings:
+        """Read ``iterator``."""
+        o = node.obj(("sorter", "arrival", "words"), ("seed", "order"))
+        return cls(o.at("sorter").enum(Sorter), Arrival.from_json(o.at("arrival")), o.at("words").enum(Words),
+                   o.get("seed", int), o.opt("order", _cells))
+
+    def to_json(self) -> dict:
+        """As plan.json holds it."""
+        out = {"sorter": self.sorter.value, "arrival": self.arrival.to_json(), "words": self.words.value}
+        if self.seed is not None:
+            out["seed"] = self.seed
+        if self.order is not None:
+            out["order"] = _cells_json(self.order)
+        return out
+
+
+@dataclass(frozen=True)
+class Done:
+    """When ``iterplan sim --until done`` stops: the ``count``-th occurrence of ``label``."""
+
+    label: str = "end_mission"
+    count: int = 1
+    doc: str = ""
+
+    @classmethod
+    def from_json(cls, node: _Node) -> Done:
+        """Read ``done``."""
+        o = node.obj(("label", "count", "doc"))
+        return cls(o.get("label", str), o.get("count", int), o.get("doc", str))
+
+    def to_json(self) -> dict:
+        """As plan.json holds it."""
+        return {"label": self.label, "count": self.count, "doc": self.doc}
+
+
+# ---------------------------------------------------------------- the plan
+
+
+_PLAN_KEYS = ("format", "name", "pattern", "description", "spec", "spec_sha256", "controller_composite", "end",
+              "labels", "workspace", "regions", "no_fly", "sensors", "actions", "vehicle", "iterator",
+              "parameters", "done", "ideal")
+
+
+@dataclass(frozen=True)
+class Plan:
+    """``NAME.plan.json``: the contract between the compiler and the runtime (see the module docstring).
+
+    ``parameters`` are the pattern's own (``iterplan patterns NAME``), checked
+    by the pattern's schema at compile time; the runtime reads only an ordered
+    patrol's ``locations``.
+    """
+
+    name: str
+    pattern: str
+    spec: str
+    spec_sha256: str
+    end: End
+    labels: Mapping[str, Binding]
+    workspace: Workspace
+    vehicle: Vehicle
+    description: str = ""
+    controller_composite: str = "C"
+    regions: Mapping[str, Region] = field(default_factory=dict)
+    no_fly: tuple[str, ...] = ()
+    sensors: Mapping[str, SensorSpec] = field(default_factory=dict)
+    actions: Mapping[str, Action] = field(default_factory=dict)
+    iterator: IteratorSettings = field(default_factory=IteratorSettings)
+    parameters: Mapping[str, Any] = field(default_factory=dict)
+    done: Done = field(default_factory=Done)
+    ideal: Ideal | None = None
+
+    format = PLAN_FORMAT
+
+    @property
+    def grid(self) -> Grid:
+        """The workspace's grid (for a polygon workspace: the ring's bounding grid)."""
+        return self.workspace.grid
+
+    def patrol_cells(self) -> list[Cell]:
+        """An ordered patrol's locations, in order (the ``locations`` parameter)."""
+        return [(int(r), int(c)) for r, c in self.parameters.get("locations") or ()]
+
+    # ---- reading ---------------------------------------------------------------
+
+    @classmethod
+    def load(cls, path: str | Path) -> Plan:
+        """Read and check a plan file; every problem is a PlanError (exit 2) naming the file and key."""
+        try:
+            text = Path(path).read_text(encoding="utf-8")
+        except (OSError, UnicodeDecodeError) as err:
+            raise PlanError(f"cannot read the plan: {getattr(err, 'strerror', None) or err}", file=str(path)) \
+                from None
+        try:
+            doc = json.loads(text)
+        except json.JSONDecodeError as err:
+            raise PlanError(f"malformed JSON: {err.msg}", file=str(path), line=err.lineno, column=err.colno) \
+                from None
+        return cls.from_json(doc, str(path))
+
+    @classmethod
+    def from_json(cls, doc, file: str = "<plan>") -> Plan:
+        """Check a plan document (parsed JSON) and build the Plan; errors name ``file`` and the key path."""
+        root = _Node(file, doc)
+        if not isinstance(doc, dict) or doc.get("format") != PLAN_FORMAT:
+            got = _show(doc.get("format")) if isinstance(doc, dict) else _show(doc)
+            raise root.fail(f"not an {PLAN_FORMAT} file (format: {got})", ("format",))
+        o = root.obj(_PLAN_KEYS)
+        ideal = None if o.value["ideal"] is None else o.at("ideal").enum(Ideal)
+        plan = cls(
+            name=o.get("name", str), pattern=o.get("pattern", str), spec=o.get("spec", str),
+            spec_sha256=o.get("spec_sha256", str), end=o.at("end").enum(End),
+            labels={k: Binding.from_json(n) for k, n in o.at("labels").entries()},
+            workspace=Workspace.from_json(o.at("workspace")), vehicle=Vehicle.from_json(o.at("vehicle")),
+            description=o.get("description", str), controller_composite=o.get("controller_composite", str),
+            regions={k: Region.from_json(n) for k, n in o.at("regions").entries()},
+            no_fly=_strings(o.at("no_fly")),
+            sensors={k: SensorSpec.from_json(n) for k, n in o.at("sensors").entries()},
+            actions={k: Action.from_json(n) for k, n in o.at("actions").entries()},
+            iterator=IteratorSettings.from_json(o.at("iterator")),
+            parameters=dict(o.get("parameters", dict)), done=Done.from_json(o.at("done")), ideal=ideal)
+        plan.check_references(file)
+        return plan
+
+    def check_references(self, file: str = "<plan>") -> None:
+        """Every name the plan uses is defined: no_fly and union regions, sensors' regions and feeders,
+        bindings' sensors."""
+        at = _Node(file, None)
+        for i, name in enumerate(self.no_fly):
+            if name not in self.regions:
+                raise at.fail(f"unknown region '{name}'", ("no_fly", i))
+        for rname, region in self.regions.items():
+            for i, m in enumerate(region.members or ()):
+                if m not in self.regions or m == rname:
+                    raise at.fail(f"unknown region '{m}'", ("regions", rname, "members", i))
+        for sname, s in self.sensors.items():
+            wanted = s.region or (s.scenario.region if s.scenario else None)
+            if wanted is not None and wanted not in self.regions:
+                key = "region" if s.region else "scenario.region"
+                raise at.fail(f"unknown region '{wanted}'", ("sensors", sname, *key.split(".")))
+            if s.adjacent_to is not None and s.adjacent_to not in self.sensors:
+                raise at.fail(f"unknown sensor '{s.adjacent_to}'", ("sensors", sname, "adjacent_to"))
+        for label, b in self.labels.items():
+            if b.sensor is not None and b.sensor not in self.sensors:
+                raise at.fail(f"unknown sensor '{b.sensor}'", ("labels", label, "sensor"))
+
+    # ---- writing ---------------------------------------------------------------
+
+    def to_json(self) -> dict:
+        """The plan document, key for key as the compiler writes it."""
+        return {
+            "format": PLAN_FORMAT, "name": self.name, "pattern": self.pattern, "description": self.description,
+            "spec": self.spec, "spec_sha256": self.spec_sha256, "controller_composite": self.controller_composite,
+            "end": self.end.value,
+            "labels": {k: b.to_json() for k, b in self.labels.items()},
+            "workspace": self.workspace.to_json(),
+            "regions": {k: r.to_json() for k, r in self.regions.items()},
+            "no_fly": list(self.no_fly),
+            "sensors": {k: s.to_json() for k, s in self.sensors.items()},
+            "actions": {k: a.to_json() for k, a in self.actions.items()},
+            "vehicle": self.vehicle.to_json(),
+            "iterator": self.iterator.to_json(),
+            "parameters": dict(self.parameters),
+            "done": self.done.to_json(),
+            "ideal": None if self.ideal is None else self.ideal.value,
+        }
+
+    def dumps(self) -> str:
+        """The text of ``NAME.plan.json``."""
+        return json.dumps(self.to_json(), indent=1, sort_keys=False) + "\n"
+
+    def dump(self, path: str | Path) -> Path:
+        """Write ``NAME.plan.json`` at ``path``; return the path."""
+        path = Path(path)
+        path.write_text(self.dumps(), encoding="utf-8")
+        return path
+
+
+def parse(cls, value, file: str = "<plan>", path: str = ""):
+    """Read one part of a plan (a ``Binding``, a ``Region``, ...) from JSON data, checked as
+    ``Plan.load`` checks it; errors name ``file`` and ``path`` (a dotted key path)."""
+    return cls.from_json(_Node(file, value, tuple(path.split(".")) if path else ()))
