@@ -12,7 +12,6 @@ tests never assert on time.
 from __future__ import annotations
 
 import argparse
-import json
 import subprocess
 import sys
 import tempfile
@@ -31,6 +30,7 @@ from runtime.layer import HybridLayer  # noqa: E402
 from runtime.mission import run_mission  # noqa: E402
 from iterplan.simulators.kinematic import KinematicVehicle  # noqa: E402
 from runtime.vehicle import Pose  # noqa: E402
+from runtime.plan import Plan  # noqa: E402
 from runtime.workspace import home_pose  # noqa: E402
 
 
@@ -50,9 +50,9 @@ def ordered_patrol_task(tmp: Path, rows: int, cols: int, sorter: str, seed: int 
     return path
 
 
-def sim_vehicle(plan: dict) -> KinematicVehicle:
-    v = plan["vehicle"]
-    return KinematicVehicle(Pose(*home_pose(plan)), float(v["speed"]), float(v["min_turn_radius"]), float(v["altitude"]))
+def sim_vehicle(plan: Plan) -> KinematicVehicle:
+    v = plan.vehicle
+    return KinematicVehicle(Pose(*home_pose(plan)), float(v.speed), float(v.min_turn_radius), float(v.altitude))
 
 
 def overhead(sizes, sorters, runs, cpu_scale, skip_fast=True):
@@ -67,7 +67,7 @@ def overhead(sizes, sorters, runs, cpu_scale, skip_fast=True):
                 for k in range(runs):
                     task = ordered_patrol_task(tmp, r, c, sorter, seed=k)
                     plan_path, ctrl_path, _ = prepare(task, tmp / f"w{n}{sorter}{k}")
-                    plan = json.loads(plan_path.read_text())
+                    plan = Plan.load(plan_path)
                     res = run_mission(plan, Controller.load(ctrl_path), sim_vehicle(plan), tmp / f"r{n}{sorter}{k}",
                                       cpu_scale=cpu_scale, skip_fast=skip_fast, seed=k)
                     loops.append(res.summary["measured_time"])
@@ -100,7 +100,7 @@ def skipping(n: int):
         task = tmp / "fp.yaml"
         task.write_text(text)
         plan_path, ctrl_path, _ = prepare(task, tmp / "w")
-        plan = json.loads(plan_path.read_text())
+        plan = Plan.load(plan_path)
         controller = Controller.load(ctrl_path)
         out = []
         for skip_fast in (True, False):
@@ -138,14 +138,15 @@ class _NullLog:
 
 
 MEMORY_PROBE = r"""
-import json, resource, sys, tempfile
+import resource, sys, tempfile
 from pathlib import Path
 sys.path.insert(0, sys.argv[3])
 from iterplan.loader import prepare
 from runtime.controller import Controller
 from runtime.layer import HybridLayer
 from bench_runtime import sim_vehicle
-plan = json.loads(Path(sys.argv[1]).read_text())
+from runtime.plan import Plan
+plan = Plan.load(sys.argv[1])
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 if sys.argv[2] == "layer":
     layer = HybridLayer(plan, sim_vehicle(plan))

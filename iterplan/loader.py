@@ -10,13 +10,15 @@ the compiler, then synthesis, and hands their files to the runtime.
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 from iterplan_compiler.errors import TaskError
+from runtime.errors import InputError, IterplanError
 
 
-class PrepareError(Exception):
-    """The target cannot be turned into a plan and a controller."""
+class PrepareError(InputError):
+    """The target cannot be turned into a plan and a controller (exit code 2)."""
 
 
 def prepare(target: Path, workdir: Path) -> tuple[Path, Path, list[str]]:
@@ -33,9 +35,11 @@ def prepare(target: Path, workdir: Path) -> tuple[Path, Path, list[str]]:
             spec_path = target / f"{name}.lts"
             if not spec_path.exists():
                 raise PrepareError(f"{target}: no {name}.controller.json and no {name}.lts to synthesise it from")
-            plan = json.loads(plan_path.read_text())
+            from runtime.plan import Plan
+
+            plan = Plan.load(plan_path)
             ctrl_path = workdir / f"{name}.controller.json"
-            _synthesise(spec_path.read_text(), str(spec_path), plan.get("controller_composite", "C"), ctrl_path)
+            _synthesise(spec_path.read_text(), str(spec_path), plan.controller_composite, ctrl_path)
             notes.append(f"synthesised {ctrl_path} (builtin)")
         return plan_path, ctrl_path, notes
     if not target.exists():
@@ -52,29 +56,32 @@ def prepare(target: Path, workdir: Path) -> tuple[Path, Path, list[str]]:
 
 
 def load_mission(target: Path, workdir: Path):
-    """(plan dict, runtime Controller, notes) for a task file or a compiled directory.
+    """(Plan, runtime Controller, notes) for a task file or a compiled directory.
 
-    Every input problem (a bad task, a bad spec, an unreadable controller) is a
-    PrepareError whose message is the located one. Sensor and camera hooks
-    ("module:function") may live beside the task, so its directory joins the
-    import path.
+    Every input problem (a bad task, a bad spec, a bad plan, an unreadable
+    controller: any ``IterplanError``) is a PrepareError whose message is the
+    located one. Sensor and camera hooks ("module:function") may live beside
+    the task, so its directory joins the import path (once: loading many
+    missions from one place does not grow ``sys.path``).
     """
-    import sys
-
-    from runtime.controller import Controller, PlanError
+    from runtime.controller import Controller
+    from runtime.plan import Plan
 
     try:
         plan_path, ctrl_path, notes = prepare(target, workdir)
-        plan = json.loads(plan_path.read_text())
+        plan = Plan.load(plan_path)
         controller = Controller.load(ctrl_path)
-    except (TaskError, PrepareError, PlanError, OSError, json.JSONDecodeError) as err:
+    except (IterplanError, OSError) as err:
         raise PrepareError(str(err)) from None
-    except Exception as err:  # FspError and friends: located input errors
-        if hasattr(err, "line"):
-            raise PrepareError(str(err)) from None
-        raise
-    sys.path.insert(0, str((target if target.is_dir() else target.parent).resolve()))
+    add_hook_path(target if target.is_dir() else target.parent)
     return plan, controller, notes
+
+
+def add_hook_path(folder: Path) -> None:
+    """Let hooks beside a task import: put its folder first on ``sys.path``, unless it is there already."""
+    entry = str(Path(folder).resolve())
+    if entry not in sys.path:
+        sys.path.insert(0, entry)
 
 
 def _synthesise(spec_text: str, filename: str, composite: str, out: Path) -> None:

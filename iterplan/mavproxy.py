@@ -14,7 +14,6 @@ parsing a command and setting a flag.
 
 from __future__ import annotations
 
-import json
 import socket
 import threading
 from pathlib import Path
@@ -108,6 +107,7 @@ class IterplanModule(mp_module.MPModule):
     def _run(self, target: Path, force: bool) -> None:
         from iterplan.loader import prepare
         from runtime.controller import Controller
+        from runtime.plan import Plan
         from runtime.flight import SetupFailed, fly_plan
         from runtime.mavlink_vehicle import MavlinkVehicle, VehicleSetupError
 
@@ -115,7 +115,7 @@ class IterplanModule(mp_module.MPModule):
             plan_path, ctrl_path, notes = prepare(target, self.rundir)
             for n in notes:
                 self._say(n)
-            plan = json.loads(plan_path.read_text())
+            plan = Plan.load(plan_path)
             controller = Controller.load(ctrl_path)
             # A component id of our own: MAVProxy itself is the ground station (255/230).
             self.vehicle = MavlinkVehicle(f"udpin:127.0.0.1:{self.port}", plan, rundir=self.rundir,

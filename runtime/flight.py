@@ -38,7 +38,7 @@ def fly_plan(plan: dict, controller, vehicle, rundir: Path, *, force: bool = Fal
     try:
         fence = Geofence.from_plan(plan, margin=fence_margin, keep_inside=vehicle.landing_points())
         fence.write_qgc(rundir / "fence.plan", home=(*vehicle._latlon(*vehicle.home_xy), 0.0),
-                        cruise_speed=float(plan["vehicle"]["speed"]))
+                        cruise_speed=float(plan.vehicle.speed))
         params = vehicle.fetch_params()
         for c in check_or_raise(params, plan, force=force, fence=fence, gcs_sysid=gcs_sysid):
             if not c.ok:
@@ -54,7 +54,7 @@ def fly_plan(plan: dict, controller, vehicle, rundir: Path, *, force: bool = Fal
     except FlightError as err:
         raise SetupFailed(f"setting up the vehicle failed: {err}") from None
     status(f"pre-flight checks passed; fence ({len(fence.exclusions)} exclusions) uploaded; "
-           f"flying {plan['name']} into {rundir}")
+           f"flying {plan.name} into {rundir}")
 
     def on_done(outcome):
         if outcome.reason == "done":

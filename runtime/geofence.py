@@ -10,7 +10,7 @@ landing approach) lies outside that, the inclusion polygon becomes the convex
 hull of the buffered outline and a circle of the margin round each of those
 points, so the aircraft can take off and land inside its own fence.
 
-Exclusions come from ``plan["no_fly"]`` (region names): a rect is its outline,
+Exclusions come from ``plan.no_fly`` (region names): a rect is its outline,
 ``cells`` become one rectangle per run of consecutive cells in a row (far fewer
 vertices than one square per cell, the same area), a polygon is its ring, a
 union contributes its members.
@@ -153,7 +153,7 @@ class Geofence:
     # ---- construction --------------------------------------------------------
 
     @classmethod
-    def from_plan(cls, plan: dict, *, margin: float | None = None, keep_inside=(),
+    def from_plan(cls, plan, *, margin: float | None = None, keep_inside=(),
                   keep_radius: float | None = None) -> Geofence:
         """The fence of ``plan``: workspace + ``margin`` (default 3 min turn radii), minus no-fly regions.
 
@@ -162,11 +162,11 @@ class Geofence:
         for the turns a plane makes at an approach waypoint) round them.
         """
         grid = grid_of(plan)
-        ws = plan["workspace"]
-        rho = float(plan["vehicle"]["min_turn_radius"])
+        ws = plan.workspace
+        rho = float(plan.vehicle.min_turn_radius)
         margin = 3.0 * rho if margin is None else float(margin)
-        if ws.get("kind", "grid") == "polygon":
-            outline = _latlon_ring_to_xy(grid, ws["ring"])
+        if ws.ring:
+            outline = _latlon_ring_to_xy(grid, ws.ring)
         else:
             outline = _cells_rect(grid, 0, grid.rows - 1, 0, grid.cols - 1)
         inclusion = buffer_ring(outline, margin)
@@ -178,9 +178,9 @@ class Geofence:
             for x, y in extra:
                 pts += _circle(x, y, max(2.0 * margin if keep_radius is None else keep_radius, 1.0))
             inclusion = convex_hull(pts)
-        regions = plan.get("regions") or {}
+        regions = plan.regions
         exclusions: list[Ring] = []
-        for name in plan.get("no_fly") or []:
+        for name in plan.no_fly:
             if name not in regions:
                 raise GeofenceError(f"no_fly: unknown region '{name}'")
             exclusions += _region_rings(grid, regions[name], regions, ())
@@ -287,14 +287,14 @@ def _region_rings(grid: Grid, region, regions: dict, seen: tuple) -> list[Ring]:
         if region in seen or region not in regions:
             raise GeofenceError(f"no_fly: cannot resolve region '{region}'")
         return _region_rings(grid, regions[region], regions, seen + (region,))
-    kind = region.get("kind")
+    kind = region.kind
     if kind == "rect":
-        (r0, r1), (c0, c1) = region["rows"], region["cols"]
+        (r0, r1), (c0, c1) = region.rows, region.cols
         return [_cells_rect(grid, int(r0), int(r1), int(c0), int(c1))]
     if kind == "cells":
         # one rectangle per run of consecutive columns in a row
         rows: dict[int, list[int]] = {}
-        for r, c in region["cells"]:
+        for r, c in region.cells:
             rows.setdefault(int(r), []).append(int(c))
         rings = []
         for r in sorted(rows):
@@ -309,10 +309,10 @@ def _region_rings(grid: Grid, region, regions: dict, seen: tuple) -> list[Ring]:
                     start = prev = c
         return rings
     if kind == "polygon":
-        return [_latlon_ring_to_xy(grid, region["ring"])]
+        return [_latlon_ring_to_xy(grid, region.ring)]
     if kind == "union":
         out = []
-        for member in region["members"]:
+        for member in region.members:
             out += _region_rings(grid, member, regions, seen)
         return out
     raise GeofenceError(f"no_fly: a region of kind {kind!r} cannot be a fence exclusion")

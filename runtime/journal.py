@@ -127,8 +127,8 @@ class Journal:
         stats = layer.stats
         doc = {
             "format": JOURNAL_FORMAT,
-            "plan": self.plan["name"],
-            "spec_sha256": self.plan.get("spec_sha256", ""),
+            "plan": self.plan.name,
+            "spec_sha256": self.plan.spec_sha256,
             "written": time.time(),
             "final": final,
             "state": interp.monitor.state,
@@ -181,10 +181,10 @@ def load(rundir: str | Path, plan: dict | None = None) -> Snapshot:
         raise JournalError(f"{path}: cannot read the journal: {err}") from None
     if doc.get("format") != JOURNAL_FORMAT:
         raise JournalError(f"{path}: not an {JOURNAL_FORMAT} file")
-    if plan is not None and doc.get("spec_sha256") and plan.get("spec_sha256") \
-            and doc["spec_sha256"] != plan["spec_sha256"]:
+    if plan is not None and doc.get("spec_sha256") and plan.spec_sha256 \
+            and doc["spec_sha256"] != plan.spec_sha256:
         raise JournalError(f"{path}: the journal is from another plan (spec {doc['spec_sha256'][:12]}, "
-                           f"plan spec {plan['spec_sha256'][:12]})")
+                           f"plan spec {plan.spec_sha256[:12]})")
     try:
         with np.load(rundir / doc["arrays"]) as z:
             done = np.asarray(z["done"], dtype=bool)
@@ -243,7 +243,7 @@ class _JournalHooks(Hooks):
             self.vehicle.start_clock()  # mission time 0: the plan starts now, not when the link came up
         if self.resume is not None:
             restore(self.resume, interp)
-            log.note(self.vehicle.now(), resumed=self.plan["name"], state=interp.monitor.state,
+            log.note(self.vehicle.now(), resumed=self.plan.name, state=interp.monitor.state,
                      events=interp.events, locations_done=interp.layer.iterator.done_count)
         self.journal.save(interp, self.log_path)
         return self.resume is not None

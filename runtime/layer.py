@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .errors import MissionError
 from .iterator import Iterator
 from .motion import arrival_headings, plan_path
 from .plan import About, Binding, BindingKind, IteratorSettings, Plan, Sorter, Words
@@ -25,8 +26,8 @@ from .sorters import make_sorter
 from .workspace import Locations, home_pose
 
 
-class LayerError(Exception):
-    """The hybrid layer cannot carry out a label (a bad binding, a refused target)."""
+class LayerError(MissionError):
+    """The hybrid layer cannot carry out a label (a bad binding, a refused target): the mission stops."""
 
 
 @dataclass

@@ -323,12 +323,12 @@ class MavlinkVehicle:
                  max_wait: float = 6 * 3600, stall_limit: float = 10.0, failsafe_wait: float = 120.0,
                  status=None, geofence=None):
         self.plan = plan
-        v = plan["vehicle"]
-        self.speed = float(v["speed"])
-        self.rho = float(v["min_turn_radius"])
-        self.cruise_altitude = float(v["altitude"])
-        self.takeoff_mode = v.get("takeoff", "automatic")
-        self.landing_mode = v.get("landing", "automatic")
+        v = plan.vehicle
+        self.speed = float(v.speed)
+        self.rho = float(v.min_turn_radius)
+        self.cruise_altitude = float(v.altitude)
+        self.takeoff_mode = v.takeoff.value
+        self.landing_mode = v.landing.value
         self.lead = float(carrot_lead) if carrot_lead else 2.5 * self.rho
         self.carrot_step = max(5.0, self.rho / 5.0)
         # a plane that reaches its carrot circles it, overshooting on capture: keep that inside the fence
@@ -481,17 +481,19 @@ class MavlinkVehicle:
     # ---- configuration helpers ------------------------------------------------------------
 
     @staticmethod
-    def _camera_config(plan: dict):
-        actions = plan.get("actions") or {}
-        spec = actions.get("take_photo") or next((a for a in actions.values() if a), None) or {}
-        camera = spec.get("camera", "mavlink")
+    def _camera_config(plan):
+        from .plan import Action
+
+        actions = plan.actions
+        spec = actions.get("take_photo") or next((a for a in actions.values() if a != Action()), None) or Action()
+        camera = spec.camera.value if spec.camera else "mavlink"
         hook = None
         if camera in ("hook", "both"):
-            if not spec.get("hook"):
+            if not spec.hook:
                 raise VehicleSetupError(f"actions: camera '{camera}' needs a hook (module:function)")
             from .sensors import SensorError, load_hook
             try:
-                hook = load_hook(spec["hook"])
+                hook = load_hook(spec.hook)
             except SensorError as err:
                 raise VehicleSetupError(str(err).replace("sensor hook", "camera hook")) from None
         return camera, hook

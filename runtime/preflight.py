@@ -89,11 +89,11 @@ def min_turn_radius(speed: float, roll_deg: float) -> float:
     return speed * speed / (G * math.tan(math.radians(max(1.0, min(roll_deg, 85.0)))))
 
 
-def run_checks(params: dict, plan: dict, *, gcs_sysid: int = 255, fence=None,
+def run_checks(params: dict, plan, *, gcs_sysid: int = 255, fence=None,
                altitude_band: tuple[float, float] = ALTITUDE_BAND) -> list[Check]:
     """Every check, passed or failed, in a fixed order."""
-    v = plan["vehicle"]
-    speed, rho, alt = float(v["speed"]), float(v["min_turn_radius"]), float(v["altitude"])
+    v = plan.vehicle
+    speed, rho, alt = float(v.speed), float(v.min_turn_radius), float(v.altitude)
     out: list[Check] = []
 
     # link loss ---------------------------------------------------------------

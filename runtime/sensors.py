@@ -24,12 +24,13 @@ import zlib
 
 import numpy as np
 
+from runtime.errors import InputError
 from runtime.plan import About, Plan, Region, Scenario, SensorSource
 from runtime.workspace import Locations
 
 
-class SensorError(Exception):
-    """A sensor cannot be built or cannot answer (a hook that fails to import or raises)."""
+class SensorError(InputError):
+    """A sensor cannot be built or cannot answer (a hook that fails to import or raises): exit code 2."""
 
 
 class Sensor:

@@ -209,15 +209,14 @@ def _load(target: Path, rundir: Path, InputError):
     return plan, controller
 
 
-def _start_sim(plan: dict, speedup: float):
+def _start_sim(plan, speedup: float):
     """The built-in simulator at the plan's home (the grid origin without one)."""
     from iterplan.simulators.arduplane import ArduPlaneSimulator
 
-    ws = plan["workspace"]
-    home = (plan.get("vehicle") or {}).get("home") or {}
-    lat = float(home.get("lat", ws["origin"]["lat"]))
-    lon = float(home.get("lon", ws["origin"]["lon"]))
-    heading = float(home.get("heading", ws.get("heading", 90.0)))
+    grid, home = plan.workspace.grid, plan.vehicle.home
+    lat = float(grid.lat0 if home is None else home.lat)
+    lon = float(grid.lon0 if home is None else home.lon)
+    heading = float(grid.heading if home is None or home.heading is None else home.heading)
     return ArduPlaneSimulator(listen="udp:127.0.0.1:0", speedup=speedup, home=(lat, lon, 584.0, heading % 360.0),
                       params=dict(SIM_PARAMS)).start()
 

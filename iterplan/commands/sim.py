@@ -85,9 +85,8 @@ def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet) -> None:
     from runtime.workspace import Locations, home_pose
 
     locations = Locations.from_plan(plan)
-    v = plan["vehicle"]
-    vehicle = KinematicVehicle(Pose(*home_pose(plan)), float(v["speed"]), float(v["min_turn_radius"]),
-                         float(v["altitude"]))
+    v = plan.vehicle
+    vehicle = KinematicVehicle(Pose(*home_pose(plan)), float(v.speed), float(v.min_turn_radius), float(v.altitude))
     progress = Progress(locations.n, enabled=not quiet and sys.stderr.isatty())
     try:
         result = run_mission(plan, controller, vehicle, rundir, seed=seed, until=limit, cpu_scale=cpu_scale,

@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import csv
 import hashlib
-import json
 import math
 import os
 import sys
@@ -172,17 +171,19 @@ SUMMARY_FIELDS = ["outcome", "mission_time", "measured_time", "ideal_time", "ove
 
 def sim_job(job: dict) -> dict:
     """Run one mission: job = {plan, controller, sorter, seed, cpu_scale, skip_fast, row: {...}}."""
+    from dataclasses import replace
+
     from runtime.controller import Controller
     from runtime.mission import run_mission
+    from runtime.plan import Plan, Sorter
     from iterplan.simulators.kinematic import KinematicVehicle
     from runtime.vehicle import Pose
     from runtime.workspace import home_pose
 
-    plan = json.loads(Path(job["plan"]).read_text())
-    plan["iterator"]["sorter"] = job["sorter"]
-    plan["iterator"]["seed"] = job["seed"]
-    v = plan["vehicle"]
-    vehicle = KinematicVehicle(Pose(*home_pose(plan)), float(v["speed"]), float(v["min_turn_radius"]), float(v["altitude"]))
+    plan = Plan.load(job["plan"])
+    plan = replace(plan, iterator=replace(plan.iterator, sorter=Sorter(job["sorter"]), seed=job["seed"]))
+    v = plan.vehicle
+    vehicle = KinematicVehicle(Pose(*home_pose(plan)), float(v.speed), float(v.min_turn_radius), float(v.altitude))
     with tempfile.TemporaryDirectory(prefix="iterplan-exp-") as tmp:
         res = run_mission(plan, Controller.load(Path(job["controller"])), vehicle, tmp, seed=job["seed"],
                           cpu_scale=job["cpu_scale"], skip_fast=job["skip_fast"])
