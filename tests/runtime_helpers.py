@@ -2,28 +2,28 @@
 
 from __future__ import annotations
 
-import json
 from functools import cache
 from pathlib import Path
 
 from iterplan_compiler.compile import compile_task_file
 from iterplan.loader import prepare
 from runtime.controller import Controller
+from runtime.plan import Plan
 from iterplan.simulators.kinematic import KinematicVehicle
 from runtime.vehicle import Pose
 from runtime.workspace import Locations, home_pose
 
 
-def prepared(task: Path, workdir: Path) -> tuple[dict, Controller]:
-    """Plan dict and controller for a task file (compiled and synthesised into workdir)."""
+def prepared(task: Path, workdir: Path) -> tuple[Plan, Controller]:
+    """Plan and controller for a task file (compiled and synthesised into workdir)."""
     plan_path, ctrl_path, _ = prepare(task, workdir)
-    return json.loads(plan_path.read_text()), Controller.load(ctrl_path)
+    return Plan.load(plan_path), Controller.load(ctrl_path)
 
 
-def sim_vehicle(plan: dict) -> KinematicVehicle:
+def sim_vehicle(plan: Plan) -> KinematicVehicle:
     """A simulated UAV at the plan's home."""
-    v = plan["vehicle"]
-    return KinematicVehicle(Pose(*home_pose(plan)), float(v["speed"]), float(v["min_turn_radius"]), float(v["altitude"]))
+    v = plan.vehicle
+    return KinematicVehicle(Pose(*home_pose(plan)), float(v.speed), float(v.min_turn_radius), float(v.altitude))
 
 
 def write_task(path: Path, text: str) -> Path:
@@ -38,6 +38,6 @@ def spec_of(task: str) -> str:
     return compile_task_file(task).spec_text
 
 
-def locations(plan: dict) -> Locations:
+def locations(plan: Plan) -> Locations:
     """The plan's locations."""
     return Locations.from_plan(plan)

@@ -11,6 +11,7 @@ import pytest
 
 from iterplan_compiler.compile import compile_task_file
 from iterplan_compiler.patterns import load_pattern, pattern_names
+from runtime.plan import Binding, BindingKind
 
 from conftest import REPO, TASKS, shipped_tasks
 
@@ -22,12 +23,12 @@ def test_shipped_task_compiles_deterministically(task):
     a, b = compile_task_file(task), compile_task_file(task)
     assert a.spec_text == b.spec_text
     assert a.plan == b.plan
-    assert a.plan["spec_sha256"] == a.spec_sha256
+    assert a.plan.spec_sha256 == a.spec_sha256
     assert "?" not in re.sub(r"//.*", "", a.spec_text), "MTSA reads '?' as an MTS maybe transition"
 
 
 def test_every_pattern_has_a_shipped_task():
-    patterns_used = {compile_task_file(t).plan["pattern"] for t in shipped_tasks()}
+    patterns_used = {compile_task_file(t).plan.pattern for t in shipped_tasks()}
     assert patterns_used == set(pattern_names())
 
 
@@ -44,22 +45,23 @@ def test_spec_matches_golden_file(task):
 
 def test_paper_scenarios_have_the_paper_sizes():
     plans = {t.stem: compile_task_file(t).plan for t in shipped_tasks()}
-    assert plans["find_nemo"]["workspace"]["locations"] == 102_307
-    assert plans["find_nemo"]["regions"]["islands"]["count"] == 437
-    assert plans["search_and_map"]["workspace"]["locations"] == 29_502
-    assert plans["cover"]["workspace"]["locations"] == 713
-    assert plans["cover"]["regions"]["field"]["count"] == 61
-    assert len(plans["ordered_patrol"]["parameters"]["locations"]) == 3
+    assert plans["find_nemo"].workspace.locations == 102_307
+    assert plans["find_nemo"].regions["islands"].count == 437
+    assert plans["search_and_map"].workspace.locations == 29_502
+    assert plans["cover"].workspace.locations == 713
+    assert plans["cover"].regions["field"].count == 61
+    assert len(plans["ordered_patrol"].patrol_cells()) == 3
 
 
 def test_plan_binds_every_label_of_the_spec():
     for task in shipped_tasks():
         compiled = compile_task_file(task)
-        labels = compiled.plan["labels"]
+        labels = compiled.plan.labels
         for kind in ("iterator", "sensor", "capability"):
-            assert any(b["kind"] == kind for b in labels.values()), (task.stem, kind)
-        assert labels["has_next"] == {"kind": "iterator", "op": "has_next"}
-        assert labels["go_next"]["op"] == "go_next"
+            assert any(b.kind == kind for b in labels.values()), (task.stem, kind)
+        assert labels["has_next"] == Binding(BindingKind.ITERATOR, op="has_next")
+        assert labels["has_next"].to_json() == {"kind": "iterator", "op": "has_next"}
+        assert labels["go_next"].op == "go_next"
 
 
 def test_fire_patrol_spec_is_section_3c():
@@ -141,8 +143,8 @@ def test_huge_workspace_is_never_listed(tmp_path):
     task = tmp_path / "huge.yaml"
     task.write_text(text)
     compiled = compile_task_file(task)
-    assert compiled.plan["workspace"]["locations"] == 10_000_000
-    assert len(json.dumps(compiled.plan)) < 20_000
+    assert compiled.plan.workspace.locations == 10_000_000
+    assert len(compiled.plan.dumps()) < 20_000
     # The spec does not depend on the number of locations.
     small = compile_task_file(TASKS / "cover.yaml").spec_text
     assert compiled.spec_text == small

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -12,8 +13,11 @@ from runtime.geofence import CMD_EXCLUSION, CMD_INCLUSION, Geofence, buffer_ring
 from runtime.mavlink_vehicle import Carrot, ConnectError, parse_connection
 from runtime.preflight import PreflightError, check_or_raise, min_turn_radius, run_checks
 
+from plan_helpers import make_plan
+
 
 def _plan(**over):
+    """A plan over a 4 x 6 grid with three regions (built by tests/plan_helpers.make_plan)."""
     plan = {
         "name": "t", "spec_sha256": "x",
         "workspace": {"kind": "grid", "origin": {"lat": -35.365, "lon": 149.163}, "cell_size": 50.0,
@@ -28,7 +32,7 @@ def _plan(**over):
         "actions": {"take_photo": {"camera": "mavlink"}},
     }
     plan.update(over)
-    return plan
+    return make_plan(**plan)
 
 
 GOOD = {"FS_LONG_ACTN": 1, "FS_GCS_ENABL": 1, "SYSID_MYGCS": 255, "BATT_FS_LOW_ACT": 1, "BATT_LOW_VOLT": 10.5,
@@ -128,7 +132,7 @@ def test_preflight_missing_fence_and_legacy_speed_names():
 
 def test_preflight_altitude_band():
     plan = _plan()
-    plan["vehicle"]["altitude"] = 500
+    plan = replace(plan, vehicle=replace(plan.vehicle, altitude=500))
     checks = {c.name: c for c in run_checks(GOOD, plan)}
     assert not checks["altitude"].ok
 

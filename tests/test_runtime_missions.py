@@ -26,19 +26,19 @@ def test_fire_patrol_photographs_exactly_the_fire_cells_it_visits(tmp_path):
     plan, result, events = run("fire_patrol", tmp_path)
     s = result.summary
     assert result.outcome.reason == "done"
-    patrol = {tuple(c) for c in plan["regions"]["patrol_area"]["cells"]}
-    fire = {tuple(c) for c in plan["sensors"]["fire"]["scenario"]["cells"]}
+    patrol = {tuple(c) for c in plan.regions["patrol_area"].cells}
+    fire = {tuple(c) for c in plan.sensors["fire"].scenario.cells}
     arrived = [(e["loc"]["row"], e["loc"]["col"]) for e in events if e.get("label") == "arrived"]
     photos = [(e["loc"]["row"], e["loc"]["col"]) for e in events if e.get("label") == "take_photo"]
     assert set(arrived) == patrol and len(arrived) == len(patrol)
     assert sorted(photos) == sorted(fire & set(arrived))
-    assert s["locations_processed"] == plan["workspace"]["locations"]
+    assert s["locations_processed"] == plan.workspace.locations
 
 
 def test_cover_covers_every_cell_of_its_region_once(tmp_path):
     plan, result, events = run("cover", tmp_path)
     assert result.outcome.reason == "done"
-    region = {tuple(c) for c in plan["regions"]["field"]["cells"]}
+    region = {tuple(c) for c in plan.regions["field"].cells}
     arrived = [(e["loc"]["row"], e["loc"]["col"]) for e in events if e.get("label") == "arrived"]
     assert sorted(arrived) == sorted(region)
     labels = [e.get("label") for e in events if "label" in e]
@@ -49,7 +49,7 @@ def test_cover_covers_every_cell_of_its_region_once(tmp_path):
 
 def test_ordered_patrol_visits_in_order(tmp_path):
     plan, result, events = run("ordered_patrol", tmp_path)
-    order = [tuple(c) for c in plan["parameters"]["locations"]]
+    order = [tuple(c) for c in plan.patrol_cells()]
     arrived = [(e["loc"]["row"], e["loc"]["col"]) for e in events if e.get("label") == "arrived"]
     assert arrived == order + order[:1]
     assert result.summary["overhead_percent"] > -1.0  # the ideal is a lower bound
@@ -58,7 +58,7 @@ def test_ordered_patrol_visits_in_order(tmp_path):
 def test_search_and_map_maps_the_cells_next_to_the_target(tmp_path):
     plan, result, events = run("search_and_map", tmp_path)
     assert result.outcome.reason == "done"
-    seen = [tuple(c) for c in plan["sensors"]["target"]["scenario"]["cells"]]
+    seen = [tuple(c) for c in plan.sensors["target"].scenario.cells]
     around = {(r + dr, c + dc) for r, c in seen for dr in (-1, 0, 1) for dc in (-1, 0, 1)}
     photos = [(e["loc"]["row"], e["loc"]["col"]) for e in events if e.get("label") == "take_photo"]
     assert sorted(photos) == sorted(around)

@@ -19,11 +19,11 @@ def test_ordered_patrol_over_700_000_locations_end_to_end(tmp_path):
     text = (TASKS / "ordered_patrol.yaml").read_text().replace("rows: 25", "rows: 700").replace("cols: 40", "cols: 1000")
     text = text.replace("sorter: distance", "sorter: last")
     plan, controller = prepared(write_task(tmp_path / "op.yaml", text), tmp_path / "p")
-    assert plan["workspace"]["locations"] == 700_000
+    assert plan.workspace.locations == 700_000
     result = run_mission(plan, controller, sim_vehicle(plan), tmp_path / "run")
     s = result.summary
     assert result.outcome.reason == "done"
-    order = [tuple(c) for c in plan["parameters"]["locations"]]
+    order = [tuple(c) for c in plan.patrol_cells()]
     events = [json.loads(x) for x in (tmp_path / "run" / "events.jsonl").read_text().splitlines()]
     arrived = [(e["loc"]["row"], e["loc"]["col"]) for e in events if e.get("label") == "arrived"]
     assert arrived == order + order[:1]

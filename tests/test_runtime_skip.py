@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -89,7 +90,7 @@ def test_skipping_fast_equals_one_by_one(tmp_path, seed):
     assert fast[1] == slow[1], "same controller states, Done sets and next locations at every world event"
     assert fast[2].monitor.state == slow[2].monitor.state
     assert np.array_equal(fast[3].iterator.done, slow[3].iterator.done)
-    assert fast[3].stats.skipped > 0 or plan["regions"]["area"]["count"] >= plan["workspace"]["locations"] - 1
+    assert fast[3].stats.skipped > 0 or plan.regions["area"].count >= plan.workspace.locations - 1
     assert slow[3].stats.skipped == 0
 
 
@@ -98,7 +99,7 @@ def test_skip_loops_found_for_fire_patrol(tmp_path):
     from runtime.skip import find_skip_loops
 
     plan, controller = prepared(TASKS / "fire_patrol.yaml", tmp_path)
-    loops = find_skip_loops(controller, plan["labels"], lambda s, o: choose(controller, s, o))
+    loops = find_skip_loops(controller, plan.labels, choose)
     assert loops, "the patrol loop skips locations outside the patrol area"
     for loop in loops.values():
         for answers, labels in loop.ways:
@@ -140,6 +141,6 @@ def test_controller_and_plan_must_match(tmp_path):
     from runtime.controller import PlanError
 
     plan, controller = prepared(TASKS / "fire_patrol.yaml", tmp_path / "p")
-    plan["spec_sha256"] = "0" * 64
+    plan = replace(plan, spec_sha256="0" * 64)
     with pytest.raises(PlanError, match="another spec"):
         run_mission(plan, controller, sim_vehicle(plan), tmp_path / "run")

@@ -1,9 +1,9 @@
-"""runtime.sensors: static, adjacency, scenario and hook sensors, build_sensors, PhotoLog."""
+"""runtime.sensors: static, adjacency, scenario and hook sensors, build_sensors."""
 
 from __future__ import annotations
 
-import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -12,27 +12,37 @@ from iterplan_compiler.compile import compile_task_file
 from runtime.sensors import (
     AdjacencySensor,
     HookSensor,
-    PhotoLog,
     RegionSensor,
     ScenarioSensor,
     SensorError,
     TargetMap,
     build_sensors,
 )
+from runtime.plan import About, Plan, Scenario, SensorLabels, SensorSource, SensorSpec
 from runtime.workspace import Locations
 
 from conftest import TASKS, shipped_tasks
+from plan_helpers import make_plan
+from scenario_truth import present_at
 
 LAT0, LON0 = -35.37, 149.15
 
 
 def grid_locations(rows, cols):
-    plan = {"workspace": {"kind": "grid", "origin": {"lat": LAT0, "lon": LON0}, "cell_size": 50.0,
-                          "rows": rows, "cols": cols, "heading": 90.0}, "regions": {}}
+    plan = make_plan(workspace={"kind": "grid", "origin": {"lat": LAT0, "lon": LON0}, "cell_size": 50.0,
+                                "rows": rows, "cols": cols, "heading": 90.0})
     return Locations.from_plan(plan)
 
 
-def plan_of(stem: str) -> dict:
+def with_sensor(plan: Plan, name: str, spec: SensorSpec) -> Plan:
+    """The plan with sensor ``name`` replaced."""
+    return replace(plan, sensors={**plan.sensors, name: spec})
+
+
+HOOK_LABELS = SensorLabels("q", "y", "n")
+
+
+def plan_of(stem: str) -> Plan:
     return compile_task_file(TASKS / f"{stem}.yaml").plan
 
 
@@ -78,8 +88,8 @@ def test_target_map_on_a_polygon_workspace_stays_on_locations():
     from runtime.geometry import bounding_grid
     ring = [[LAT0, LON0], [LAT0, LON0 + 0.003], [LAT0 + 0.0027, LON0], [LAT0, LON0]]
     g = bounding_grid([p[0] for p in ring], [p[1] for p in ring], 50.0)
-    plan = {"workspace": {"kind": "polygon", "origin": {"lat": g.lat0, "lon": g.lon0}, "cell_size": 50.0,
-                          "rows": g.rows, "cols": g.cols, "heading": 90.0, "ring": ring}, "regions": {}}
+    plan = make_plan(workspace={"kind": "polygon", "origin": {"lat": g.lat0, "lon": g.lon0}, "cell_size": 50.0,
+                                "rows": g.rows, "cols": g.cols, "heading": 90.0, "ring": ring})
     loc = Locations.from_plan(plan)
     assert loc.n < g.n_cells
     tm = TargetMap(loc)
@@ -94,26 +104,26 @@ def test_target_map_on_a_polygon_workspace_stays_on_locations():
 
 def test_static_scenario_is_exactly_its_cells():
     loc = grid_locations(7, 7)
-    s = ScenarioSensor.from_scenario({"cells": [[5, 1], [0, 6]]}, loc, name="fire")
+    s = ScenarioSensor.from_scenario(Scenario(cells=((5, 1), (0, 6))), loc, name="fire")
     yes = {loc.index_of_cell(5, 1), loc.index_of_cell(0, 6)}
     for t in (0.0, 10.0, 1e6):
         assert {i for i in range(loc.n) if s.answer(i, t)} == yes
-        assert set(s.present_at(t).tolist()) == yes
-    absent = ScenarioSensor.from_scenario({"cells": [[5, 1]], "initially_present": False}, loc)
+        assert set(present_at(s, t).tolist()) == yes
+    absent = ScenarioSensor.from_scenario(Scenario(cells=((5, 1),), initially_present=False), loc)
     assert not any(absent.answer(i, 5.0) for i in range(loc.n))
-    assert absent.present_at(3.0).size == 0
+    assert present_at(absent, 3.0).size == 0
 
 
 def test_scenario_from_a_region_or_everywhere():
-    plan = {"workspace": {"kind": "grid", "origin": {"lat": LAT0, "lon": LON0}, "cell_size": 50.0,
-                          "rows": 4, "cols": 5, "heading": 90.0},
-            "regions": {"west": {"kind": "rect", "rows": [0, 3], "cols": [0, 1]}}}
+    plan = make_plan(workspace={"kind": "grid", "origin": {"lat": LAT0, "lon": LON0}, "cell_size": 50.0,
+                                "rows": 4, "cols": 5, "heading": 90.0},
+                     regions={"west": {"kind": "rect", "rows": [0, 3], "cols": [0, 1]}})
     loc = Locations.from_plan(plan)
-    s = ScenarioSensor.from_scenario({"region": "west"}, loc)
-    assert np.array_equal(s.present_at(0.0), np.flatnonzero(loc.region_mask("west")))
-    anywhere = ScenarioSensor.from_scenario({"appear_rate": 0.5, "initially_present": False, "seed": 1}, loc)
-    assert anywhere.present_at(0.0).size == 0
-    assert anywhere.present_at(100.0).size > 0
+    s = ScenarioSensor.from_scenario(Scenario(region="west"), loc)
+    assert np.array_equal(present_at(s, 0.0), np.flatnonzero(loc.region_mask("west")))
+    anywhere = ScenarioSensor.from_scenario(Scenario(appear_rate=0.5, initially_present=False, seed=1), loc)
+    assert present_at(anywhere, 0.0).size == 0
+    assert present_at(anywhere, 100.0).size > 0
 
 
 def dynamic(loc, seed=11, **kw):
@@ -138,7 +148,7 @@ def test_scenario_is_reproducible_and_independent_of_query_order():
     assert a.answer(*queries[0]) == first[queries[0]]  # re-asking changes nothing either
     # The vectorised view says the same as the per-location answers.
     for t in (3.0, 60.0, 2500.0):
-        present = set(a.present_at(t).tolist())
+        present = set(present_at(a, t).tolist())
         assert present == {i for i in range(loc.n) if a.answer(i, t)}
     # Another seed is another realisation; negative times are the initial state.
     c = dynamic(loc, seed=12)
@@ -160,20 +170,20 @@ def test_scenario_presence_statistics_match_the_rates():
         start = 1.0 if present0 else 0.0
         for t in (5.0, 20.0, 60.0, 400.0):
             p = pi + (start - pi) * math.exp(-rate * t)  # the chain's transient solution
-            check(s.present_at(t).size / n, p, (present0, t))
+            check(present_at(s, t).size / n, p, (present0, t))
     # Two-time statistics: P(present at t + h | present at t) = pi + (1 - pi) e^{-rate h}.
     s = dynamic(loc, seed=99, appear_rate=lam_a, disappear_rate=lam_d)
     t, h = 300.0, 10.0
     now = np.zeros(n, dtype=bool)
-    now[s.present_at(t)] = True
+    now[present_at(s, t)] = True
     later = np.zeros(n, dtype=bool)
-    later[s.present_at(t + h)] = True
+    later[present_at(s, t + h)] = True
     stay = later[now].mean()
     assert abs(stay - (pi + (1 - pi) * math.exp(-rate * h))) < 0.02
     # Only disappearing: the survival curve e^{-d t}.
     gone = dynamic(loc, seed=5, appear_rate=0.0, disappear_rate=0.1)
-    check(gone.present_at(7.0).size / n, math.exp(-0.7), "disappear only")
-    assert gone.present_at(400.0).size == 0  # e^{-40} * n is nothing
+    check(present_at(gone, 7.0).size / n, math.exp(-0.7), "disappear only")
+    assert present_at(gone, 400.0).size == 0  # e^{-40} * n is nothing
 
 
 # ---------------------------------------------------------------- build_sensors
@@ -184,10 +194,10 @@ def test_build_sensors_for_every_shipped_task():
         plan = compile_task_file(task).plan
         loc = Locations.from_plan(plan)
         sensors = build_sensors(plan, loc)
-        assert list(sensors) == list(plan["sensors"])
+        assert list(sensors) == list(plan.sensors)
         for name, s in sensors.items():
-            assert s.name == name and s.about == plan["sensors"][name]["about"]
-            assert s.labels == plan["sensors"][name]["labels"]
+            assert s.name == name and s.about == plan.sensors[name].about
+            assert s.labels == plan.sensors[name].labels
 
 
 def test_build_sensors_static_sources():
@@ -201,7 +211,7 @@ def test_build_sensors_static_sources():
     ordered = plan_of("ordered_patrol")
     loc = Locations.from_plan(ordered)
     s = build_sensors(ordered, loc)
-    for k, (r, c) in enumerate(ordered["parameters"]["locations"], start=1):
+    for k, (r, c) in enumerate(ordered.patrol_cells(), start=1):
         assert np.flatnonzero(s[f"at.{k}"].mask).tolist() == [loc.index_of_cell(r, c)]
 
 
@@ -214,7 +224,7 @@ def test_adjacency_is_fed_by_the_current_sensor():
     assert not adjacent.mask.any()
     far = loc.index_of_cell(10, 10)
     assert not target.answer(far, 1.0) and not adjacent.mask.any()  # a "no" adds nothing
-    (r, c), (r2, c2) = plan["sensors"]["target"]["scenario"]["cells"]  # two cells side by side
+    (r, c), (r2, c2) = plan.sensors["target"].scenario.cells  # two cells side by side
     assert (r2, c2) == (r, c + 1)
     seen = loc.index_of_cell(r, c)
     assert target.answer(seen, 2.0)
@@ -227,25 +237,27 @@ def test_adjacency_is_fed_by_the_current_sensor():
 
 def test_adjacency_needs_a_current_sensor():
     plan = plan_of("search_and_map")
-    plan["sensors"]["adjacent"]["adjacent_to"] = "nothing"
+    plan = with_sensor(plan, "adjacent", replace(plan.sensors["adjacent"], adjacent_to="nothing"))
     with pytest.raises(SensorError, match="adjacent_to"):
         build_sensors(plan, Locations.from_plan(plan))
 
 
 def test_seed_argument_overrides_scenario_seeds():
     plan = plan_of("find_nemo")
-    plan["sensors"]["nemo"]["scenario"]["cells"] = [[r, c] for r in range(100, 119) for c in range(150, 163)]
+    nemo = plan.sensors["nemo"]
+    cells = tuple((r, c) for r in range(100, 119) for c in range(150, 163))
+    plan = with_sensor(plan, "nemo", replace(nemo, scenario=replace(nemo.scenario, cells=cells)))
     loc = Locations.from_plan(plan)
     times = np.arange(0.0, 3000.0, 37.0)
 
     def history(seed):
         nemo = build_sensors(plan, loc, seed=seed)["nemo"]
-        return [nemo.present_at(t).tolist() for t in times]
+        return [present_at(nemo, t).tolist() for t in times]
 
     assert history(None) == history(None)
     assert history(3) == history(3)
     assert history(3) != history(4)
-    assert history(None) == history(plan["sensors"]["nemo"]["scenario"]["seed"])
+    assert history(None) == history(plan.sensors["nemo"].scenario.seed)
 
 
 # ---------------------------------------------------------------- hooks
@@ -292,8 +304,8 @@ def test_hook_import_errors_name_the_hook(tmp_path, monkeypatch):
     with pytest.raises(SensorError, match="expected the form module:function"):
         HookSensor("just_a_module")
     plan = plan_of("fire_patrol")
-    plan["sensors"]["fire"] = {"about": "current", "source": "hook", "hook": "no_such_module_xyz:fire",
-                               "labels": {}}
+    plan = with_sensor(plan, "fire", SensorSpec(About.CURRENT, SensorSource.HOOK, HOOK_LABELS,
+                                                hook="no_such_module_xyz:fire"))
     with pytest.raises(SensorError, match="no_such_module_xyz:fire"):
         build_sensors(plan, Locations.from_plan(plan))
 
@@ -302,43 +314,9 @@ def test_hook_yes_feeds_a_target_map(tmp_path, monkeypatch):
     (tmp_path / "red_target.py").write_text("def seen(location):\n    return location['col'] == 0\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     plan = plan_of("search_and_map")
-    plan["sensors"]["target"] = {"about": "current", "source": "hook", "hook": "red_target:seen",
-                                 "labels": {}}
+    plan = with_sensor(plan, "target", SensorSpec(About.CURRENT, SensorSource.HOOK, HOOK_LABELS,
+                                                  hook="red_target:seen"))
     loc = Locations.from_plan(plan)
     s = build_sensors(plan, loc)
     assert s["target"].answer(loc.index_of_cell(5, 0), 0.0)
     assert s["adjacent"].mask.sum() == 6
-
-
-# ---------------------------------------------------------------- photos
-
-
-def test_photo_log_writes_flushed_json_lines(tmp_path):
-    loc = grid_locations(3, 3)
-    path = tmp_path / "photos.jsonl"
-    log = PhotoLog(loc, path)
-    log.record(12.5, 4, heading=math.pi / 2)
-    # Flushed as it goes: readable before close.
-    lines = path.read_text().splitlines()
-    assert len(lines) == 1
-    e = json.loads(lines[0])
-    assert (e["t"], e["index"], e["row"], e["col"]) == (12.5, 4, 1, 1)
-    assert (e["x"], e["y"]) == pytest.approx((75.0, 75.0))
-    assert (e["lat"], e["lon"]) == pytest.approx(loc.latlon(75.0, 75.0))
-    assert e["heading"] == pytest.approx(math.pi / 2) and e["bearing"] == pytest.approx(0.0, abs=1e-4)
-    for k in range(40):  # past the initial column capacity
-        log.record(13.0 + k, k % 9, heading=0.0, x=1.0, y=2.0)
-    log.close()
-    assert len(path.read_text().splitlines()) == 41 == len(log)
-    entries = list(log)
-    assert entries[0]["index"] == 4 and entries[-1]["index"] == 39 % 9
-    assert (entries[-1]["x"], entries[-1]["y"]) == (1.0, 2.0)
-    assert log.indices().tolist()[:3] == [4, 0, 1]
-
-
-def test_photo_log_in_memory_only():
-    loc = grid_locations(2, 2)
-    log = PhotoLog(loc)
-    entry = log.record(1.0, 3)
-    assert entry["row"] == 1 and entry["col"] == 1 and entry["heading"] is None
-    assert len(log) == 1

@@ -13,21 +13,20 @@ from hypothesis import strategies as st
 from iterplan_compiler.compile import compile_task, compile_task_file
 from runtime.geometry import Grid, bounding_grid, points_in_polygon
 from iterplan_compiler.task import load_task_text
-from runtime.workspace import Locations, grid_of, home_pose, ring_grid_mask
+from runtime.geometry import ring_grid_mask
+from runtime.workspace import Locations, grid_of, home_pose
 
 from conftest import shipped_tasks
+from plan_helpers import make_plan, region, regions as regions_of
 
 LAT0, LON0 = -35.37, 149.15
 
 
 def grid_plan(rows, cols, heading=90.0, cell=50.0, regions=None, home=None):
-    """A minimal plan dict for a grid workspace."""
-    plan = {"workspace": {"kind": "grid", "origin": {"lat": LAT0, "lon": LON0}, "cell_size": cell,
-                          "rows": rows, "cols": cols, "heading": heading, "locations": rows * cols},
-            "regions": regions or {}, "vehicle": {}}
-    if home is not None:
-        plan["vehicle"]["home"] = home
-    return plan
+    """A plan over a grid workspace (regions as plan JSON)."""
+    return make_plan(workspace={"kind": "grid", "origin": {"lat": LAT0, "lon": LON0}, "cell_size": cell,
+                                "rows": rows, "cols": cols, "heading": heading},
+                     regions=regions or {}, vehicle={} if home is None else {"home": home})
 
 
 def ring_from_grid(grid: Grid, pts):
@@ -42,11 +41,11 @@ def ring_from_grid(grid: Grid, pts):
 
 
 def polygon_plan(ring, cell=50.0, heading=90.0, regions=None):
-    """A plan dict for a polygon workspace over the ring's bounding grid."""
+    """A plan over a polygon workspace on the ring's bounding grid (regions as plan JSON)."""
     g = bounding_grid([p[0] for p in ring], [p[1] for p in ring], cell, heading)
-    return {"workspace": {"kind": "polygon", "origin": {"lat": g.lat0, "lon": g.lon0}, "cell_size": cell,
-                          "rows": g.rows, "cols": g.cols, "heading": heading, "ring": ring},
-            "regions": regions or {}, "vehicle": {}}
+    return make_plan(workspace={"kind": "polygon", "origin": {"lat": g.lat0, "lon": g.lon0}, "cell_size": cell,
+                                "rows": g.rows, "cols": g.cols, "heading": heading, "ring": ring},
+                     regions=regions or {})
 
 
 def brute_inside(grid: Grid, ring, rows, cols):
@@ -62,21 +61,21 @@ def brute_region(loc: Locations, region, regions):
     if isinstance(region, str):
         region = regions[region]
     rows, cols = loc.row_col(np.arange(loc.n))
-    kind = region["kind"]
+    kind = region.kind
     if kind == "all":
         return np.ones(loc.n, dtype=bool)
     if kind == "union":
         out = np.zeros(loc.n, dtype=bool)
-        for m in region["members"]:
+        for m in region.members:
             out |= brute_region(loc, m, regions)
         return out
     if kind == "rect":
-        (r0, r1), (c0, c1) = region["rows"], region["cols"]
+        (r0, r1), (c0, c1) = region.rows, region.cols
         return np.array([r0 <= r <= r1 and c0 <= c <= c1 for r, c in zip(rows, cols)], dtype=bool)
     if kind == "cells":
-        cells = {tuple(c) for c in region["cells"]}
+        cells = {tuple(c) for c in region.cells}
         return np.array([(r, c) in cells for r, c in zip(rows, cols)], dtype=bool)
-    return brute_inside(loc.grid, region["ring"], rows, cols)
+    return brute_inside(loc.grid, region.ring, rows, cols)
 
 
 def sample_regions(grid: Grid):
@@ -98,26 +97,25 @@ def sample_regions(grid: Grid):
 @pytest.mark.parametrize("heading", [90.0, 0.0, 37.5, -120.0])
 def test_region_masks_match_brute_force_on_a_grid(heading):
     plan = grid_plan(9, 11, heading)
-    plan["regions"] = sample_regions(grid_of(plan))
+    plan = grid_plan(9, 11, heading, regions=sample_regions(grid_of(plan)))
     loc = Locations.from_plan(plan)
     assert loc.n == 99
     assert np.array_equal(loc.cell, np.arange(99))
-    for name, region in plan["regions"].items():
+    for name, r in plan.regions.items():
         mask = loc.region_mask(name)
         assert mask.dtype == bool and mask.shape == (loc.n,)
-        assert np.array_equal(mask, brute_region(loc, name, plan["regions"])), name
-        assert np.array_equal(loc.region_mask(region), mask)  # by JSON as well as by name
+        assert np.array_equal(mask, brute_region(loc, name, plan.regions)), name
+        assert np.array_equal(loc.region_mask(r), mask)  # by Region as well as by name
 
 
 def test_union_can_take_an_explicit_regions_dict():
     loc = Locations.from_plan(grid_plan(4, 4))
-    regions = {"a": {"kind": "cells", "cells": [[0, 0]]}, "b": {"kind": "rect", "rows": [3, 3], "cols": [0, 3]}}
-    mask = loc.region_mask({"kind": "union", "members": ["a", "b"]}, regions)
+    regions = regions_of({"a": {"kind": "cells", "cells": [[0, 0]]},
+                          "b": {"kind": "rect", "rows": [3, 3], "cols": [0, 3]}})
+    mask = loc.region_mask(region({"kind": "union", "members": ["a", "b"]}), regions)
     assert sorted(np.flatnonzero(mask)) == [0, 12, 13, 14, 15]
     with pytest.raises(KeyError, match="unknown region 'a'"):
         loc.region_mask("a")
-    with pytest.raises(ValueError, match="unknown region kind"):
-        loc.region_mask({"kind": "hexagon"})
 
 
 def test_positions_are_float32_cell_centres():
@@ -182,16 +180,15 @@ def test_neighbours_mask_including_grid_edges():
 def test_polygon_workspace_locations_and_masks_match_brute_force():
     g0 = Grid(LAT0, LON0, 50.0, 12, 14, 63.0)
     ring = ring_from_grid(g0, [(0.2, 3.3), (11.6, 0.4), (9.1, 13.7), (5.5, 8.0), (1.0, 12.9)])
-    plan = polygon_plan(ring, heading=63.0)
-    grid = grid_of(plan)
-    plan["regions"] = sample_regions(grid)
+    grid = grid_of(polygon_plan(ring, heading=63.0))
+    plan = polygon_plan(ring, heading=63.0, regions=sample_regions(grid))
     loc = Locations.from_plan(plan)
     rows, cols = np.divmod(np.arange(grid.n_cells), grid.cols)
     inside = brute_inside(grid, ring, rows, cols)
     assert np.array_equal(loc.cell, np.flatnonzero(inside))
     assert 0 < loc.n < grid.n_cells
-    for name in plan["regions"]:
-        assert np.array_equal(loc.region_mask(name), brute_region(loc, name, plan["regions"])), name
+    for name in plan.regions:
+        assert np.array_equal(loc.region_mask(name), brute_region(loc, name, plan.regions)), name
     # index <-> cell for locations and for cells that are not locations
     for i in range(loc.n):
         assert loc.index_of_cell(*loc.row_col(i)) == i
@@ -231,18 +228,18 @@ parameters: {{end: land}}
 """
     plan = compile_task(load_task_text(text, "poly.yaml", tmp_path)).plan
     loc = Locations.from_plan(plan)
-    assert loc.n == plan["workspace"]["locations"]
-    for name, region in plan["regions"].items():
-        assert int(loc.region_mask(name).sum()) == region["count"], name
+    assert loc.n == plan.workspace.locations
+    for name, r in plan.regions.items():
+        assert int(loc.region_mask(name).sum()) == r.count, name
 
 
 @pytest.mark.parametrize("task", shipped_tasks(), ids=lambda p: p.stem)
 def test_shipped_plans_region_counts(task):
     plan = compile_task_file(task).plan
     loc = Locations.from_plan(plan)
-    assert loc.n == plan["workspace"]["locations"]
-    for name, region in plan["regions"].items():
-        assert int(loc.region_mask(name).sum()) == region["count"], name
+    assert loc.n == plan.workspace.locations
+    for name, r in plan.regions.items():
+        assert int(loc.region_mask(name).sum()) == r.count, name
 
 
 @settings(max_examples=60, deadline=None)
