@@ -15,10 +15,15 @@ north)::
 
 A cell's location id is ``row * cols + col``.
 
-Cells in a polygon: a cell is inside a (lat, lon) ring when its centre is, by
-the even-odd rule of ``points_in_polygon`` in grid coordinates. Compiler and
-runtime both use ``ring_grid_mask`` (and ``cells_in_ring``,
-``count_cells_in_ring`` built on it), which evaluates that rule by scanlines.
+Cells in a polygon: a cell is inside a (lat, lon) ring when its centre
+(row + 1/2, col + 1/2 in grid coordinates) is, by the even-odd rule: a
+horizontal ray from the centre crosses the ring's edges an odd number of
+times, an edge (r1, c1)-(r2, c2) being crossed at row r when
+``(r1 > r) != (r2 > r)`` and the centre lies left of
+``c1 + (r - r1) * (c2 - c1) / (r2 - r1)``. Compiler and runtime both use
+``ring_grid_mask`` (and ``cells_in_ring``, ``count_cells_in_ring`` built on
+it), which evaluates that rule by scanlines; the tests check it against a
+point-at-a-time evaluation.
 """
 
 from __future__ import annotations
@@ -93,24 +98,6 @@ class Grid:
         return [(float(a), float(b)) for a, b in zip(lat, lon)]
 
 
-def points_in_polygon(x, y, ring_x, ring_y) -> np.ndarray:
-    """Even-odd rule: which points (x[i], y[i]) lie inside the closed ring.
-
-    Vectorised over points, looping over edges, so memory stays O(points).
-    """
-    x = np.asarray(x, dtype=float)
-    y = np.asarray(y, dtype=float)
-    inside = np.zeros(x.shape, dtype=bool)
-    for i in range(len(ring_x) - 1):
-        x1, y1, x2, y2 = ring_x[i], ring_y[i], ring_x[i + 1], ring_y[i + 1]
-        if y1 == y2:
-            continue
-        crosses = (y1 > y) != (y2 > y)
-        x_at = x1 + (y - y1) * (x2 - x1) / (y2 - y1)
-        inside ^= crosses & (x < x_at)
-    return inside
-
-
 def bounding_grid(ring_lat, ring_lon, cell_size: float, heading: float = 90.0) -> Grid:
     """The smallest grid of the given heading and cell size that covers a polygon."""
     lat0, lon0 = float(np.min(ring_lat)), float(np.min(ring_lon))
@@ -132,8 +119,8 @@ def ring_grid_mask(grid: Grid, ring, rows: tuple[int, int] | None = None,
                    cols: tuple[int, int] | None = None) -> np.ndarray:
     """Cells of ``grid`` whose centre lies inside a (lat, lon) ring, as a (rows, cols) bool array.
 
-    The same even-odd rule as ``points_in_polygon`` on the same grid
-    coordinates (centre = (row + 1/2, col + 1/2)), evaluated by scanlines: for
+    The even-odd rule of the module docstring on the grid coordinates of the
+    centres (row + 1/2, col + 1/2), evaluated by scanlines: for
     each row of centres the ring's crossings are found edge by edge and each
     crossing toggles the centres left of it. That costs O(rows * edges + cells)
     instead of O(cells * edges), so a GeoJSON ring of many vertices over 10^7
@@ -159,7 +146,7 @@ def ring_grid_mask(grid: Grid, ring, rows: tuple[int, int] | None = None,
         if crosses.size == 0:
             continue
         y = ys[crosses]
-        x_at = x1 + (y - y1) * (x2 - x1) / (y2 - y1)  # the very expression points_in_polygon uses
+        x_at = x1 + (y - y1) * (x2 - x1) / (y2 - y1)  # the rule's crossing, exactly as written
         # Centre (col + 1/2) is left of x_at iff col < x_at - 1/2: ceil() counts those columns.
         m = np.clip(np.ceil(x_at - 0.5) - c0, 0, nc).astype(np.int64)
         np.bitwise_xor.at(toggles, (crosses, m), 1)

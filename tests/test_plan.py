@@ -19,10 +19,11 @@ from iterplan_compiler.compile import compile_task_file
 from iterplan_compiler.synthesis.output import read_controller
 from runtime.controller import Controller, ControllerFileError
 from runtime.errors import InputError
-from runtime.geometry import Grid, cells_in_ring, count_cells_in_ring, points_in_polygon
+from runtime.geometry import Grid, cells_in_ring, count_cells_in_ring
 from runtime.plan import Arrival, ArrivalKind, Plan, PlanError, Sorter
 
 from conftest import TASKS, shipped_tasks
+from polygon_reference import points_in_polygon
 from plan_helpers import plan_doc
 
 
