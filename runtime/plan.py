@@ -26,256 +26,32 @@ the compiler imports it, it imports neither the compiler nor the application.
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field
-from enum import StrEnum
 from pathlib import Path
 from typing import Any, Mapping
 
 import numpy as np
 
+from .checked_json import (Cell, LatLon, Node, cells_json, drop_none, read_cells, read_pair, read_ring,
+                           read_strings, show)
 from .errors import InputError
 from .geometry import Grid, cells_in_ring
+from .plan_enums import (About, Answer, ArrivalKind, BindingKind, Camera, End, Ideal, Mode, RegionKind,
+                         SensorSource, Sorter, Words, WorkspaceKind)
+
+__all__ = ["PLAN_FORMAT", "LOCATION_ID", "DEFAULT_SENSOR_PERIOD", "PlanError", "Plan", "Workspace", "Region",
+           "SensorLabels", "Scenario", "SensorSpec", "Action", "Binding", "Home", "Vehicle", "Arrival",
+           "IteratorSettings", "Done", "parse", "About", "Answer", "ArrivalKind", "BindingKind", "Camera", "End",
+           "Ideal", "Mode", "RegionKind", "SensorSource", "Sorter", "Words", "WorkspaceKind"]
 
 PLAN_FORMAT = "iterplan-plan/1"
 LOCATION_ID = "row * cols + col"
 #: Seconds between two queries of a current-location sensor at one location, by default.
 DEFAULT_SENSOR_PERIOD = 2.0
 
-Cell = tuple[int, int]
-LatLon = tuple[float, float]
-
 
 class PlanError(InputError):
     """A plan or controller file that cannot be run (exit code 2)."""
-
-
-# ---------------------------------------------------------------- enums
-
-
-class End(StrEnum):
-    """How the mission ends."""
-
-    NONE = "none"
-    LAND = "land"
-    LOITER = "loiter"
-
-
-class About(StrEnum):
-    """What a sensor asks about: the iterator's next location or where the UAV is."""
-
-    NEXT = "next"
-    CURRENT = "current"
-
-
-class Answer(StrEnum):
-    """Which label of a sensor a binding is: the query or one of its answers."""
-
-    QUERY = "query"
-    YES = "yes"
-    NO = "no"
-
-
-class BindingKind(StrEnum):
-    """What part of the hybrid layer a label drives."""
-
-    ITERATOR = "iterator"
-    SENSOR = "sensor"
-    ACTION = "action"
-    CAPABILITY = "capability"
-    END = "end"
-
-
-class WorkspaceKind(StrEnum):
-    """A whole grid, or the cells of a grid whose centres lie in a polygon."""
-
-    GRID = "grid"
-    POLYGON = "polygon"
-
-
-class RegionKind(StrEnum):
-    """How a region is described (never as a list of its cells when large)."""
-
-    RECT = "rect"
-    CELLS = "cells"
-    POLYGON = "polygon"
-    ALL = "all"
-    UNION = "union"
-
-
-class SensorSource(StrEnum):
-    """Where a sensor's answers come from."""
-
-    REGION = "region"
-    CELLS = "cells"
-    ADJACENT_TO = "adjacent_to"
-    SCENARIO = "scenario"
-    HOOK = "hook"
-
-
-class Mode(StrEnum):
-    """Take-off and landing: by the autopilot or by the pilot."""
-
-    AUTOMATIC = "automatic"
-    MANUAL = "manual"
-
-
-class Camera(StrEnum):
-    """How a photo is taken."""
-
-    MAVLINK = "mavlink"
-    HOOK = "hook"
-    BOTH = "both"
-
-
-class Sorter(StrEnum):
-    """The iterator's order (see ``runtime.sorters``)."""
-
-    DISTANCE = "distance"
-    EUCLIDEAN = "euclidean"
-    RANDOM = "random"
-    LAST = "last"
-    GIVEN = "given"
-
-
-class Words(StrEnum):
-    """Path words of the motion planner: the paper's four CSC words, or all six Dubins words."""
-
-    CSC = "csc"
-    DUBINS = "dubins"
-
-
-class ArrivalKind(StrEnum):
-    """How the UAV arrives at a location."""
-
-    FREE = "free"
-    ROWS = "rows"
-    COLS = "cols"
-    HEADING = "heading"
-
-
-class Ideal(StrEnum):
-    """How the summary computes the ideal mission length (``runtime.ideal``)."""
-
-    LOOP = "loop"
-    COVER = "cover"
-
-
-# ---------------------------------------------------------------- reading
-
-
-def _where(path: tuple) -> str:
-    out = ""
-    for part in path:
-        out += f"[{part}]" if isinstance(part, int) else ("." if out else "") + str(part)
-    return out
-
-
-_KIND_WORDS = {dict: "a mapping", list: "a list", str: "a string", int: "an integer", float: "a number",
-               bool: "true or false"}
-
-
-def _show(value) -> str:
-    if isinstance(value, (dict, list)) or value is None:
-        return {dict: "a mapping", list: "a list"}.get(type(value), "null")
-    return repr(value)
-
-
-class _Node:
-    """One JSON value of a plan file and where it is: every error names the file and the key path."""
-
-    def __init__(self, file: str, value, path: tuple = ()):
-        self.file, self.value, self.path = file, value, path
-
-    def fail(self, message: str, path: tuple | None = None) -> PlanError:
-        """A PlanError at ``path`` (default: this node)."""
-        where = _where(self.path if path is None else path)
-        return PlanError(message, file=self.file, path=where or None)
-
-    def expect(self, kind: type) -> Any:
-        """This value, checked to be of ``kind`` (float accepts integers; bool is never a number)."""
-        v = self.value
-        ok = isinstance(v, kind) and not (kind in (int, float) and isinstance(v, bool))
-        if kind is float:
-            ok = isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-        if not ok:
-            raise self.fail(f"expected {_KIND_WORDS[kind]}, got {_show(v)}")
-        return v
-
-    def enum(self, cls: type[StrEnum]):
-        """This value as a member of ``cls``."""
-        v = self.expect(str)
-        try:
-            return cls(v)
-        except ValueError:
-            raise self.fail(f"expected one of {', '.join(m.value for m in cls)}, got {v!r}") from None
-
-    def items(self) -> list[_Node]:
-        """The elements of a list."""
-        return [_Node(self.file, v, self.path + (i,)) for i, v in enumerate(self.expect(list))]
-
-    def entries(self) -> list[tuple[str, _Node]]:
-        """The (key, value) pairs of a mapping."""
-        return [(k, _Node(self.file, v, self.path + (k,))) for k, v in self.expect(dict).items()]
-
-    def obj(self, required: tuple[str, ...], optional: tuple[str, ...] = ()) -> _Obj:
-        """This value as a mapping with exactly these keys (the optional ones may be absent)."""
-        d = self.expect(dict)
-        for k in required:
-            if k not in d:
-                raise self.fail(f"missing key '{k}'")
-        for k in d:
-            if k not in required and k not in optional:
-                allowed = ", ".join(required + optional)
-                raise self.fail(f"unknown key '{k}' (expected one of: {allowed})", self.path + (k,))
-        return _Obj(self.file, d, self.path)
-
-
-class _Obj(_Node):
-    """A checked mapping: typed access to its keys."""
-
-    def at(self, key: str) -> _Node:
-        """The node of ``key`` (which must be present)."""
-        return _Node(self.file, self.value[key], self.path + (key,))
-
-    def has(self, key: str) -> bool:
-        """True when ``key`` is present."""
-        return key in self.value
-
-    def get(self, key: str, kind: type, default=None):
-        """The value of ``key`` checked to be of ``kind``, or ``default`` when absent."""
-        return self.at(key).expect(kind) if key in self.value else default
-
-    def opt(self, key: str, read):
-        """``read(node)`` of ``key``, or None when absent."""
-        return read(self.at(key)) if key in self.value else None
-
-
-def _pair(node: _Node, kind: type) -> tuple:
-    items = node.items()
-    if len(items) != 2:
-        raise node.fail(f"expected a pair of two {'integers' if kind is int else 'numbers'}, got {len(items)} items")
-    return tuple(i.expect(kind) for i in items)
-
-
-def _cells(node: _Node) -> tuple[Cell, ...]:
-    return tuple(_pair(i, int) for i in node.items())
-
-
-def _ring(node: _Node) -> tuple[LatLon, ...]:
-    return tuple(_pair(i, float) for i in node.items())
-
-
-def _strings(node: _Node) -> tuple[str, ...]:
-    return tuple(i.expect(str) for i in node.items())
-
-
-def _drop_none(d: dict) -> dict:
-    return {k: v for k, v in d.items() if v is not None}
-
-
-def _cells_json(cells) -> list:
-    return [list(c) for c in cells]
 
 
 # ---------------------------------------------------------------- workspace and regions
@@ -304,7 +80,7 @@ class Workspace:
         return ok
 
     @classmethod
-    def from_json(cls, node: _Node) -> Workspace:
+    def from_json(cls, node: Node) -> Workspace:
         """Read the ``workspace`` object."""
         o = node.obj(("kind", "origin", "cell_size", "rows", "cols", "heading", "locations", "location_id"),
                      ("ring",))
@@ -316,7 +92,7 @@ class Workspace:
                     o.get("rows", int), o.get("cols", int), o.get("heading", float))
         if grid.cell_size <= 0 or grid.rows < 1 or grid.cols < 1:
             raise o.fail("expected a positive cell_size and at least one row and one column")
-        ring = o.opt("ring", _ring)
+        ring = o.opt("ring", read_ring)
         if (kind is WorkspaceKind.POLYGON) != bool(ring):
             raise o.fail("a polygon workspace has a 'ring', a grid workspace none")
         return cls(grid, o.get("locations", int), ring)
@@ -328,7 +104,7 @@ class Workspace:
                "rows": g.rows, "cols": g.cols, "heading": g.heading, "locations": self.locations,
                "location_id": LOCATION_ID}
         if self.ring:
-            out["ring"] = _cells_json(self.ring)
+            out["ring"] = cells_json(self.ring)
         return out
 
 
@@ -355,12 +131,12 @@ class Region:
         return cls(RegionKind.CELLS, cells=cells, count=len(set(cells)))
 
     @classmethod
-    def from_json(cls, node: _Node) -> Region:
+    def from_json(cls, node: Node) -> Region:
         """Read one region of ``regions``."""
         kind = node.obj(("kind", "count"), ("rows", "cols", "cells", "ring", "members")).at("kind").enum(RegionKind)
         o = node.obj(("kind", "count") + cls._KEYS[kind])
-        return cls(kind, rows=o.opt("rows", lambda n: _pair(n, int)), cols=o.opt("cols", lambda n: _pair(n, int)),
-                   cells=o.opt("cells", _cells), ring=o.opt("ring", _ring), members=o.opt("members", _strings),
+        return cls(kind, rows=o.opt("rows", lambda n: read_pair(n, int)), cols=o.opt("cols", lambda n: read_pair(n, int)),
+                   cells=o.opt("cells", read_cells), ring=o.opt("ring", read_ring), members=o.opt("members", read_strings),
                    count=o.get("count", int))
 
     def to_json(self) -> dict:
@@ -371,9 +147,9 @@ class Region:
         elif self.kind is RegionKind.RECT:
             out.update(rows=list(self.rows), cols=list(self.cols))
         elif self.kind is RegionKind.CELLS:
-            out["cells"] = _cells_json(self.cells)
+            out["cells"] = cells_json(self.cells)
         elif self.kind is RegionKind.POLYGON:
-            out["ring"] = _cells_json(self.ring)
+            out["ring"] = cells_json(self.ring)
         return out
 
 
@@ -410,15 +186,15 @@ class Scenario:
     seed: int | None = None
 
     @classmethod
-    def from_json(cls, node: _Node) -> Scenario:
+    def from_json(cls, node: Node) -> Scenario:
         """Read a sensor's ``scenario``."""
         o = node.obj((), ("cells", "region", "appear_rate", "disappear_rate", "initially_present", "seed"))
-        return cls(o.opt("cells", _cells), o.get("region", str), o.get("appear_rate", float),
+        return cls(o.opt("cells", read_cells), o.get("region", str), o.get("appear_rate", float),
                    o.get("disappear_rate", float), o.get("initially_present", bool), o.get("seed", int))
 
     def to_json(self) -> dict:
         """As plan.json holds it (absent keys stay absent)."""
-        return _drop_none({"cells": None if self.cells is None else _cells_json(self.cells), "region": self.region,
+        return drop_none({"cells": None if self.cells is None else cells_json(self.cells), "region": self.region,
                            "appear_rate": self.appear_rate, "disappear_rate": self.disappear_rate,
                            "initially_present": self.initially_present, "seed": self.seed})
 
@@ -449,7 +225,7 @@ class SensorSpec:
         return DEFAULT_SENSOR_PERIOD if self.period is None else float(self.period)
 
     @classmethod
-    def from_json(cls, node: _Node) -> SensorSpec:
+    def from_json(cls, node: Node) -> SensorSpec:
         """Read one sensor of ``sensors``."""
         source = node.obj(("about", "source", "labels"), tuple(SensorSource) + ("period",)) \
             .at("source").enum(SensorSource)
@@ -460,14 +236,14 @@ class SensorSpec:
             raise o.fail(f"expected a number > 0, got {period!r}", o.path + ("period",))
         return cls(o.at("about").enum(About), source,
                    SensorLabels(labels.get("query", str), labels.get("yes", str), labels.get("no", str)),
-                   region=o.get("region", str), cells=o.opt("cells", _cells), adjacent_to=o.get("adjacent_to", str),
+                   region=o.get("region", str), cells=o.opt("cells", read_cells), adjacent_to=o.get("adjacent_to", str),
                    scenario=o.opt("scenario", Scenario.from_json), hook=o.get("hook", str), period=period)
 
     def to_json(self) -> dict:
         """As plan.json holds it."""
         value = {SensorSource.REGION: self.region, SensorSource.ADJACENT_TO: self.adjacent_to,
                  SensorSource.HOOK: self.hook,
-                 SensorSource.CELLS: None if self.cells is None else _cells_json(self.cells),
+                 SensorSource.CELLS: None if self.cells is None else cells_json(self.cells),
                  SensorSource.SCENARIO: None if self.scenario is None else self.scenario.to_json()}[self.source]
         out = {"about": self.about.value, "source": self.source.value, self.source.value: value}
         if self.period is not None:
@@ -484,14 +260,14 @@ class Action:
     hook: str | None = None
 
     @classmethod
-    def from_json(cls, node: _Node) -> Action:
+    def from_json(cls, node: Node) -> Action:
         """Read one action of ``actions``."""
         o = node.obj((), ("camera", "hook"))
         return cls(o.opt("camera", lambda n: n.enum(Camera)), o.get("hook", str))
 
     def to_json(self) -> dict:
         """As plan.json holds it."""
-        return _drop_none({"camera": None if self.camera is None else self.camera.value, "hook": self.hook})
+        return drop_none({"camera": None if self.camera is None else self.camera.value, "hook": self.hook})
 
 
 @dataclass(frozen=True)
@@ -522,7 +298,7 @@ class Binding:
                  BindingKind.ACTION: ("camera", "hook"), BindingKind.END: ()}
 
     @classmethod
-    def from_json(cls, node: _Node) -> Binding:
+    def from_json(cls, node: Node) -> Binding:
         """Read one binding of ``labels``."""
         kind = node.obj(("kind",), ("op", "mode", "sensor", "about", "answer", "action", "camera", "hook")) \
             .at("kind").enum(BindingKind)
@@ -534,7 +310,7 @@ class Binding:
 
     def to_json(self) -> dict:
         """As plan.json holds it: kind first, then only the fields this kind has."""
-        return _drop_none({"kind": self.kind.value, "op": self.op, "mode": self.mode, "sensor": self.sensor,
+        return drop_none({"kind": self.kind.value, "op": self.op, "mode": self.mode, "sensor": self.sensor,
                            "about": None if self.about is None else self.about.value,
                            "answer": None if self.answer is None else self.answer.value, "action": self.action,
                            "camera": None if self.camera is None else self.camera.value, "hook": self.hook})
@@ -552,14 +328,14 @@ class Home:
     heading: float | None = None
 
     @classmethod
-    def from_json(cls, node: _Node) -> Home:
+    def from_json(cls, node: Node) -> Home:
         """Read ``vehicle.home``."""
         o = node.obj(("lat", "lon"), ("heading",))
         return cls(o.get("lat", float), o.get("lon", float), o.get("heading", float))
 
     def to_json(self) -> dict:
         """As plan.json holds it."""
-        return _drop_none({"lat": self.lat, "lon": self.lon, "heading": self.heading})
+        return drop_none({"lat": self.lat, "lon": self.lon, "heading": self.heading})
 
 
 @dataclass(frozen=True)
@@ -576,7 +352,7 @@ class Vehicle:
     home: Home | None = None
 
     @classmethod
-    def from_json(cls, node: _Node) -> Vehicle:
+    def from_json(cls, node: Node) -> Vehicle:
         """Read ``vehicle``."""
         o = node.obj(("speed", "min_turn_radius", "altitude", "takeoff", "landing", "acceptance_radius"),
                      ("home",))
@@ -605,7 +381,7 @@ class Arrival:
     heading: float | None = None  # bearing, degrees (kind heading only)
 
     @classmethod
-    def from_json(cls, node: _Node) -> Arrival:
+    def from_json(cls, node: Node) -> Arrival:
         """Read ``iterator.arrival``: "free", "rows", "cols" or {"heading": deg}."""
         if isinstance(node.value, dict):
             return cls(ArrivalKind.HEADING, node.obj(("heading",)).get("heading", float))
@@ -630,11 +406,11 @@ class IteratorSettings:
     order: tuple[Cell, ...] | None = None
 
     @classmethod
-    def from_json(cls, node: _Node) -> IteratorSettings:
+    def from_json(cls, node: Node) -> IteratorSettings:
         """Read ``iterator``."""
         o = node.obj(("sorter", "arrival", "words"), ("seed", "order"))
         return cls(o.at("sorter").enum(Sorter), Arrival.from_json(o.at("arrival")), o.at("words").enum(Words),
-                   o.get("seed", int), o.opt("order", _cells))
+                   o.get("seed", int), o.opt("order", read_cells))
 
     def to_json(self) -> dict:
         """As plan.json holds it."""
@@ -642,7 +418,7 @@ class IteratorSettings:
         if self.seed is not None:
             out["seed"] = self.seed
         if self.order is not None:
-            out["order"] = _cells_json(self.order)
+            out["order"] = cells_json(self.order)
         return out
 
 
@@ -655,7 +431,7 @@ class Done:
     doc: str = ""
 
     @classmethod
-    def from_json(cls, node: _Node) -> Done:
+    def from_json(cls, node: Node) -> Done:
         """Read ``done``."""
         o = node.obj(("label", "count", "doc"))
         return cls(o.get("label", str), o.get("count", int), o.get("doc", str))
@@ -732,9 +508,9 @@ class Plan:
     @classmethod
     def from_json(cls, doc, file: str = "<plan>") -> Plan:
         """Check a plan document (parsed JSON) and build the Plan; errors name ``file`` and the key path."""
-        root = _Node(file, doc)
+        root = Node(file, doc, error=PlanError)
         if not isinstance(doc, dict) or doc.get("format") != PLAN_FORMAT:
-            got = _show(doc.get("format")) if isinstance(doc, dict) else _show(doc)
+            got = show(doc.get("format")) if isinstance(doc, dict) else show(doc)
             raise root.fail(f"not an {PLAN_FORMAT} file (format: {got})", ("format",))
         o = root.obj(_PLAN_KEYS)
         ideal = None if o.value["ideal"] is None else o.at("ideal").enum(Ideal)
@@ -745,7 +521,7 @@ class Plan:
             workspace=Workspace.from_json(o.at("workspace")), vehicle=Vehicle.from_json(o.at("vehicle")),
             description=o.get("description", str), controller_composite=o.get("controller_composite", str),
             regions={k: Region.from_json(n) for k, n in o.at("regions").entries()},
-            no_fly=_strings(o.at("no_fly")),
+            no_fly=read_strings(o.at("no_fly")),
             sensors={k: SensorSpec.from_json(n) for k, n in o.at("sensors").entries()},
             actions={k: Action.from_json(n) for k, n in o.at("actions").entries()},
             iterator=IteratorSettings.from_json(o.at("iterator")),
@@ -756,7 +532,7 @@ class Plan:
     def check_references(self, file: str = "<plan>") -> None:
         """Every name the plan uses is defined: no_fly and union regions, sensors' regions and feeders,
         bindings' sensors."""
-        at = _Node(file, None)
+        at = Node(file, None, error=PlanError)
         for i, name in enumerate(self.no_fly):
             if name not in self.regions:
                 raise at.fail(f"unknown region '{name}'", ("no_fly", i))
@@ -810,4 +586,4 @@ class Plan:
 def parse(cls, value, file: str = "<plan>", path: str = ""):
     """Read one part of a plan (a ``Binding``, a ``Region``, ...) from JSON data, checked as
     ``Plan.load`` checks it; errors name ``file`` and ``path`` (a dotted key path)."""
-    return cls.from_json(_Node(file, value, tuple(path.split(".")) if path else ()))
+    return cls.from_json(Node(file, value, tuple(path.split(".")) if path else (), PlanError))
