@@ -24,13 +24,13 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "tests"))
 
 from iterplan.loader import prepare  # noqa: E402
+from iterplan.simulators.kinematic import KinematicVehicle  # noqa: E402
 from runtime.controller import Controller  # noqa: E402
 from runtime.interpreter import Interpreter  # noqa: E402
 from runtime.layer import HybridLayer  # noqa: E402
 from runtime.mission import run_mission  # noqa: E402
-from iterplan.simulators.kinematic import KinematicVehicle  # noqa: E402
-from runtime.vehicle import Pose  # noqa: E402
 from runtime.plan import Plan  # noqa: E402
+from runtime.vehicle import Pose  # noqa: E402
 from runtime.workspace import home_pose  # noqa: E402
 
 

@@ -107,9 +107,9 @@ class IterplanModule(mp_module.MPModule):
     def _run(self, target: Path, force: bool) -> None:
         from iterplan.loader import prepare
         from runtime.controller import Controller
-        from runtime.plan import Plan
         from runtime.flight import SetupFailed, fly_plan
         from runtime.mavlink_vehicle import MavlinkVehicle, VehicleSetupError
+        from runtime.plan import Plan
 
         try:
             plan_path, ctrl_path, notes = prepare(target, self.rundir)

@@ -26,18 +26,42 @@ the compiler imports it, it imports neither the compiler nor the application.
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
-from .checked_json import (Cell, LatLon, Node, cells_json, drop_none, read_cells, read_pair, read_ring,
-                           read_strings, show)
+from .checked_json import (
+    Cell,
+    LatLon,
+    Node,
+    cells_json,
+    drop_none,
+    read_cells,
+    read_pair,
+    read_ring,
+    read_strings,
+    show,
+)
 from .errors import InputError
 from .geometry import Grid, cells_in_ring
-from .plan_enums import (About, Answer, ArrivalKind, BindingKind, Camera, End, Ideal, Mode, RegionKind,
-                         SensorSource, Sorter, Words, WorkspaceKind)
+from .plan_enums import (
+    About,
+    Answer,
+    ArrivalKind,
+    BindingKind,
+    Camera,
+    End,
+    Ideal,
+    Mode,
+    RegionKind,
+    SensorSource,
+    Sorter,
+    Words,
+    WorkspaceKind,
+)
 
 __all__ = ["PLAN_FORMAT", "LOCATION_ID", "DEFAULT_SENSOR_PERIOD", "PlanError", "Plan", "Workspace", "Region",
            "SensorLabels", "Scenario", "SensorSpec", "Action", "Binding", "Home", "Vehicle", "Arrival",
@@ -135,9 +159,9 @@ class Region:
         """Read one region of ``regions``."""
         kind = node.obj(("kind", "count"), ("rows", "cols", "cells", "ring", "members")).at("kind").enum(RegionKind)
         o = node.obj(("kind", "count") + cls._KEYS[kind])
-        return cls(kind, rows=o.opt("rows", lambda n: read_pair(n, int)), cols=o.opt("cols", lambda n: read_pair(n, int)),
-                   cells=o.opt("cells", read_cells), ring=o.opt("ring", read_ring), members=o.opt("members", read_strings),
-                   count=o.get("count", int))
+        ints = lambda n: read_pair(n, int)
+        return cls(kind, rows=o.opt("rows", ints), cols=o.opt("cols", ints), cells=o.opt("cells", read_cells),
+                   ring=o.opt("ring", read_ring), members=o.opt("members", read_strings), count=o.get("count", int))
 
     def to_json(self) -> dict:
         """The region as plan.json holds it."""

@@ -5,11 +5,11 @@ from __future__ import annotations
 from functools import cache
 from pathlib import Path
 
-from iterplan_compiler.compile import compile_task_file
 from iterplan.loader import prepare
+from iterplan.simulators.kinematic import KinematicVehicle
+from iterplan_compiler.compile import compile_task_file
 from runtime.controller import Controller
 from runtime.plan import Plan
-from iterplan.simulators.kinematic import KinematicVehicle
 from runtime.vehicle import Pose
 from runtime.workspace import Locations, home_pose
 

@@ -23,8 +23,8 @@ from runtime.geometry import Grid, cells_in_ring, count_cells_in_ring
 from runtime.plan import Arrival, ArrivalKind, Plan, PlanError, Sorter
 
 from conftest import TASKS, shipped_tasks
-from polygon_reference import points_in_polygon
 from plan_helpers import plan_doc
+from polygon_reference import points_in_polygon
 
 
 @pytest.fixture(scope="module")

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from iterplan_compiler.compile import compile_task_file
+from runtime.plan import About, Plan, Scenario, SensorLabels, SensorSource, SensorSpec
 from runtime.sensors import (
     AdjacencySensor,
     HookSensor,
@@ -18,7 +19,6 @@ from runtime.sensors import (
     TargetMap,
     build_sensors,
 )
-from runtime.plan import About, Plan, Scenario, SensorLabels, SensorSource, SensorSpec
 from runtime.workspace import Locations
 
 from conftest import TASKS, shipped_tasks

@@ -11,14 +11,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from iterplan_compiler.compile import compile_task, compile_task_file
-from runtime.geometry import Grid, bounding_grid
 from iterplan_compiler.task import load_task_text
-from runtime.geometry import ring_grid_mask
+from runtime.geometry import Grid, bounding_grid, ring_grid_mask
 from runtime.workspace import Locations, grid_of, home_pose
 
 from conftest import shipped_tasks
+from plan_helpers import make_plan, region
+from plan_helpers import regions as regions_of
 from polygon_reference import points_in_polygon
-from plan_helpers import make_plan, region, regions as regions_of
 
 LAT0, LON0 = -35.37, 149.15
 

@@ -173,10 +173,10 @@ def sim_job(job: dict) -> dict:
     """Run one mission: job = {plan, controller, sorter, seed, cpu_scale, skip_fast, row: {...}}."""
     from dataclasses import replace
 
+    from iterplan.simulators.kinematic import KinematicVehicle
     from runtime.controller import Controller
     from runtime.mission import run_mission
     from runtime.plan import Plan, Sorter
-    from iterplan.simulators.kinematic import KinematicVehicle
     from runtime.vehicle import Pose
     from runtime.workspace import home_pose
 
