@@ -1,6 +1,9 @@
 """The synthesised controller as the runtime sees it: a deterministic LTS and its monitor.
 
-Loaded from ``NAME.controller.json`` (format ``iterplan-controller/1``). The
+Loaded from ``NAME.controller.json`` (format ``iterplan-controller/1``) by
+``read_controller_file``, the one reader of that format (``iterplan check``
+uses it too): every state, label and transition is checked, so a bad file is
+an exit-2 ``ControllerFileError`` naming the file, never an IndexError. The
 monitor tracks the controller state along the events the mission produces; an
 event the controller does not allow in its state is a *monitor violation*: the
 plan and the world disagree, and the mission must stop safely.
@@ -12,15 +15,15 @@ import json
 from dataclasses import dataclass
 from pathlib import Path
 
-from .plan import PlanError
+from .errors import InputError
 
 CONTROLLER_FORMAT = "iterplan-controller/1"
 
 __all__ = ["CONTROLLER_FORMAT", "Controller", "ControllerFileError", "ControllerTable", "Monitor",
-           "MonitorViolation", "PlanError", "read_controller_file"]
+           "MonitorViolation", "read_controller_file"]
 
 
-class ControllerFileError(PlanError):
+class ControllerFileError(InputError):
     """A controller JSON file that does not follow ``iterplan-controller/1`` (exit code 2)."""
 
 

@@ -138,7 +138,7 @@ def test_monitor_refuses_what_the_controller_does_not_allow():
 
 
 def test_controller_and_plan_must_match(tmp_path):
-    from runtime.controller import PlanError
+    from runtime.plan import PlanError
 
     plan, controller = prepared(TASKS / "fire_patrol.yaml", tmp_path / "p")
     plan = replace(plan, spec_sha256="0" * 64)
