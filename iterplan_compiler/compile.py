@@ -286,7 +286,7 @@ def _tidy(text: str) -> str:
 def build_plan(task: Task, vocab: Vocabulary, spec_sha256: str) -> Plan:
     """Everything the runtime needs besides the controller: the typed plan contract."""
     doc = task.doc
-    return Plan(
+    plan = Plan(
         name=task.name, pattern=task.pattern.name, description=doc.get("description", ""),
         spec=f"{task.name}.lts", spec_sha256=spec_sha256, controller_composite=CONTROLLER_COMPOSITE,
         end=p.End(vocab.end), labels=dict(sorted(vocab.bindings.items())),
@@ -298,6 +298,8 @@ def build_plan(task: Task, vocab: Vocabulary, spec_sha256: str) -> Plan:
         parameters=_params(task), done=_done(task),
         ideal=None if task.pattern.sim.get("ideal") is None else p.Ideal(task.pattern.sim["ideal"]),
     )
+    plan.check_references(f"{task.name}.plan.json")  # what Plan.load will check: a pattern's slip shows here
+    return plan
 
 
 def _action(doc: dict, name: str) -> p.Action:
