@@ -1,36 +1,95 @@
-"""The ``iterplan`` command line.
+"""The ``iterplan`` command line: one click group, its commands loaded lazily.
 
-Each command is a small function; bad input of any kind ends in one message
-(file:line:column where there is one) and exit code 2, never a traceback.
+Each command lives in a module of ``iterplan.commands``, a thin layer over
+the library. The group imports a command's module only when that command runs
+or its help is shown, so ``iterplan validate`` never pays for the simulators,
+pymavlink or matplotlib; ``iterplan --help`` lists every command from the
+table below without importing any of them (``tests/test_cli.py`` checks the
+table against the commands' own help).
+
+Errors a user can act on (``runtime.errors.IterplanError``) end in
+``error: MESSAGE`` and the error's exit code, never a traceback: see
+``iterplan.commands.exit_codes``, the one place that maps them.
 """
 
 from __future__ import annotations
 
+import importlib
 import sys
-from pathlib import Path
+from typing import Any
 
 import click
 
 from iterplan_compiler import __version__
-from iterplan_compiler.errors import TaskError
+
+from .commands import exit_codes
+
+# name -> (module, attribute, short help). The short help is what `iterplan
+# --help` shows; it is the first line of the command's docstring.
+COMMANDS: dict[str, tuple[str, str, str]] = {
+    "check": ("iterplan.commands.synth", "check",
+              "Verify CONTROLLER.json against SPEC (exit 0 passes, 1 fails, 2 bad input)."),
+    "compile": ("iterplan.commands.compile", "compile_cmd",
+                "Compile TASK.yaml into an MTSA spec (NAME.lts) and a plan (NAME.plan.json)."),
+    "experiment": ("iterplan.commands.experiment", "experiment",
+                   "Run experiment NAME (or all) and write NAME.csv, NAME.png and NAME.md into -o DIR."),
+    "fly": ("iterplan.commands.fly", "fly",
+            "Fly TASK.yaml (or a compiled DIR) on an ArduPlane over MAVLink."),
+    "patterns": ("iterplan.commands.compile", "patterns_cmd",
+                 "List the task patterns, or show pattern NAME with its parameters."),
+    "sim": ("iterplan.commands.sim", "sim",
+            "Simulate a mission of TASK.yaml (or a compiled DIR) in accelerated time."),
+    "sim-vehicle": ("iterplan.commands.sim_vehicle", "sim_vehicle",
+                    "Simulate an ArduPlane fixed-wing over MAVLink (no ArduPilot needed)."),
+    "synth": ("iterplan.commands.synth", "synth",
+              "Synthesise a controller for SPEC (exit 0 realizable, 1 unrealizable, 2 bad input)."),
+    "validate": ("iterplan.commands.compile", "validate_cmd",
+                 "Check TASK.yaml without writing anything."),
+}
 
 
-class InputError(click.ClickException):
-    """Bad input: printed as ``error: ...`` with exit code 2."""
+class LazyGroup(click.Group):
+    """A click group that imports a command's module only when the command is needed."""
 
-    exit_code = 2
+    def __init__(self, *args: Any, lazy: dict[str, tuple[str, str, str]], **kwargs: Any):
+        super().__init__(*args, **kwargs)
+        self.lazy = lazy
 
-    def show(self, file=None) -> None:
-        """Print the message alone: the location is already in it."""
-        click.echo(f"error: {self.format_message()}", err=True)
+    def list_commands(self, ctx: click.Context) -> list[str]:
+        """Every command, the lazy ones included, in alphabetical order."""
+        return sorted({*super().list_commands(ctx), *self.lazy})
+
+    def get_command(self, ctx: click.Context, cmd_name: str) -> click.Command | None:
+        """The command named ``cmd_name``, importing its module on first use."""
+        if cmd_name not in self.commands and cmd_name in self.lazy:
+            module, attr, _ = self.lazy[cmd_name]
+            self.add_command(getattr(importlib.import_module(module), attr), cmd_name)
+        return super().get_command(ctx, cmd_name)
+
+    def format_commands(self, ctx: click.Context, formatter: click.HelpFormatter) -> None:
+        """The command list of ``--help``, from the table: no command module is imported."""
+        names = self.list_commands(ctx)
+        if not names:
+            return
+        limit = formatter.width - 6 - max(len(n) for n in names)
+        rows = []
+        for name in names:
+            if name in self.commands:
+                cmd = self.commands[name]
+                if not cmd.hidden:
+                    rows.append((name, cmd.get_short_help_str(limit)))
+            else:
+                rows.append((name, click.utils.make_default_short_help(self.lazy[name][2], limit)))
+        with formatter.section("Commands"):
+            formatter.write_dl(rows)
+
+    def invoke(self, ctx: click.Context) -> Any:
+        """Run the chosen command; an ``IterplanError`` ends in its message and exit code."""
+        with exit_codes():
+            return super().invoke(ctx)
 
 
-def fail(err: Exception) -> InputError:
-    """Turn a located input error into the CLI's exit-2 error."""
-    return InputError(str(err))
-
-
-@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.group(cls=LazyGroup, lazy=COMMANDS, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(__version__, prog_name="iterplan")
 def main() -> None:
     """Iterator-based temporal logic task planning for UAVs.
@@ -38,100 +97,6 @@ def main() -> None:
     task.yaml -> spec (.lts) -> controller -> simulated or real flight.
     """
 
-
-@main.command("compile")
-@click.argument("task", type=click.Path(dir_okay=False, path_type=Path))
-@click.option("-o", "--output", "outdir", type=click.Path(file_okay=False, path_type=Path), default=Path("."),
-              show_default=True, help="Directory for NAME.lts and NAME.plan.json.")
-@click.option("--explicit", is_flag=True, help="Write NAME.explicit.lts instead: the explicit-location encoding "
-              "(every location named; fire_patrol and cover on small grids only).")
-def compile_cmd(task: Path, outdir: Path, explicit: bool = False) -> None:
-    """Compile TASK.yaml into an MTSA spec (NAME.lts) and a plan (NAME.plan.json)."""
-    from iterplan_compiler.compile import compile_task_file
-
-    try:
-        compiled = compile_task_file(task)
-    except TaskError as err:
-        raise fail(err) from None
-    _warn(compiled.warnings)
-    if explicit:
-        from iterplan_compiler.explicit import explicit_spec
-
-        try:
-            text = explicit_spec(compiled.plan)
-        except TaskError as err:
-            err.file = str(task)
-            raise fail(err) from None
-        outdir.mkdir(parents=True, exist_ok=True)
-        path = outdir / f"{compiled.name}.explicit.lts"
-        path.write_text(text, encoding="utf-8")
-        click.echo(f"compiled {compiled.name} ({compiled.plan['pattern']}, explicit-location encoding, "
-                   f"{compiled.plan['workspace']['locations']} locations, controller C): {path}")
-        return
-    spec, plan = compiled.write(outdir)
-    click.echo(f"compiled {compiled.name} ({compiled.plan['pattern']}, "
-               f"{compiled.plan['workspace']['locations']} locations): {spec} {plan}")
-
-
-@main.command("validate")
-@click.argument("task", type=click.Path(dir_okay=False, path_type=Path))
-def validate_cmd(task: Path) -> None:
-    """Check TASK.yaml without writing anything."""
-    from iterplan_compiler.compile import compile_task_file
-
-    try:
-        compiled = compile_task_file(task)
-    except TaskError as err:
-        raise fail(err) from None
-    _warn(compiled.warnings)
-    click.echo(f"{task}: valid {compiled.plan['pattern']} task '{compiled.name}' "
-               f"({compiled.plan['workspace']['locations']} locations)")
-
-
-@main.command("patterns")
-@click.argument("name", required=False)
-def patterns_cmd(name: str | None) -> None:
-    """List the task patterns, or show pattern NAME with its parameters."""
-    from iterplan_compiler.patterns import describe, load_pattern, pattern_names
-
-    if name is None:
-        for n in pattern_names():
-            click.echo(f"{n:<16} {load_pattern(n).summary}")
-        return
-    try:
-        pattern = load_pattern(name)
-    except KeyError:
-        raise InputError(f"unknown pattern '{name}' (expected one of: {', '.join(pattern_names())})") from None
-    click.echo(describe(pattern))
-
-
-def _warn(warnings: list[str]) -> None:
-    for w in warnings:
-        click.echo(w, err=True)
-
-
-def _register_commands() -> None:
-    # Each stage keeps its commands in a module of its own; they join the one
-    # group here, after the compiler's own commands are defined.
-    from .commands.synth import check, synth
-
-    main.add_command(synth)
-    main.add_command(check)
-    from .commands.sim import sim
-
-    main.add_command(sim)
-    from iterplan.commands.sim_vehicle import sim_vehicle
-
-    main.add_command(sim_vehicle)
-    from .commands.fly import fly
-
-    main.add_command(fly)
-    from .commands.experiment import experiment
-
-    main.add_command(experiment)
-
-
-_register_commands()
 
 if __name__ == "__main__":  # pragma: no cover
     sys.exit(main())

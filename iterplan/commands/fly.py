@@ -26,7 +26,9 @@ from pathlib import Path
 
 import click
 
-from .sim import RunFailed
+from runtime.errors import InputError, MissionError
+
+from . import Command
 
 # Parameters of the built-in simulator for --sim: a correctly configured plane
 # (failsafes on, polygon fence), so that the pre-flight checks pass as they
@@ -88,7 +90,7 @@ class FlyProgress:
             sys.stderr.write("\n")
 
 
-@click.command("fly")
+@click.command("fly", cls=Command)
 @click.argument("target", metavar="TASK.yaml|DIR", type=click.Path(path_type=Path))
 @click.option("--connect", "connect", metavar="URL", default=None,
               help="MAVLink connection: udp:HOST:PORT (listen), udpout:HOST:PORT, tcp:HOST:PORT, "
@@ -115,8 +117,6 @@ class FlyProgress:
 def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, seed, source_system,
         heartbeat_timeout, link_timeout, fence_margin, quiet) -> None:
     """Fly TASK.yaml (or a compiled DIR) on an ArduPlane over MAVLink."""
-    from iterplan.cli import InputError
-
     if bool(connect) == bool(sim):
         raise InputError("give exactly one of --connect URL or --sim")
     if resume_dir is not None:
@@ -177,7 +177,7 @@ def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, se
         except SetupFailed as err:
             raise InputError(str(err)) from None
         except KeyboardInterrupt:
-            raise RunFailed(f"interrupted: the aircraft returns home (RTL); resume with --resume {rundir}") \
+            raise MissionError(f"interrupted: the aircraft returns home (RTL); resume with --resume {rundir}") \
                 from None
         result, landing = flight.result, flight.landing
         progress.close()
@@ -189,7 +189,7 @@ def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, se
         click.echo(f"  wrote {rundir}/events.jsonl, track.geojson, track.png, summary.json, flight.tlog, "
                    "fence.plan, journal.json")
         if result.outcome.reason in ("violation", "error"):
-            raise RunFailed(result.outcome.message)
+            raise MissionError(result.outcome.message)
     finally:
         if vehicle is not None:
             vehicle.close()

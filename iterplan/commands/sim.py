@@ -8,11 +8,9 @@ from pathlib import Path
 
 import click
 
+from runtime.errors import InputError, MissionError
 
-class RunFailed(click.ClickException):
-    """The mission stopped on a monitor violation or an error (exit 1)."""
-
-    exit_code = 1
+from . import Command
 
 
 def parse_until(value: str) -> float | None:
@@ -53,7 +51,7 @@ class Progress:
             sys.stderr.write("\n")
 
 
-@click.command("sim")
+@click.command("sim", cls=Command)
 @click.argument("target", metavar="TASK.yaml|DIR", type=click.Path(path_type=Path))
 @click.option("--seed", type=int, default=None, help="Seed for simulated sensors and the random sorter "
               "(default: the task's).")
@@ -67,7 +65,6 @@ class Progress:
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet) -> None:
     """Simulate a mission of TASK.yaml (or a compiled DIR) in accelerated time."""
-    from iterplan.cli import InputError
     from iterplan.loader import PrepareError, load_mission
 
     limit = parse_until(until)
@@ -94,7 +91,7 @@ def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet) -> None:
                              progress=progress, skip_fast=not no_skip, locations=locations)
     except KinematicError as err:
         progress.close()
-        raise RunFailed(str(err)) from None
+        raise MissionError(str(err)) from None
     progress.close()
     s = result.summary
     click.echo(f"{s['task']}: {result.outcome.reason} ({result.outcome.message}) after "
@@ -106,4 +103,4 @@ def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet) -> None:
     click.echo(f"  runtime CPU {s['runtime_cpu_seconds']:.3f} s, longest sort {s['longest_sort_seconds'] * 1000:.1f} ms;"
                f" wrote {rundir}/events.jsonl, track.geojson, track.png, summary.json")
     if result.outcome.reason in ("violation", "error"):
-        raise RunFailed(result.outcome.message)
+        raise MissionError(result.outcome.message)

@@ -13,17 +13,11 @@ from pathlib import Path
 import click
 
 from iterplan_compiler.synthesis.errors import SynthesisError
+from runtime.errors import InputError
+
+from . import Command
 
 YAML_SUFFIXES = (".yaml", ".yml")
-
-
-class BadInput(click.ClickException):
-    """Bad input: printed as ``error: ...`` on stderr, exit code 2."""
-
-    exit_code = 2
-
-    def show(self, file=None) -> None:
-        click.echo(f"error: {self.format_message()}", err=True)
 
 
 class _Loaded:
@@ -47,7 +41,7 @@ def _fsp():
     try:
         from iterplan_compiler.fsp import FspError, load_spec, load_spec_file
     except ImportError as exc:  # the front end is a separate component
-        raise BadInput(f"the FSP front end is not available: {exc}") from exc
+        raise InputError(f"the FSP front end is not available: {exc}") from exc
     return FspError, load_spec, load_spec_file
 
 
@@ -56,34 +50,34 @@ def _load(path_str: str) -> _Loaded:
     FspError, load_spec, load_spec_file = _fsp()
     path = Path(path_str)
     if not path.is_file():
-        raise BadInput(f"{path}: no such file")
+        raise InputError(f"{path}: no such file")
     if path.suffix.lower() in YAML_SUFFIXES:
         try:
             from iterplan_compiler.compile import compile_task_file
         except ImportError as exc:
-            raise BadInput(f"{path}: task compilation is not available: {exc}") from exc
+            raise InputError(f"{path}: task compilation is not available: {exc}") from exc
         from iterplan_compiler.errors import TaskError
 
         try:
             task = compile_task_file(path)
         except (TaskError, FspError, ValueError, OSError) as exc:
-            raise BadInput(str(exc)) from exc
+            raise InputError(str(exc)) from exc
         for warning in getattr(task, "warnings", None) or []:
             click.echo(f"warning: {warning}", err=True)
         text = task.spec_text
         try:
             spec = _load_text(load_spec, text, f"{path.stem}.lts")
         except FspError as exc:
-            raise BadInput(f"compiled spec of {path}: {exc}") from exc
+            raise InputError(f"compiled spec of {path}: {exc}") from exc
         return _Loaded(spec, task.name, path, text, getattr(task, "controller_name", None))
     try:
         data = path.read_bytes()
         text = data.decode()
         spec = load_spec_file(path)
     except FspError as exc:
-        raise BadInput(str(exc)) from exc
+        raise InputError(str(exc)) from exc
     except (OSError, UnicodeDecodeError) as exc:
-        raise BadInput(f"{path}: {exc}") from exc
+        raise InputError(f"{path}: {exc}") from exc
     return _Loaded(spec, path.stem, path, text, None, data)
 
 
@@ -99,7 +93,7 @@ def _pick(loaded: _Loaded, requested: str | None, kinds=("controller", "heuristi
     composites = loaded.spec.composites
     if requested:
         if requested not in composites:
-            raise BadInput(f"{loaded.path}: no composite {requested!r} (composites: "
+            raise InputError(f"{loaded.path}: no composite {requested!r} (composites: "
                            f"{', '.join(composites) or 'none'})")
         return requested
     if loaded.default_controller and loaded.default_controller in composites:
@@ -108,8 +102,8 @@ def _pick(loaded: _Loaded, requested: str | None, kinds=("controller", "heuristi
     if len(names) == 1:
         return names[0]
     if not names:
-        raise BadInput(f"{loaded.path}: no controller composite (`controller ||C = (E)~{{S}}.`)")
-    raise BadInput(f"{loaded.path}: several controller composites ({', '.join(names)}); "
+        raise InputError(f"{loaded.path}: no controller composite (`controller ||C = (E)~{{S}}.`)")
+    raise InputError(f"{loaded.path}: several controller composites ({', '.join(names)}); "
                    "choose one with --controller NAME")
 
 
@@ -118,14 +112,14 @@ def _problem(loaded: _Loaded, name: str):
     try:
         return loaded.spec.synthesis_problem(name)
     except (FspError, SynthesisError) as exc:
-        raise BadInput(str(exc)) from exc
+        raise InputError(str(exc)) from exc
 
 
 def _ms(seconds) -> str:
     return "?" if seconds is None else f"{seconds * 1000:.1f} ms"
 
 
-@click.command("synth")
+@click.command("synth", cls=Command)
 @click.argument("spec", metavar="SPEC.lts|TASK.yaml")
 @click.option("--controller", "controller_name", metavar="NAME", help="Composite to synthesise.")
 @click.option("--backend", type=click.Choice(["builtin", "mtsa"]), default="builtin", show_default=True)
@@ -150,7 +144,7 @@ def synth(spec, controller_name, backend, mtsa_jar, minimise, out_dir):
         try:
             result = solve_composite(loaded.spec, name)
         except (FspError, SynthesisError) as exc:
-            raise BadInput(str(exc)) from exc
+            raise InputError(str(exc)) from exc
     controller = result.controller
     if controller is not None and minimise:
         controller = minimise_lts(controller, name)
@@ -186,7 +180,7 @@ def _run_mtsa(loaded: _Loaded, name: str, jar, out_dir):
     try:
         from iterplan_compiler.synthesis.mtsa import synthesise_with_mtsa
     except ImportError as exc:
-        raise BadInput(f"the MTSA backend is not available: {exc}") from exc
+        raise InputError(f"the MTSA backend is not available: {exc}") from exc
     spec_path = loaded.path
     if spec_path.suffix.lower() in YAML_SUFFIXES:
         # MTSA needs a file: keep the compiled spec next to the controller files.
@@ -196,10 +190,10 @@ def _run_mtsa(loaded: _Loaded, name: str, jar, out_dir):
     try:
         return synthesise_with_mtsa(str(spec_path), name, jar=jar)
     except Exception as exc:  # MtsaBackendError and friends carry a user-facing message
-        raise BadInput(str(exc)) from exc
+        raise InputError(str(exc)) from exc
 
 
-@click.command("check")
+@click.command("check", cls=Command)
 @click.argument("spec", metavar="SPEC.lts")
 @click.option("--controller", "controller_name", metavar="NAME", help="Controller composite of SPEC.")
 @click.option("--with", "controller_json", required=True, metavar="CONTROLLER.json",
@@ -215,7 +209,7 @@ def check(spec, controller_name, controller_json):
     try:
         lts, controllable, doc = read_controller(controller_json)
     except ControllerFileError as exc:
-        raise BadInput(str(exc)) from exc
+        raise InputError(str(exc)) from exc
     if doc.get("spec_sha256") not in (None, loaded.sha256):
         click.echo(f"warning: {controller_json} was synthesised from a different spec", err=True)
     extra = sorted(controllable - problem.controllable)
