@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import re
+import sys
 from functools import lru_cache
 from pathlib import Path
 
@@ -29,8 +31,23 @@ _LTL_BINARY = {"ARROW", "IFF", "LTL_UW"}
 
 @lru_cache(maxsize=1)
 def _parser() -> lark.Lark:
+    # Building the LALR tables takes about 0.2 s, most of a short command's time;
+    # lark keeps them in a cache file tagged with a hash of the grammar, the
+    # options and the lark and Python versions, and rebuilds them when any
+    # changes (or when the file cannot be read or written).
     return lark.Lark(GRAMMAR.read_text(), parser="lalr", propagate_positions=True,
-                     maybe_placeholders=False)
+                     maybe_placeholders=False, cache=_cache_file())
+
+
+def _cache_file() -> str | bool:
+    """``${XDG_CACHE_HOME:-~/.cache}/iterplan/fsp-parser-pyX.Y.lark``, or lark's own temp file."""
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    folder = os.path.join(base, "iterplan")
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError:
+        return True
+    return os.path.join(folder, "fsp-parser-py%d.%d.lark" % sys.version_info[:2])
 
 
 def parse(text: str, filename: str = "<spec>") -> lark.Tree:
