@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import os
 import re
 import sys
@@ -31,23 +32,26 @@ _LTL_BINARY = {"ARROW", "IFF", "LTL_UW"}
 
 @lru_cache(maxsize=1)
 def _parser() -> lark.Lark:
-    # Building the LALR tables takes about 0.2 s, most of a short command's time;
-    # lark keeps them in a cache file tagged with a hash of the grammar, the
-    # options and the lark and Python versions, and rebuilds them when any
-    # changes (or when the file cannot be read or written).
-    return lark.Lark(GRAMMAR.read_text(), parser="lalr", propagate_positions=True,
-                     maybe_placeholders=False, cache=_cache_file())
+    # Building the LALR tables takes about 0.2 s, most of a short command's time:
+    # lark keeps them in a cache file, which it checks against a hash of the
+    # grammar, the options and the lark and Python versions, and rebuilds when
+    # any differs (or when the file cannot be read or written).
+    grammar = GRAMMAR.read_text()
+    return lark.Lark(grammar, parser="lalr", propagate_positions=True, maybe_placeholders=False,
+                     cache=_cache_file(grammar))
 
 
-def _cache_file() -> str | bool:
-    """``${XDG_CACHE_HOME:-~/.cache}/iterplan/fsp-parser-pyX.Y.lark``, or lark's own temp file."""
+def _cache_file(grammar: str) -> str | bool:
+    """``${XDG_CACHE_HOME:-~/.cache}/iterplan/fsp-parser-HASH.lark``, or lark's own temporary file."""
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     folder = os.path.join(base, "iterplan")
     try:
         os.makedirs(folder, exist_ok=True)
     except OSError:
         return True
-    return os.path.join(folder, "fsp-parser-py%d.%d.lark" % sys.version_info[:2])
+    # one file per grammar and version, so that two installs never overwrite each other's
+    key = hashlib.sha256(f"{grammar}{lark.__version__}{sys.version_info[:2]}".encode()).hexdigest()[:16]
+    return os.path.join(folder, f"fsp-parser-{key}.lark")
 
 
 def parse(text: str, filename: str = "<spec>") -> lark.Tree:
