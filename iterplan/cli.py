@@ -14,6 +14,7 @@ Errors a user can act on (``runtime.errors.IterplanError``) end in
 
 from __future__ import annotations
 
+import gc
 import importlib
 import sys
 from typing import Any
@@ -48,12 +49,22 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
 }
 
 
+# Commands that run for a moment and exit: they run with the cyclic garbage
+# collector paused. Their imports and the FSP front end build a few hundred
+# thousand small objects that live until the process ends, and the collector
+# walks all of them again and again (about 15 % of `iterplan synth`'s time);
+# synthesis itself pauses it for the same reason. The long-running commands
+# (sim, fly, sim-vehicle, experiment) keep it.
+QUICK = frozenset({"check", "compile", "patterns", "synth", "validate"})
+
+
 class LazyGroup(click.Group):
     """A click group that imports a command's module only when the command is needed."""
 
     def __init__(self, *args: Any, lazy: dict[str, tuple[str, str, str]], **kwargs: Any):
         super().__init__(*args, **kwargs)
         self.lazy = lazy
+        self._gc_was_enabled = False  # set by invoke
 
     def list_commands(self, ctx: click.Context) -> list[str]:
         """Every command, the lazy ones included, in alphabetical order."""
@@ -83,10 +94,24 @@ class LazyGroup(click.Group):
         with formatter.section("Commands"):
             formatter.write_dl(rows)
 
+    def resolve_command(self, ctx: click.Context, args: list[str]) -> tuple[str | None, click.Command | None,
+                                                                             list[str]]:
+        """The command ``args`` name; the collector, paused by ``invoke``, resumes unless it is quick."""
+        name, cmd, rest = super().resolve_command(ctx, args)
+        if name not in QUICK and self._gc_was_enabled:
+            gc.enable()
+        return name, cmd, rest
+
     def invoke(self, ctx: click.Context) -> Any:
         """Run the chosen command; an ``IterplanError`` ends in its message and exit code."""
-        with exit_codes():
-            return super().invoke(ctx)
+        self._gc_was_enabled = gc.isenabled()
+        gc.disable()
+        try:
+            with exit_codes():
+                return super().invoke(ctx)
+        finally:
+            if self._gc_was_enabled:
+                gc.enable()
 
 
 @click.group(cls=LazyGroup, lazy=COMMANDS, context_settings={"help_option_names": ["-h", "--help"]})
