@@ -12,7 +12,7 @@ the median of ``--repeat`` runs: on a loaded machine the CPU time is the steadie
 
 Then, for each command, one run under ``python -X importtime``: how many modules it loads, whether
 it loads pymavlink, matplotlib or the simulators (``compile``, ``validate`` and ``synth`` must not;
-``tests/test_startup.py`` checks it), and the packages whose imports cost most (self time,
+``tests/test_cli.py`` checks it), and the packages whose imports cost most (self time,
 summed per top-level package; ``-X importtime`` itself slows imports down by about a third).
 
 ``--baseline DIR`` runs the same commands with ``PYTHONPATH=DIR`` (a checkout of another commit,

@@ -3,7 +3,7 @@
 Thin commands over ``iterplan_compiler``: a bad task raises a ``TaskError``
 (an ``InputError``), which the command class turns into one located message
 and exit code 2. Nothing here imports the runtime beyond its plain data, the
-simulators, pymavlink or matplotlib (``tests/test_startup.py`` checks it).
+simulators, pymavlink or matplotlib (``tests/test_cli.py`` checks it).
 """
 
 from __future__ import annotations
