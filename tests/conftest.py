@@ -1,4 +1,4 @@
-"""Shared fixtures: the shipped tasks, the conformance vectors, a CLI runner."""
+"""Shared fixtures: the shipped tasks, a CLI runner, the built-in simulator with a ground station."""
 
 from __future__ import annotations
 
@@ -11,7 +11,6 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 TASKS = REPO / "tasks"
-SHARED = REPO.parent / "shared"
 
 
 def iterplan_exe() -> str:

@@ -10,7 +10,7 @@ from iterplan_compiler.fsp import load_spec_file
 from iterplan_compiler.lts import LTS
 from iterplan_compiler.synthesis import check_controller, solve
 
-VECTORS = Path(__file__).resolve().parents[2] / "shared" / "mtsa-conformance"
+VECTORS = Path(__file__).resolve().parent / "vectors" / "conformance"
 
 
 def problem(vector: str, name: str = "C"):

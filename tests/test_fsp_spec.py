@@ -8,9 +8,9 @@ import pytest
 from iterplan_compiler.fsp import FspError, load_spec, load_spec_file, lts_ops
 from iterplan_compiler.lts import ERROR, LTS, SynthesisProblem
 
-CONFORMANCE = Path(__file__).resolve().parents[2] / "shared" / "mtsa-conformance"
+CONFORMANCE = Path(__file__).resolve().parent / "vectors" / "conformance"
 VECTORS = sorted(CONFORMANCE.glob("*.lts")) if CONFORMANCE.is_dir() else []
-needs_vectors = pytest.mark.skipif(not VECTORS, reason="shared/mtsa-conformance not present")
+needs_vectors = pytest.mark.skipif(not VECTORS, reason="tests/vectors/conformance not present")
 
 
 def expected(path):

@@ -2,7 +2,7 @@
 
 Tests in the first part need no MTSA jar. The conformance part runs only when
 ``MTSA_JAR`` points at a real jar: it replays every vector of
-shared/mtsa-conformance/ through the backend and compares verdicts, and controllers
+tests/vectors/conformance/ through the backend and compares verdicts, and controllers
 by trace equivalence (docs/mtsa-semantics.md §6.4).
 """
 
@@ -28,7 +28,7 @@ from iterplan_compiler.synthesis.mtsa import (
     synthesise_with_mtsa,
 )
 
-VECTORS = Path(__file__).resolve().parents[2] / "shared" / "mtsa-conformance"
+VECTORS = Path(__file__).resolve().parent / "vectors" / "conformance"
 MTSA_JAR = os.environ.get("MTSA_JAR")
 needs_jar = pytest.mark.skipif(not MTSA_JAR, reason="set MTSA_JAR=/path/to/mtsa.jar to run against real MTSA")
 needs_jdk = pytest.mark.skipif(not (shutil.which("java") and shutil.which("javac")), reason="no JDK on PATH")

@@ -2,7 +2,7 @@
 repository: random small controller problems, generated here, solved by both.
 
 Runs only where a jar is given (``MTSA_JAR=/path/to/mtsa.jar``); each spec costs
-one JVM start. The vectors in shared/mtsa-conformance are checked elsewhere.
+one JVM start. The vectors in tests/vectors/conformance are checked elsewhere.
 """
 
 from __future__ import annotations

@@ -14,7 +14,7 @@ from iterplan.commands.synth import check, synth
 from iterplan_compiler.synthesis import check_controller, trace_equivalent
 from iterplan_compiler.synthesis.output import read_controller
 
-VECTORS = Path(__file__).resolve().parents[2] / "shared" / "mtsa-conformance"
+VECTORS = Path(__file__).resolve().parent / "vectors" / "conformance"
 TASKS = Path(__file__).resolve().parents[1] / "tasks"
 
 

@@ -23,7 +23,7 @@ from iterplan_compiler.synthesis import (
     trace_equivalent,
 )
 
-VECTORS = Path(__file__).resolve().parents[2] / "shared" / "mtsa-conformance"
+VECTORS = Path(__file__).resolve().parent / "vectors" / "conformance"
 
 
 def _expected(path: Path) -> dict:

@@ -15,7 +15,7 @@ import pytest
 from iterplan_compiler.lts import ERROR, LTS, Fluent, Goal, SynthesisProblem
 from iterplan_compiler.synthesis import check_controller, minimise, solve, trace_equivalent
 
-VECTORS = Path(__file__).resolve().parents[2] / "shared" / "mtsa-conformance"
+VECTORS = Path(__file__).resolve().parent / "vectors" / "conformance"
 E = ERROR
 
 
