@@ -13,6 +13,9 @@ from runtime_helpers import prepared, sim_vehicle
 def run(task: str, tmp_path, **kw):
     plan, controller = prepared(TASKS / f"{task}.yaml", tmp_path / "plan")
     vehicle = sim_vehicle(plan)
+    # cpu_scale=0: the runtime's own computing time is not charged to the mission clock,
+    # so mission times (and Nemo's comings and goings) do not depend on the machine's speed
+    kw.setdefault("cpu_scale", 0.0)
     result = run_mission(plan, controller, vehicle, tmp_path / "run", **kw)
     events = [json.loads(line) for line in (tmp_path / "run" / "events.jsonl").read_text().splitlines()]
     return plan, result, events
@@ -106,7 +109,7 @@ def test_outputs_exist_and_parse(tmp_path):
 
 
 def test_sim_command(tmp_path, run_cli):
-    code, out, err = run_cli("sim", TASKS / "cover.yaml", "-o", tmp_path / "r", "--quiet")
+    code, out, err = run_cli("sim", TASKS / "cover.yaml", "-o", tmp_path / "r", "--quiet", "--cpu-scale", "0")
     assert code == 0, err
     assert "overhead" in out
     assert {p.name for p in (tmp_path / "r").iterdir()} >= {"events.jsonl", "track.geojson", "track.png",
@@ -118,7 +121,8 @@ def test_sim_command(tmp_path, run_cli):
 
 
 def test_until_a_mission_time(tmp_path, run_cli):
-    code, out, err = run_cli("sim", TASKS / "fire_patrol.yaml", "-o", tmp_path / "r", "--until", "30", "--quiet")
+    code, out, err = run_cli("sim", TASKS / "fire_patrol.yaml", "-o", tmp_path / "r", "--until", "30", "--quiet",
+                              "--cpu-scale", "0")
     assert code == 0, err
     s = json.loads((tmp_path / "r" / "summary.json").read_text())
     assert s["outcome"] == "time" and 30 <= s["mission_time"] < 32

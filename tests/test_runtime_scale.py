@@ -20,7 +20,8 @@ def test_ordered_patrol_over_700_000_locations_end_to_end(tmp_path):
     text = text.replace("sorter: distance", "sorter: last")
     plan, controller = prepared(write_task(tmp_path / "op.yaml", text), tmp_path / "p")
     assert plan["workspace"]["locations"] == 700_000
-    result = run_mission(plan, controller, sim_vehicle(plan), tmp_path / "run")
+    # cpu_scale=0: the overhead below is the flight's, not this machine's sorting speed
+    result = run_mission(plan, controller, sim_vehicle(plan), tmp_path / "run", cpu_scale=0.0)
     s = result.summary
     assert result.outcome.reason == "done"
     order = [tuple(c) for c in plan["parameters"]["locations"]]
