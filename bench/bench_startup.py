@@ -15,9 +15,12 @@ it loads pymavlink, matplotlib or the simulators (``compile``, ``validate`` and 
 ``tests/test_cli.py`` checks it), and the packages whose imports cost most (self time,
 summed per top-level package; ``-X importtime`` itself slows imports down by about a third).
 
-``--baseline DIR`` runs the same commands with ``PYTHONPATH=DIR`` (a checkout of another commit,
-e.g. ``git worktree add /tmp/old main``), so that the two trees are measured on the same machine
-at the same moment, interleaved run by run.
+The commands run the ``iterplan`` installed in this interpreter's environment ("installed").
+``--baseline DIR`` also runs them with ``PYTHONPATH=DIR`` (a checkout of another commit, e.g.
+``git worktree add /tmp/old main``), interleaved run by run, so that the two are measured on the
+same machine at the same moment. The baseline's package data (patterns, templates) still come
+from the installed package, so use an editable install (``pip install -e .``) of a tree whose
+patterns and templates are the baseline's.
 
 ``PYTHONDONTWRITEBYTECODE`` is removed from the children's environment: with it, Python compiles
 every module of an editable install again at every start, which no user's installation does.
@@ -153,7 +156,7 @@ def main() -> None:
         cmds = commands(Path(tmp))
         if args.only:
             cmds = {k: v for k, v in cmds.items() if k in args.only or k.lstrip("-") in args.only}
-        trees: dict[str, str | None] = {"this tree": str(REPO)}
+        trees: dict[str, str | None] = {"installed": None}
         if args.baseline:
             trees["baseline"] = str(Path(args.baseline).resolve())
         timing_table(trees, cmds, args.repeat, Path(tmp))
