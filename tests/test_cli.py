@@ -59,8 +59,8 @@ def test_compiler_commands_load_no_mavlink_plotting_or_simulators(tmp_path, args
 
 def test_the_probe_sees_a_command_that_loads_the_simulators(tmp_path):
     # sim-vehicle is the simulator: if the probe missed it, the test above could not fail
-    result = probe(["sim-vehicle", "--help"], HEAVY, tmp_path)
-    assert result["code"] == 0
+    result = probe(["sim-vehicle", "--listen", "nonsense"], HEAVY, tmp_path)
+    assert result["code"] == 2
     assert "iterplan.simulators" in result["loaded"] and "pymavlink" in result["loaded"]
 
 
