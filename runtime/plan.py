@@ -34,33 +34,13 @@ from typing import Any
 import numpy as np
 
 from .checked_json import (
-    Cell,
-    LatLon,
-    Node,
-    cells_json,
-    drop_none,
-    read_cells,
-    read_pair,
-    read_ring,
-    read_strings,
-    show,
+    Cell, LatLon, Node, cells_json, drop_none, read_cells, read_pair, read_ring, read_strings, show,
 )
 from .errors import InputError
 from .geometry import Grid, cells_in_ring
 from .plan_enums import (
-    About,
-    Answer,
-    ArrivalKind,
-    BindingKind,
-    Camera,
-    End,
-    Ideal,
-    Mode,
-    RegionKind,
-    SensorSource,
-    Sorter,
-    Words,
-    WorkspaceKind,
+    About, Answer, ArrivalKind, BindingKind, Camera, End, Ideal, Mode, RegionKind, SensorSource, Sorter,
+    Words, WorkspaceKind,
 )
 
 __all__ = ["PLAN_FORMAT", "LOCATION_ID", "DEFAULT_SENSOR_PERIOD", "PlanError", "Plan", "Workspace", "Region",
