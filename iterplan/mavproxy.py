@@ -109,7 +109,7 @@ class IterplanModule(mp_module.MPModule):
         from iterplan.loader import prepare
         from runtime.controller import Controller
         from runtime.flight import SetupFailed, fly_plan
-        from runtime.mavlink_vehicle import MavlinkVehicle, VehicleSetupError
+        from runtime.mavlink import MavlinkConfig, MavlinkVehicle, VehicleSetupError
 
         try:
             plan_path, ctrl_path, notes = prepare(target, self.rundir)
@@ -119,7 +119,9 @@ class IterplanModule(mp_module.MPModule):
             controller = Controller.load(ctrl_path)
             # A component id of our own: MAVProxy itself is the ground station (255/230).
             self.vehicle = MavlinkVehicle(f"udpin:127.0.0.1:{self.port}", plan, rundir=self.rundir,
-                                          source_system=255, source_component=191, status=self._say)
+                                          config=MavlinkConfig(source_system=255, source_component=191),
+                                          status=self._say)
+            self.vehicle.connect()
             self.state = "flying"
 
             def progress(interp):

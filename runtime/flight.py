@@ -15,7 +15,7 @@ from pathlib import Path
 
 from .geofence import Geofence, GeofenceError
 from .journal import run_flight
-from .mavlink_vehicle import FlightError, VehicleSetupError
+from .mavlink import FlightError, VehicleSetupError
 from .preflight import PreflightError, check_or_raise
 
 
@@ -37,7 +37,7 @@ def fly_plan(plan: dict, controller, vehicle, rundir: Path, *, force: bool = Fal
     """Set up the connected ``vehicle`` and fly ``plan``; raise SetupFailed if it cannot start."""
     try:
         fence = Geofence.from_plan(plan, margin=fence_margin, keep_inside=vehicle.landing_points())
-        fence.write_qgc(rundir / "fence.plan", home=(*vehicle._latlon(*vehicle.home_xy), 0.0),
+        fence.write_qgc(rundir / "fence.plan", home=(*vehicle.latlon(*vehicle.home_xy), 0.0),
                         cruise_speed=float(plan["vehicle"]["speed"]))
         params = vehicle.fetch_params()
         for c in check_or_raise(params, plan, force=force, fence=fence, gcs_sysid=gcs_sysid):

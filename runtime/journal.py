@@ -101,7 +101,7 @@ class Journal:
         """
         layer, vehicle = interp.layer, interp.vehicle
         mark = (layer.stats.go_next, len(layer.stats.arrivals), len(layer.stats.photos), len(vehicle.events),
-                getattr(vehicle, "phase", None), layer.target)
+                vehicle.phase, layer.target)
         now = time.monotonic()
         if mark == self._mark and now - self._saved_at < every:
             return False
@@ -146,7 +146,7 @@ class Journal:
                       "sort_seconds": stats.sort_seconds, "skipped": stats.skipped, "skip_runs": stats.skip_runs},
             "photos": stats.photos,
             "arrivals": stats.arrivals,
-            "vehicle": vehicle.snapshot() if hasattr(vehicle, "snapshot") else {"mission_time": vehicle.now()},
+            "vehicle": vehicle.snapshot(),
             "arrays": self._arrays_file,
             "log_bytes": log_path.stat().st_size if log_path.exists() else 0,
         }
@@ -226,8 +226,7 @@ def restore(snapshot: Snapshot, interp: Interpreter) -> None:
     v = interp.vehicle
     v.events.clear()
     v.events.extend(d["vehicle_events"])
-    if hasattr(v, "restore"):
-        v.restore(d.get("vehicle") or {})
+    v.restore(d.get("vehicle") or {})
 
 
 class _JournalHooks(Hooks):
@@ -239,7 +238,7 @@ class _JournalHooks(Hooks):
         self.plan, self.vehicle, self.resume, self.on_done = plan, vehicle, resume, on_done
 
     def start(self, interp, log) -> bool:
-        if self.resume is None and hasattr(self.vehicle, "start_clock"):
+        if self.resume is None:
             self.vehicle.start_clock()  # mission time 0: the plan starts now, not when the link came up
         if self.resume is not None:
             restore(self.resume, interp)
@@ -278,5 +277,5 @@ def run_flight(plan: dict, controller: Controller, vehicle, rundir: str | Path, 
             fh.truncate(min(int(resume.doc.get("log_bytes", 0)), log_path.stat().st_size))
     hooks = _JournalHooks(rundir, plan, vehicle, resume, on_done)
     return run_mission(plan, controller, vehicle, rundir, seed=seed, progress=progress, skip_fast=skip_fast,
-                       locations=locations, geofence=geofence, on_photo=getattr(vehicle, "photo_taken", None),
+                       locations=locations, geofence=geofence, on_photo=vehicle.photo_taken,
                        state=resume.state if resume is not None else None, hooks=hooks)

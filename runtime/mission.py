@@ -100,8 +100,7 @@ def run_mission(plan: dict, controller: Controller, vehicle, rundir: str | Path,
     hooks.done(outcome)
     log.note(vehicle.now(), end=outcome.reason, message=outcome.message, state=outcome.state)
     log.close()
-    if hasattr(vehicle, "finish"):
-        vehicle.finish()
+    vehicle.finish()
     summary = summarise(plan, layer, interp, vehicle, locations, start, outcome, wall)
     hooks.end(interp, outcome, summary)
     write_outputs(rundir, plan, layer, vehicle, locations, start, summary)
@@ -115,7 +114,7 @@ def summarise(plan, layer, interp, vehicle, locations, start, outcome, wall) -> 
     summary = {
         "task": plan["name"], "pattern": plan["pattern"], "outcome": outcome.reason, "message": outcome.message,
         "mission_time": round(vehicle.now(), 2),
-        "distance": round(getattr(vehicle, "distance", 0.0), 1),
+        "distance": round(vehicle.distance, 1),
         "locations": locations.n,
         "locations_processed": int(layer.iterator.done_count),
         "locations_skipped_in_bulk": layer.stats.skipped,
@@ -161,7 +160,7 @@ def _measured_window(plan, interp, arrivals):
 
 def write_outputs(rundir: Path, plan, layer, vehicle, locations, start, summary) -> None:
     """track.geojson, track.png and summary.json."""
-    track = getattr(vehicle, "track", [])
+    track = vehicle.track
     write_json(rundir / "track.geojson",
                track_geojson(track, locations.latlon, layer.stats.photos, layer.stats.arrivals, start))
     masks = {name: layer.regions_mask(name) for name in plan.get("regions", {})} or layer.next_sensor_masks()

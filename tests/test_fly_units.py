@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from runtime.geofence import CMD_EXCLUSION, CMD_INCLUSION, Geofence, buffer_ring
-from runtime.mavlink_vehicle import Carrot, ConnectError, parse_connection
+from runtime.mavlink import Carrot, ConnectError, parse_connection
 from runtime.preflight import PreflightError, check_or_raise, min_turn_radius, run_checks
 
 

@@ -49,7 +49,7 @@ class FlyProgress:
         interp = interp or self.interp
         v = self.vehicle
         p = v.pose()
-        lat, lon = v._latlon(p.x, p.y)
+        lat, lon = v.latlon(p.x, p.y)
         text = f"{v.mode_name:<7} {lat:.6f},{lon:.6f} {v.altitude:5.0f} m  t={v.now() / 60:5.1f} min"
         if interp is not None:
             text += (f"  state {interp.monitor.state}  locations {interp.layer.iterator.done_count}/{self.total}"
@@ -129,7 +129,7 @@ def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, se
 
     from runtime import journal as journal_mod
     from runtime.flight import SetupFailed, fly_plan
-    from runtime.mavlink_vehicle import MavlinkVehicle, VehicleSetupError, parse_connection
+    from runtime.mavlink import MavlinkConfig, MavlinkVehicle, VehicleSetupError, parse_connection
     from runtime.workspace import Locations
 
     snapshot = None
@@ -162,8 +162,10 @@ def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, se
             connect = f"udpout:127.0.0.1:{simulator.port}"
             status(f"built-in ArduPlane simulator on udp:127.0.0.1:{simulator.port}, speed-up {speedup:g}")
         try:
-            vehicle = MavlinkVehicle(connect, plan, rundir=rundir, baud=baud, source_system=source_system,
-                                     heartbeat_timeout=heartbeat_timeout, link_timeout=link_timeout, status=status)
+            config = MavlinkConfig(baud=baud, source_system=source_system, heartbeat_timeout=heartbeat_timeout,
+                                   link_timeout=link_timeout)
+            vehicle = MavlinkVehicle(connect, plan, config=config, rundir=rundir, status=status)
+            vehicle.connect()
         except VehicleSetupError as err:
             raise InputError(str(err)) from None
         progress.vehicle = vehicle

@@ -1,0 +1,150 @@
+"""The MAVLink vehicle's set-up before a flight: parameters, the geofence, the take-off and landing mission.
+
+``VehicleSetup`` is a part of ``MavlinkVehicle`` (``runtime.mavlink.vehicle``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+from .errors import CommandNotAcknowledged, ConnectError
+from .modes import mavlink, mission_result_name
+
+_LIST_NAMES = {0: "mission", 1: "fence", 2: "rally points"}
+
+
+class VehicleSetup:
+    """Parameters, mission-protocol uploads, the landing approach."""
+
+    def fetch_params(self, timeout: float = 60.0) -> dict[str, float]:
+        """Every parameter (PARAM_REQUEST_LIST, missing ones re-requested by index)."""
+        link = self.link
+        self._param_seen.clear()
+        link.mav.param_request_list_send(link.sysid, link.compid)
+        wall0 = time.monotonic()
+        quiet_since = wall0
+        last = -1
+        while True:
+            self._pump(0.05)
+            self._raise_fault()
+            now = time.monotonic()
+            if self._param_count and len(self._param_seen) >= self._param_count:
+                return dict(self.params)
+            if len(self._param_seen) != last:
+                last, quiet_since = len(self._param_seen), now
+            elif now - quiet_since > 1.0 and self._param_count:
+                for i in sorted(set(range(self._param_count)) - self._param_seen)[:20]:
+                    link.mav.param_request_read_send(link.sysid, link.compid, b"", i)
+                quiet_since = now
+            if now - wall0 > timeout:
+                if self.params:
+                    self._say(f"only {len(self._param_seen)}/{self._param_count} parameters arrived")
+                    return dict(self.params)
+                raise ConnectError("the vehicle sent no parameters")
+
+    def set_param(self, name: str, value: float) -> None:
+        """PARAM_SET, checked by the autopilot's PARAM_VALUE echo (with retries)."""
+        link, cfg = self.link, self.config
+        ptype = self._param_types.get(name, mavlink.MAV_PARAM_TYPE_REAL32)
+        for _attempt in range(cfg.retries):
+            self.params.pop(name, None)
+            link.mav.param_set_send(link.sysid, link.compid, name.encode(), float(value), ptype)
+            try:
+                self._wait(lambda: name in self.params, cfg.ack_timeout, f"the echo of {name}")
+            except CommandNotAcknowledged:
+                continue
+            if abs(self.params[name] - float(value)) <= 1e-3 * max(1.0, abs(float(value))):
+                return
+            raise CommandNotAcknowledged(f"the autopilot kept {name} = {self.params[name]:g} (asked {value:g})")
+        raise CommandNotAcknowledged(f"no echo of PARAM_SET {name} after {cfg.retries} tries")
+
+    def upload(self, items: list[tuple], mission_type: int = mavlink.MAV_MISSION_TYPE_MISSION) -> None:
+        """Upload mission-protocol items (frame, command, p1, p2, p3, p4, lat, lon, z)."""
+        what = _LIST_NAMES.get(mission_type, "list")
+        link = self.link
+        self._mission_inbox.clear()
+        self._uploading = True
+        try:
+            for _attempt in range(self.config.retries):
+                link.mav.mission_count_send(link.sysid, link.compid, len(items), mission_type)
+                if self._serve_upload(items, mission_type, what):
+                    return
+            raise CommandNotAcknowledged(f"the {what} upload got no answer after {self.config.retries} tries")
+        finally:
+            self._uploading = False
+
+    def _serve_upload(self, items: list[tuple], mission_type: int, what: str) -> bool:
+        """Answer the autopilot's item requests until its MISSION_ACK (True) or a silence (False)."""
+        link = self.link
+        vt0, wall0 = link.tboot, time.monotonic()
+        while True:
+            self._pump(0.02)
+            self._raise_fault()
+            if not self._mission_inbox:
+                if self._timed_out(vt0, wall0, self.config.ack_timeout):
+                    return False
+                continue
+            m = self._mission_inbox.popleft()
+            if getattr(m, "mission_type", mission_type) != mission_type:
+                continue
+            vt0, wall0 = link.tboot, time.monotonic()
+            if m.get_type() == "MISSION_ACK":
+                if m.type == mavlink.MAV_MISSION_ACCEPTED:
+                    return True
+                raise CommandNotAcknowledged(f"the autopilot refused the {what} upload "
+                                             f"({mission_result_name(m.type)})")
+            if not 0 <= m.seq < len(items):
+                continue
+            frame, cmd, p1, p2, p3, p4, lat, lon, z = items[m.seq]
+            link.mav.mission_item_int_send(link.sysid, link.compid, m.seq, frame, cmd, 0, 1, p1, p2, p3, p4,
+                                           round(lat * 1e7), round(lon * 1e7), float(z), mission_type)
+
+    def upload_fence(self, fence) -> None:
+        """Upload the geofence's polygons (mission_type FENCE), then FENCE_ENABLE = 1."""
+        items = [(mavlink.MAV_FRAME_GLOBAL, it["command"], it["param1"], 0, 0, 0, it["lat"], it["lon"], 0.0)
+                 for it in fence.mission_items()]
+        self.upload(items, mavlink.MAV_MISSION_TYPE_FENCE)
+        if "FENCE_ENABLE" in self.params:
+            self.set_param("FENCE_ENABLE", 1)
+        self.geofence = fence
+
+    def landing_points(self) -> list[tuple[float, float]]:
+        """Local (x, y) of the landing approach waypoints, far first, then home."""
+        hx, hy = self.home_xy
+        grid = self.spec.grid
+        d = max(6.0 * self.spec.rho, 300.0)
+        best = None
+        centre = (grid.cols * grid.cell_size / 2.0, grid.rows * grid.cell_size / 2.0)
+        u_col, u_row = grid.axes()
+        cx = centre[0] * u_col[0] + centre[1] * u_row[0]
+        cy = centre[0] * u_col[1] + centre[1] * u_row[1]
+        for h in (self.home_heading, self.home_heading + math.pi):
+            # approach flying along h: the approach points lie behind home
+            pts = [(hx - 2 * d * math.cos(h), hy - 2 * d * math.sin(h)), (hx - d * math.cos(h), hy - d * math.sin(h))]
+            score = math.hypot(pts[1][0] - cx, pts[1][1] - cy)
+            if best is None or score < best[0]:
+                best = (score, pts)
+        return best[1] + [(hx, hy)]
+
+    def prepare_mission(self) -> None:
+        """Upload the take-off and landing mission (before arming)."""
+        spec = self.spec
+        lat, lon = self.latlon(*self.home_xy)
+        rel = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
+        ahead = (self.home_xy[0] + 300.0 * math.cos(self.home_heading),
+                 self.home_xy[1] + 300.0 * math.sin(self.home_heading))
+        far, near, home = self.landing_points()
+        alt = spec.altitude
+        items = [
+            (mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, lat, lon, 0.0),  # home
+            (rel, mavlink.MAV_CMD_NAV_TAKEOFF, 10.0, 0, 0, 0, 0.0, 0.0, alt),
+            (rel, mavlink.MAV_CMD_DO_CHANGE_SPEED, 0, spec.speed, -1, 0, 0.0, 0.0, 0.0),
+            (rel, mavlink.MAV_CMD_NAV_LOITER_UNLIM, 0, 0, spec.rho, 0, *self.latlon(*ahead), alt),
+            (rel, mavlink.MAV_CMD_DO_LAND_START, 0, 0, 0, 0, lat, lon, 0.0),
+            (rel, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, *self.latlon(*far), min(alt, 60.0)),
+            (rel, mavlink.MAV_CMD_NAV_WAYPOINT, 0, 0, 0, 0, *self.latlon(*near), min(alt, 30.0)),
+            (rel, mavlink.MAV_CMD_NAV_LAND, 0, 0, 0, 0, *self.latlon(*home), 0.0),
+        ]
+        self._landing_seq = 4
+        self.upload(items, mavlink.MAV_MISSION_TYPE_MISSION)
