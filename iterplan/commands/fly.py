@@ -20,11 +20,11 @@ connection string, no heartbeat, not a plane, failed checks, refused arm).
 
 from __future__ import annotations
 
-import sys
-import time
 from pathlib import Path
 
 import click
+
+from iterplan.progress import Progress
 
 from .sim import RunFailed
 
@@ -33,59 +33,6 @@ from .sim import RunFailed
 # should on a real one.
 SIM_PARAMS = {"FS_LONG_ACTN": 1, "FS_GCS_ENABL": 1, "BATT_FS_LOW_ACT": 1, "BATT_LOW_VOLT": 10.5,
               "FENCE_TYPE": 4}
-
-
-class FlyProgress:
-    """Live progress on stderr: mode, position, controller state, locations done, photos."""
-
-    def __init__(self, vehicle, total: int, quiet: bool, every: float | None = None):
-        self.vehicle, self.total, self.quiet = vehicle, total, quiet
-        self.tty = sys.stderr.isatty()
-        self.every = every if every is not None else (0.25 if self.tty else 5.0)
-        self.last = 0.0
-        self.interp = None
-
-    def line(self, interp=None) -> str:
-        interp = interp or self.interp
-        v = self.vehicle
-        p = v.pose()
-        lat, lon = v.latlon(p.x, p.y)
-        text = f"{v.mode_name:<7} {lat:.6f},{lon:.6f} {v.altitude:5.0f} m  t={v.now() / 60:5.1f} min"
-        if interp is not None:
-            text += (f"  state {interp.monitor.state}  locations {interp.layer.iterator.done_count}/{self.total}"
-                     f"  photos {len(interp.layer.stats.photos)}")
-        if v.paused:
-            text += f"  PAUSED ({v.paused})"
-        return text
-
-    def __call__(self, interp) -> None:
-        """After every interpreter step."""
-        self.interp = interp
-        self.tick()
-
-    def tick(self) -> None:
-        """Also from the vehicle's receive loop, so the display moves while the plan waits."""
-        if self.quiet or self.vehicle is None:
-            return
-        now = time.perf_counter()
-        if now - self.last < self.every:
-            return
-        self.last = now
-        if self.tty:
-            sys.stderr.write("\r" + self.line()[:150].ljust(150))
-        else:
-            sys.stderr.write("fly: " + self.line() + "\n")
-        sys.stderr.flush()
-
-    def message(self, text: str) -> None:
-        if self.tty and not self.quiet:
-            sys.stderr.write("\r" + " " * 150 + "\r")
-        sys.stderr.write(f"fly: {text}\n")
-        sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.tty and not self.quiet:
-            sys.stderr.write("\n")
 
 
 @click.command("fly")
@@ -148,7 +95,7 @@ def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, se
 
     locations = Locations.from_plan(plan)
     messages = []
-    progress = FlyProgress(None, locations.n, quiet)
+    progress = Progress.for_flight(locations.n, quiet)
 
     def status(text: str) -> None:
         messages.append(text)

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import sys
-import time
 from pathlib import Path
 
 import click
@@ -26,31 +24,6 @@ def parse_until(value: str) -> float | None:
         return float(value)
     except (ValueError, IndexError):
         raise click.BadParameter(f"expected 'done' or a mission time such as 600, 10m, 2h; got {value!r}") from None
-
-
-class Progress:
-    """A one-line progress display on stderr, at most a few updates a second."""
-
-    def __init__(self, total: int, enabled: bool):
-        self.total, self.enabled, self.last = total, enabled, 0.0
-
-    def __call__(self, interp) -> None:
-        if not self.enabled:
-            return
-        now = time.perf_counter()
-        if now - self.last < 0.2:
-            return
-        self.last = now
-        done = interp.layer.iterator.done_count
-        t = interp.vehicle.now()
-        bar = int(30 * done / max(1, self.total))
-        sys.stderr.write(f"\r[{'#' * bar}{'.' * (30 - bar)}] {done}/{self.total} locations  "
-                         f"t={t / 60:6.1f} min  events={interp.events}  photos={len(interp.layer.stats.photos)}")
-        sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")
 
 
 @click.command("sim")
@@ -79,6 +52,7 @@ def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet) -> None:
         raise InputError(str(err)) from None
     for n in notes:
         click.echo(n, err=True)
+    from iterplan.progress import Progress
     from runtime.mission import run_mission
     from iterplan.simulators.kinematic import KinematicError, KinematicVehicle
     from runtime.vehicle import Pose
@@ -88,7 +62,7 @@ def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet) -> None:
     v = plan["vehicle"]
     vehicle = KinematicVehicle(Pose(*home_pose(plan)), float(v["speed"]), float(v["min_turn_radius"]),
                          float(v["altitude"]))
-    progress = Progress(locations.n, enabled=not quiet and sys.stderr.isatty())
+    progress = Progress.for_sim(locations.n, quiet)
     try:
         result = run_mission(plan, controller, vehicle, rundir, seed=seed, until=limit, cpu_scale=cpu_scale,
                              progress=progress, skip_fast=not no_skip, locations=locations)

@@ -25,7 +25,7 @@ import time
 from ..vehicle import Pose, wrap_pi
 from .errors import BatteryLow, GeofenceViolation, LinkLost
 from .modes import AUTO, GUIDED, RTL, TAKEOFF, mavlink, mode_name
-from .phases import CIRCLING, GUIDED_PHASES, IN_FLIGHT_PLAN, ON_GROUND, RETURNING, Phase
+from .phases import GUIDED_PHASES, IN_FLIGHT_PLAN, ON_GROUND, RETURNING, Phase
 
 _BATTERY_TEXT = re.compile(r"batt\w*\s.*\b(low|critical|failsafe)\b|low batt|battery failsafe", re.IGNORECASE)
 _FAILSAFE_TEXT = re.compile(r"failsafe", re.IGNORECASE)

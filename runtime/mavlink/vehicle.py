@@ -46,7 +46,7 @@ from .errors import (ArmRefused, CommandNotAcknowledged, ConnectError, FlightErr
 from .guidance import Carrot
 from .link import Link
 from .modes import AUTO, GUIDED, RTL, mavlink, mode_name, result_name
-from .phases import CIRCLING, GUIDED_PHASES, ON_GROUND, RETURNING, Phase
+from .phases import CIRCLING, ON_GROUND, RETURNING, Phase
 from .setup import VehicleSetup
 from .statemachine import FlightStateMachine
 from .steering import Steering
