@@ -13,6 +13,8 @@ import time
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
 # message name -> default interval, vehicle seconds
+SEV_CRITICAL, SEV_WARNING, SEV_NOTICE, SEV_INFO = 2, 4, 5, 6   # STATUSTEXT severities
+
 DEFAULT_INTERVALS = {
     "HEARTBEAT": 1.0,
     "SYS_STATUS": 0.5,
