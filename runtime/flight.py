@@ -13,14 +13,15 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from .errors import InputError
 from .geofence import Geofence, GeofenceError
 from .journal import run_flight
 from .mavlink import FlightError, VehicleSetupError
 from .preflight import PreflightError, check_or_raise
 
 
-class SetupFailed(Exception):
-    """The flight could not start: nothing flew (exit code 2 at the CLI)."""
+class SetupFailed(InputError):
+    """The flight could not start: nothing flew (exit code 2)."""
 
 
 @dataclass

@@ -26,6 +26,7 @@ import json
 import math
 from pathlib import Path
 
+from runtime.errors import InputError
 from runtime.geometry import Grid
 from runtime.workspace import grid_of
 
@@ -36,8 +37,8 @@ CMD_INCLUSION = 5001
 CMD_EXCLUSION = 5002
 
 
-class GeofenceError(Exception):
-    """The plan's workspace or no-fly regions cannot be made into a fence."""
+class GeofenceError(InputError):
+    """The plan's workspace or no-fly regions cannot be made into a fence (exit 2)."""
 
 
 def _inside(x: float, y: float, ring: Ring) -> bool:

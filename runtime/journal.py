@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from .controller import Controller
+from .errors import InputError
 from .interpreter import Interpreter
 from .mission import Hooks, RunResult, run_mission
 from .sensors import AdjacencySensor
@@ -49,8 +50,8 @@ from .workspace import Locations
 JOURNAL_FORMAT = "iterplan-journal/1"
 
 
-class JournalError(Exception):
-    """The journal is missing, unreadable, or from another plan."""
+class JournalError(InputError):
+    """The journal is missing, unreadable, or from another plan (exit 2)."""
 
 
 @dataclass

@@ -24,6 +24,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from .errors import InputError
+
 G = 9.80665
 ALTITUDE_BAND = (30.0, 150.0)   # metres above home: terrain clearance .. a typical legal ceiling
 DEFAULT_ROLL_LIMIT = 45.0       # ArduPlane's default roll limit, degrees
@@ -43,8 +45,8 @@ class Check:
         return f"[{mark}] {self.name}: {self.message}" + (f" -- fix: {self.fix}" if not self.ok and self.fix else "")
 
 
-class PreflightError(Exception):
-    """One or more checks failed (the message lists them all)."""
+class PreflightError(InputError):
+    """One or more checks failed (the message lists them all; exit 2: nothing flew)."""
 
     def __init__(self, failed: list[Check]):
         super().__init__("pre-flight checks failed (use --force to fly anyway):\n  "

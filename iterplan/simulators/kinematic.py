@@ -14,13 +14,14 @@ import copy
 import math
 from collections import deque
 
+from runtime.errors import MissionError
 from runtime.motion import ArrivalDetector, plan_path
 from iterplan.simulators.fixedwing import FixedWingModel
 from runtime.vehicle import Pose
 
 
-class KinematicError(Exception):
-    """The simulation cannot go on (for example nothing will ever happen)."""
+class KinematicError(MissionError):
+    """The simulation cannot go on (for example nothing will ever happen): exit 1."""
 
 
 class KinematicVehicle:
