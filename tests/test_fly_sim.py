@@ -8,7 +8,6 @@ pilot's mode switch, a low battery). Nothing here asserts how fast anything is.
 from __future__ import annotations
 
 import json
-import os
 import select
 import signal
 import socket
@@ -21,10 +20,9 @@ from pathlib import Path
 import pytest
 from click.testing import CliRunner
 
-os.environ.setdefault("MAVLINK20", "1")
-
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
+from conftest import TASKS
 from iterplan.commands.fly import SIM_PARAMS, fly
 from runtime.controller import Controller, Monitor
 from iterplan.simulators.arduplane import ArduPlaneSimulator
@@ -95,6 +93,33 @@ vehicle:
   altitude: 100
   home: {lat: -35.3650, lon: 149.1630, heading: 90}
 iterator: {sorter: distance, arrival: free}
+"""
+
+FIND_NEMO = """
+pattern: find_nemo
+name: nemo_small
+workspace:
+  grid: {origin: {lat: -35.3650, lon: 149.1630}, cell_size: 50, rows: 8, cols: 8, heading: 90}
+regions:
+  island: {rect: {rows: [3, 4], cols: [3, 4]}}
+sensors:
+  interest: {about: next, region: island}
+  nemo:
+    about: current
+    scenario:
+      cells: [[3, 3], [3, 4], [4, 3], [4, 4]]
+      initially_present: true
+      disappear_rate: 0.05
+      appear_rate: 0.0001
+      seed: 3
+actions:
+  take_photo: {camera: mavlink}
+vehicle:
+  speed: 17
+  min_turn_radius: 50
+  altitude: 100
+  home: {lat: -35.3650, lon: 149.1630, heading: 90}
+iterator: {sorter: distance, arrival: rows}
 """
 
 
@@ -169,15 +194,27 @@ def cells(rows: list[dict]) -> list[tuple[int, int]]:
     return [(e["loc"]["row"], e["loc"]["col"]) for e in rows]
 
 
+def until(cond, timeout: float = 60.0) -> bool:
+    """Poll ``cond()`` until it holds (True) or ``timeout`` wall seconds pass (False)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if cond():
+            return True
+        time.sleep(0.005)
+    return False
+
+
+def vehicle_seconds(sim: ArduPlaneSimulator, seconds: float, timeout: float = 60.0) -> None:
+    """Wait until ``seconds`` of the simulator's vehicle time have passed (not wall time)."""
+    t0 = sim.time()
+    assert until(lambda: sim.time() >= t0 + seconds, timeout), f"the simulator's clock stopped at {sim.time()}"
+
+
 def when(cond, action, timeout: float = 60.0) -> threading.Thread:
     """Run ``action()`` in a thread as soon as ``cond()`` holds (bounded)."""
     def loop():
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if cond():
-                action()
-                return
-            time.sleep(0.005)
+        if until(cond, timeout):
+            action()
     t = threading.Thread(target=loop, daemon=True)
     t.start()
     return t
@@ -306,6 +343,54 @@ def test_ordered_patrol_visits_in_order(tmp_path):
     assert cells(labels(rundir, "take_photo")) == arrived[:3]   # the run ends on the 4th arrival
 
 
+def stays(rundir: Path, sensor: str) -> list[tuple[dict, dict]]:
+    """Consecutive answers of a current-location sensor at one location: (first, again).
+
+    An ask is logged before the layer carries it out (and waits), its answer after."""
+    answers = [e for e in events(rundir) if e.get("label") in (f"yes_{sensor}", f"no_{sensor}")]
+    return [(a, b) for a, b in zip(answers, answers[1:]) if a["loc"]["index"] == b["loc"]["index"]]
+
+
+def stay_checks(rundir: Path, sensor: str) -> list[tuple[dict, dict]]:
+    """The stays happened, in vehicle time: the sensor's 2 s period between two answers at one location."""
+    pairs = stays(rundir, sensor)
+    assert pairs, f"no stay: {sensor} never answered twice at one location"
+    for a, b in pairs:
+        # the vehicle waited: 2 s of vehicle time between the asks, give or take a position report
+        assert b["t"] - a["t"] >= 1.5, (a, b)
+    return pairs
+
+
+def test_search_and_map_stays_over_its_target(tmp_path):
+    rundir = tmp_path / "run"
+    code, out, err = run_fly([str(TASKS / "search_and_map.yaml"), "--sim", "--speedup", "50", "-o", str(rundir),
+                              "--quiet"])
+    assert code == 0, out + err
+    assert "done" in out and "aircraft: landed" in out
+    common_checks(rundir, "search_and_map")
+    stay_checks(rundir, "red_target")
+
+
+def test_find_nemo_stays_while_nemo_is_in_sight(tmp_path):
+    task = write_task(tmp_path, FIND_NEMO, "nemo_small")
+    rundir = tmp_path / "run"
+    code, out, err = run_fly([str(task), "--sim", "--speedup", str(SPEEDUP), "-o", str(rundir), "--quiet"])
+    assert code == 0, out + err
+    common_checks(rundir, "nemo_small")
+    pairs = stay_checks(rundir, "nemo")
+    seen = labels(rundir, "yes_nemo")
+    assert len(seen) >= 2 and len(labels(rundir, "take_photo")) == len(seen)
+    # while it stays the aircraft circles its cell (the seeded Nemo is in sight there for about 10 s):
+    # the heading turns steadily, where a plane flying on would hold it
+    first, last = pairs[0][0], pairs[-1][1]
+    assert first["loc"] == last["loc"] and last["t"] - first["t"] >= 6.0
+    stay = [e for e in events(rundir) if first["t"] <= e.get("t", -1) <= last["t"] and "pose" in e]
+    bearings = [e["pose"][3] for e in stay]
+    turned = sum(abs((b - a + 180.0) % 360.0 - 180.0) for a, b in zip(bearings, bearings[1:]))
+    assert turned >= 90.0, bearings
+    assert sorted(set(cells(labels(rundir, "arrived")))) == [(3, 3), (3, 4), (4, 3), (4, 4)]
+
+
 # ---- faults ---------------------------------------------------------------------------------------------
 
 
@@ -319,7 +404,7 @@ def test_link_loss_pauses_then_resumes(tmp_path):
     def cut():
         relay.cut = True
         state["arrived_at_cut"] = len(labels(rundir, "arrived"))
-        time.sleep(1.5)  # ~40 s of vehicle time: the autopilot's failsafe (FS_LONG_TIMEOUT 5 s) fires
+        vehicle_seconds(sim, 40.0)  # the autopilot's failsafe (FS_LONG_TIMEOUT 5 s) fires
         state["mode_during_cut"] = sim.autopilot.mode
         state["arrived_after_cut"] = len(labels(rundir, "arrived"))
         relay.cut = False
@@ -352,7 +437,7 @@ def test_uplink_loss_waits_for_the_failsafe_to_end(tmp_path):
 
     def cut():  # the vehicle still talks to us, but hears nothing: only its failsafe tells
         relay.cut_up = True
-        time.sleep(1.0)
+        vehicle_seconds(sim, 25.0)
         state["mode"] = sim.autopilot.mode
         relay.cut_up = False
 
@@ -379,9 +464,9 @@ def test_pilot_leaves_guided_pauses_until_guided_is_back(tmp_path):
 
     def pilot():
         sim.call(lambda ap: ap.set_mode(LOITER))
-        time.sleep(0.3)
+        vehicle_seconds(sim, 7.5)
         state["a"] = len(events(rundir))
-        time.sleep(0.7)
+        vehicle_seconds(sim, 17.5)
         state["b"] = len(events(rundir))
         state["mode"] = sim.autopilot.mode
         sim.call(lambda ap: ap.set_mode(GUIDED))
@@ -455,15 +540,13 @@ def test_killed_runtime_resumes_from_the_journal(tmp_path):
         proc = subprocess.Popen([sys.executable, "-m", "iterplan.commands.fly", str(task), "--connect",
                                  url, "-o", str(rundir), "--quiet"], cwd=tmp_path, stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE)
-        deadline = time.monotonic() + 60
-        while len(labels(rundir, "arrived")) < 2 and proc.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.005)
+        until(lambda: len(labels(rundir, "arrived")) >= 2 or proc.poll() is not None)
         assert proc.poll() is None, proc.communicate()
         proc.send_signal(signal.SIGKILL)
         proc.wait(10)
         before = json.loads((rundir / "journal.json").read_text())
         assert before["final"] is None
-        time.sleep(0.5)  # the aircraft flies on by itself meanwhile (its failsafe returns it home)
+        vehicle_seconds(sim, 7.5)  # the aircraft flies on by itself meanwhile (its failsafe returns it home)
         code, out, err = run_fly([str(task), "--connect", url, "--resume", str(rundir), "--quiet"])
     finally:
         sim.stop()
@@ -564,9 +647,7 @@ def test_manual_takeoff_and_landing(tmp_path):
 
     def pilot():  # arm, TAKEOFF mode, then hand over in GUIDED once up
         sim.call(lambda ap: (ap.arm(), ap.set_mode(13)))
-        deadline = time.monotonic() + 20
-        while sim.autopilot.rel_alt < 40 and time.monotonic() < deadline:
-            time.sleep(0.01)
+        until(lambda: sim.autopilot.rel_alt >= 40, timeout=20)
         state["airborne_before_handover"] = len(labels(rundir, "airborne"))
         sim.call(lambda ap: ap.set_mode(GUIDED))
 
