@@ -94,11 +94,19 @@ def min_turn_radius(speed: float, roll_deg: float) -> float:
 def run_checks(params: dict, plan: dict, *, gcs_sysid: int = 255, fence=None,
                altitude_band: tuple[float, float] = ALTITUDE_BAND) -> list[Check]:
     """Every check, passed or failed, in a fixed order."""
+    from runtime.workspace import home_pose
+
     v = plan["vehicle"]
     speed, rho, alt = float(v["speed"]), float(v["min_turn_radius"]), float(v["altitude"])
-    out: list[Check] = []
+    home = home_pose(plan)[:2]
+    return (_link_checks(params, gcs_sysid) + _battery_checks(params) + _fence_checks(params, fence, home, alt)
+            + _speed_checks(params, speed) + _altitude_checks(alt, altitude_band)
+            + _turn_checks(params, speed, rho))
 
-    # link loss ---------------------------------------------------------------
+
+def _link_checks(params: dict, gcs_sysid: int) -> list[Check]:
+    """The link-loss and GCS failsafes."""
+    out: list[Check] = []
     act = params.get("FS_LONG_ACTN")
     if act is None:
         out.append(Check("link-loss failsafe", False, "the autopilot has no FS_LONG_ACTN parameter",
@@ -122,8 +130,12 @@ def run_checks(params: dict, plan: dict, *, gcs_sysid: int = 255, fence=None,
                              f"set SYSID_MYGCS = {gcs_sysid} (or --source-system {int(my)})"))
         else:
             out.append(Check("GCS failsafe", True, f"FS_GCS_ENABL = {int(gcs)}"))
+    return out
 
-    # battery -------------------------------------------------------------------
+
+def _battery_checks(params: dict) -> list[Check]:
+    """The battery failsafe."""
+    out: list[Check] = []
     bact = params.get("BATT_FS_LOW_ACT")
     if bact is None:
         out.append(Check("battery failsafe", False, "no BATT_FS_LOW_ACT parameter", "configure a battery monitor"))
@@ -136,8 +148,12 @@ def run_checks(params: dict, plan: dict, *, gcs_sysid: int = 255, fence=None,
                          "set BATT_LOW_VOLT (e.g. 3.5 V per cell) or BATT_LOW_MAH"))
     else:
         out.append(Check("battery failsafe", True, f"BATT_FS_LOW_ACT = {int(bact)}"))
+    return out
 
-    # geofence ------------------------------------------------------------------
+
+def _fence_checks(params: dict, fence, home: tuple[float, float], alt: float) -> list[Check]:
+    """The fence parameters against the plan's fence and altitude."""
+    out: list[Check] = []
     fence_params = [n for n in params if n.startswith("FENCE_")]
     if not fence_params or "FENCE_ENABLE" not in params:
         out.append(Check("geofence", False, "the autopilot has no FENCE_ENABLE parameter: no fence can be uploaded",
@@ -151,8 +167,7 @@ def run_checks(params: dict, plan: dict, *, gcs_sysid: int = 255, fence=None,
             out.append(Check("fence type", False, f"FENCE_TYPE = {ftype} does not enforce polygons: the uploaded "
                              "fence would be ignored", f"set FENCE_TYPE = {ftype | 4} (add 4: polygon)"))
         if fence is not None and ftype & 2 and "FENCE_RADIUS" in params:
-            from runtime.workspace import home_pose
-            hx, hy, _ = home_pose(plan)
+            hx, hy = home
             reach = max(math.hypot(x - hx, y - hy) for x, y in fence.inclusion)
             if float(params["FENCE_RADIUS"]) < reach:
                 out.append(Check("fence circle", False,
@@ -164,8 +179,12 @@ def run_checks(params: dict, plan: dict, *, gcs_sysid: int = 255, fence=None,
             out.append(Check("fence ceiling", False,
                              f"FENCE_ALT_MAX = {float(amax):g} m is not above the plan's altitude {alt:g} m",
                              f"raise FENCE_ALT_MAX above {alt:g} m or lower vehicle.altitude"))
+    return out
 
-    # speed ---------------------------------------------------------------------
+
+def _speed_checks(params: dict, speed: float) -> list[Check]:
+    """The plan's speed within the airspeed limits."""
+    out: list[Check] = []
     lo, hi = airspeed_limits(params)
     if lo is None or hi is None:
         out.append(Check("speed", False, "no AIRSPEED_MIN/MAX (or ARSPD_FBW_MIN/MAX) parameters",
@@ -177,16 +196,24 @@ def run_checks(params: dict, plan: dict, *, gcs_sysid: int = 255, fence=None,
         cruise = cruise_speed(params)
         extra = f", cruise {cruise:g} m/s" if cruise is not None else ""
         out.append(Check("speed", True, f"{speed:g} m/s within {lo:g}..{hi:g} m/s{extra}"))
+    return out
 
-    # altitude ------------------------------------------------------------------
+
+def _altitude_checks(alt: float, altitude_band: tuple[float, float]) -> list[Check]:
+    """The plan's altitude within the band."""
+    out: list[Check] = []
     a0, a1 = altitude_band
     if not a0 <= alt <= a1:
         out.append(Check("altitude", False, f"plan altitude {alt:g} m is outside {a0:g}..{a1:g} m above home",
                          f"set vehicle.altitude within {a0:g}..{a1:g}"))
     else:
         out.append(Check("altitude", True, f"{alt:g} m above home"))
+    return out
 
-    # turning -------------------------------------------------------------------
+
+def _turn_checks(params: dict, speed: float, rho: float) -> list[Check]:
+    """The plan's turn radius against the roll limit."""
+    out: list[Check] = []
     roll, src = roll_limit(params)
     r_min = min_turn_radius(speed, roll)
     if rho < r_min:

@@ -206,8 +206,8 @@ def until(cond, timeout: float = 60.0) -> bool:
 
 def vehicle_seconds(sim: ArduPlaneSimulator, seconds: float, timeout: float = 60.0) -> None:
     """Wait until ``seconds`` of the simulator's vehicle time have passed (not wall time)."""
-    t0 = sim.time()
-    assert until(lambda: sim.time() >= t0 + seconds, timeout), f"the simulator's clock stopped at {sim.time()}"
+    t0 = sim.time
+    assert until(lambda: sim.time >= t0 + seconds, timeout), f"the simulator's clock stopped at {sim.time}"
 
 
 def when(cond, action, timeout: float = 60.0) -> threading.Thread:

@@ -48,6 +48,19 @@ def test_module_flies_pauses_and_resumes(tmp_path):
             time.sleep(0.2)
         return False
 
+    def arrivals() -> int:
+        path = tmp_path / "run" / "events.jsonl"
+        text = path.read_text() if path.exists() else ""
+        return text.count('"label":"arrived"') + text.count('"label": "arrived"')
+
+    def until(cond, timeout):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if cond():
+                return True
+            time.sleep(0.05)
+        return False
+
     def send(cmd):
         proc.stdin.write(cmd + "\n")
         proc.stdin.flush()
@@ -55,15 +68,18 @@ def test_module_flies_pauses_and_resumes(tmp_path):
     try:
         assert wait_for("Loaded module iterplan", 30), "".join(out)
         assert wait_for("pre-flight checks passed", 90), "".join(out)
-        time.sleep(6)
+        assert until(lambda: arrivals() >= 2, 120), "".join(out)   # flying the plan
         send("iterplan pause")
         assert wait_for("paused by the operator", 30), "".join(out)
         send("iterplan status")
         assert wait_for("paused (operator)", 15), "".join(out)
-        time.sleep(3)
+        t0 = sim.time
+        assert until(lambda: sim.time >= t0 + 30.0, 60)   # 30 s of vehicle time paused
+        paused_arrivals = arrivals()
         send("iterplan resume")
         assert wait_for("resumed by the operator", 30), "".join(out)
         assert wait_for("cover: done", 240), "".join(out)
+        assert arrivals() > paused_arrivals
     finally:
         proc.terminate()
         try:

@@ -128,22 +128,26 @@ def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, se
         except KeyboardInterrupt:
             raise RunFailed(f"interrupted: the aircraft returns home (RTL); resume with --resume {rundir}") \
                 from None
-        result, landing = flight.result, flight.landing
         progress.close()
-        s = result.summary
-        click.echo(f"{s['task']}: {result.outcome.reason} ({result.outcome.message}) after "
-                   f"{s['mission_time'] / 60:.1f} min of vehicle time, {s['distance'] / 1000:.2f} km, "
-                   f"{s['go_next']} go_next, {s['arrivals']} arrivals, {s['photos']} photos, "
-                   f"{s['locations_processed']} locations processed; aircraft: {landing}")
-        click.echo(f"  wrote {rundir}/events.jsonl, track.geojson, track.png, summary.json, flight.tlog, "
-                   "fence.plan, journal.json")
-        if result.outcome.reason in ("violation", "error"):
-            raise RunFailed(result.outcome.message)
+        _report(flight, rundir)
     finally:
         if vehicle is not None:
             vehicle.close()
         if simulator is not None:
             simulator.stop()
+
+
+def _report(flight, rundir: Path) -> None:
+    """The flight's one-paragraph summary; exit 1 if it stopped in flight."""
+    result, s = flight.result, flight.result.summary
+    click.echo(f"{s['task']}: {result.outcome.reason} ({result.outcome.message}) after "
+               f"{s['mission_time'] / 60:.1f} min of vehicle time, {s['distance'] / 1000:.2f} km, "
+               f"{s['go_next']} go_next, {s['arrivals']} arrivals, {s['photos']} photos, "
+               f"{s['locations_processed']} locations processed; aircraft: {flight.landing}")
+    click.echo(f"  wrote {rundir}/events.jsonl, track.geojson, track.png, summary.json, flight.tlog, "
+               "fence.plan, journal.json")
+    if result.outcome.reason in ("violation", "error"):
+        raise RunFailed(result.outcome.message)
 
 
 def _load(target: Path, rundir: Path, InputError):

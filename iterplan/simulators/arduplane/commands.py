@@ -45,23 +45,7 @@ class CommandsMixin:
     def _run_command(self, msg, cmd, p, frame, lat, lon) -> int:
         R = mavlink
         if cmd == C.MAV_CMD_COMPONENT_ARM_DISARM:
-            force = int(round(p[1])) == FORCE_MAGIC
-            if p[0] == 1:
-                ok, reason = self.arm(force)
-                if not ok:
-                    self.text(mavlink.MAV_SEVERITY_CRITICAL, reason)
-                    return R.MAV_RESULT_FAILED
-                return R.MAV_RESULT_ACCEPTED
-            if not self.armed:
-                return R.MAV_RESULT_ACCEPTED
-            if not self.on_ground and not force:
-                # only the force magic disarms in flight
-                self.text(mavlink.MAV_SEVERITY_CRITICAL, "Arm: Disarm in flight refused")
-                return R.MAV_RESULT_FAILED
-            self._disarm()
-            if not self.on_ground:
-                self._glide()
-            return R.MAV_RESULT_ACCEPTED
+            return self._arm_disarm(p)
         if cmd == C.MAV_CMD_DO_SET_MODE:
             return R.MAV_RESULT_ACCEPTED if self.set_mode(int(p[1])) else R.MAV_RESULT_FAILED
         if cmd == C.MAV_CMD_NAV_TAKEOFF:
@@ -123,6 +107,27 @@ class CommandsMixin:
         if cmd == C.MAV_CMD_SET_MESSAGE_INTERVAL:
             return R.MAV_RESULT_ACCEPTED if self.telemetry.set_interval(p[0], p[1]) else R.MAV_RESULT_FAILED
         return R.MAV_RESULT_UNSUPPORTED
+
+    def _arm_disarm(self, p: list) -> int:
+        """COMPONENT_ARM_DISARM: arm (checked), disarm on the ground, or in flight only with the force magic."""
+        R = mavlink
+        force = int(round(p[1])) == FORCE_MAGIC
+        if p[0] == 1:
+            ok, reason = self.arm(force)
+            if not ok:
+                self.text(mavlink.MAV_SEVERITY_CRITICAL, reason)
+                return R.MAV_RESULT_FAILED
+            return R.MAV_RESULT_ACCEPTED
+        if not self.armed:
+            return R.MAV_RESULT_ACCEPTED
+        if not self.on_ground and not force:
+            # only the force magic disarms in flight
+            self.text(mavlink.MAV_SEVERITY_CRITICAL, "Arm: Disarm in flight refused")
+            return R.MAV_RESULT_FAILED
+        self._disarm()
+        if not self.on_ground:
+            self._glide()
+        return R.MAV_RESULT_ACCEPTED
 
     def _set_home(self, new) -> None:
         """Move home (None: here), keeping the aircraft where it is; RTL re-aims at the new home."""
