@@ -5,15 +5,13 @@ Every wait is bounded (wall-clock timeout) and raises ``TimeoutError``.
 
 from __future__ import annotations
 
-import os
 import threading
 import time
 
-os.environ.setdefault("MAVLINK20", "1")  # mission_type and other MAVLink 2 fields are needed
-
 from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-mavlink = mavutil.mavlink
+from runtime.mavlink.link import use_mavlink2
 
 
 class GroundStation:
@@ -22,6 +20,7 @@ class GroundStation:
     def __init__(self, address: str, source_system: int = 255, source_component: int = 190):
         self.conn = mavutil.mavlink_connection(address, source_system=source_system,
                                                source_component=source_component, autoreconnect=False)
+        use_mavlink2(self.conn)  # mission_type and other MAVLink 2 fields are needed
         self._send_lock = threading.Lock()
         self._hb_stop = threading.Event()
         self._hb_thread = None
