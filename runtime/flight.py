@@ -18,6 +18,7 @@ from .geofence import Geofence, GeofenceError
 from .journal import run_flight
 from .mavlink import FlightError, VehicleSetupError
 from .preflight import PreflightError, check_or_raise
+from .vehicle import FlightVehicle
 
 
 class SetupFailed(InputError):
@@ -32,7 +33,7 @@ class Flight:
     landing: str     # how the aircraft ended ("landed", "RTL", ...)
 
 
-def fly_plan(plan: dict, controller, vehicle, rundir: Path, *, force: bool = False, fence_margin=None,
+def fly_plan(plan: dict, controller, vehicle: FlightVehicle, rundir: Path, *, force: bool = False, fence_margin=None,
              gcs_sysid: int = 255, snapshot=None, seed=None, progress=None, locations=None,
              status=lambda text: None) -> Flight:
     """Set up the connected ``vehicle`` and fly ``plan``; raise SetupFailed if it cannot start."""

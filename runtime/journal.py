@@ -45,6 +45,7 @@ from .errors import InputError
 from .interpreter import Interpreter
 from .mission import Hooks, RunResult, run_mission
 from .sensors import AdjacencySensor
+from .vehicle import ResumableVehicle
 from .workspace import Locations
 
 JOURNAL_FORMAT = "iterplan-journal/1"
@@ -260,7 +261,8 @@ class _JournalHooks(Hooks):
         summary["journal_writes"] = self.journal.writes
 
 
-def run_flight(plan: dict, controller: Controller, vehicle, rundir: str | Path, *, seed: int | None = None,
+def run_flight(plan: dict, controller: Controller, vehicle: ResumableVehicle, rundir: str | Path, *,
+               seed: int | None = None,
                progress=None, skip_fast: bool = True, locations: Locations | None = None, geofence=None,
                resume: Snapshot | None = None, on_done=None) -> RunResult:
     """``runtime.mission.run_mission`` with a journal, and resumable from one.

@@ -363,7 +363,7 @@ def stay_checks(rundir: Path, sensor: str) -> list[tuple[dict, dict]]:
 
 def test_search_and_map_flies_to_completion(tmp_path):
     rundir = tmp_path / "run"
-    code, out, err = run_fly([str(TASKS / "search_and_map.yaml"), "--sim", "--speedup", "50", "-o", str(rundir),
+    code, out, err = run_fly([str(TASKS / "search_and_map.yaml"), "--sim", "--speedup", str(SPEEDUP), "-o", str(rundir),
                               "--quiet"])
     assert code == 0, out + err
     assert "done" in out and "aircraft: landed" in out

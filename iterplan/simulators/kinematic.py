@@ -13,6 +13,7 @@ from __future__ import annotations
 import copy
 import math
 from collections import deque
+from enum import StrEnum
 
 from runtime.errors import MissionError
 from runtime.motion import ArrivalDetector, plan_path
@@ -22,6 +23,20 @@ from runtime.vehicle import Pose
 
 class KinematicError(MissionError):
     """The simulation cannot go on (for example nothing will ever happen): exit 1."""
+
+
+class KinematicPhase(StrEnum):
+    """Where the simulated flight is."""
+
+    GROUND = "ground"
+    TAKEOFF = "takeoff"
+    FLYING = "flying"
+    LANDING = "landing"          # flying home
+    DESCENDING = "descending"    # circling home down to the ground
+    LANDED = "landed"
+
+
+_STILL = (KinematicPhase.GROUND, KinematicPhase.LANDED)
 
 
 class KinematicVehicle:
@@ -35,7 +50,7 @@ class KinematicVehicle:
         self.model = FixedWingModel(copy.copy(home), speed, min_turn_radius, 0.0, climb_rate)
         self.dt = float(dt)
         self.events: deque[str] = deque()
-        self.phase = "ground"          # ground, takeoff, flying, landing, landed
+        self.phase = KinematicPhase.GROUND
         self.detector = None
         self.t = 0.0
         self._carry = 0.0
@@ -63,7 +78,7 @@ class KinematicVehicle:
 
     def takeoff(self) -> None:
         """Automatic take-off along the home heading to the cruise altitude."""
-        self.phase = "takeoff"
+        self.phase = KinematicPhase.TAKEOFF
         self.model.t = self.t
         self.model.fly_heading(self.home.heading)
         self.model.set_altitude(self.cruise_altitude)
@@ -79,7 +94,7 @@ class KinematicVehicle:
         path = plan_path(self.model.pose, (self.home.x, self.home.y), self.rho, None)
         self.model.follow(path.waypoints)
         self.detector = ArrivalDetector((self.home.x, self.home.y), max(self.rho, 25.0))
-        self.phase = "landing"
+        self.phase = KinematicPhase.LANDING
 
     def loiter(self) -> None:
         """Circle where the UAV is."""
@@ -100,7 +115,7 @@ class KinematicVehicle:
     def safe_state(self, why: str) -> None:
         """Stop acting on the plan: loiter where the UAV is."""
         self.messages.append((self.t, f"safe state (loiter): {why}"))
-        if self.phase not in ("ground", "landed"):
+        if self.phase not in _STILL:
             self.loiter()
 
     def spend(self, seconds: float) -> None:
@@ -131,7 +146,7 @@ class KinematicVehicle:
     # ---- simulation ------------------------------------------------------------------
 
     def _advance(self, duration: float, stop_on_event: bool = False) -> None:
-        if self.phase in ("ground", "landed"):
+        if self.phase in _STILL:
             self.t += duration
             return
         steps = max(1, int(round(duration / self.dt)))
@@ -150,17 +165,17 @@ class KinematicVehicle:
 
     def _check(self, prev: Pose) -> None:
         m = self.model
-        if self.phase == "takeoff" and m.altitude >= self.cruise_altitude - 0.5:
-            self.phase = "flying"
+        if self.phase is KinematicPhase.TAKEOFF and m.altitude >= self.cruise_altitude - 0.5:
+            self.phase = KinematicPhase.FLYING
             self.events.append("airborne")
         elif self.detector is not None and self.detector.update(prev, m.pose):
             self.detector = None
-            if self.phase == "landing":
+            if self.phase is KinematicPhase.LANDING:
                 m.loiter((self.home.x, self.home.y), self.rho * 1.5)
                 m.set_altitude(0.0)
-                self.phase = "descending"
+                self.phase = KinematicPhase.DESCENDING
             else:
                 self.events.append("arrived")
-        elif self.phase == "descending" and m.altitude <= 0.5:
-            self.phase = "landed"
+        elif self.phase is KinematicPhase.DESCENDING and m.altitude <= 0.5:
+            self.phase = KinematicPhase.LANDED
             self.events.append("landed")
