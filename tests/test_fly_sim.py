@@ -19,13 +19,13 @@ from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
-
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from conftest import TASKS
 from iterplan.commands.fly import SIM_PARAMS, fly
-from runtime.controller import Controller, Monitor
 from iterplan.simulators.arduplane import ArduPlaneSimulator
+from runtime.controller import Controller, Monitor
+
+from conftest import TASKS
 
 SPEEDUP = 25.0
 LOITER, GUIDED, RTL = 12, 15, 11

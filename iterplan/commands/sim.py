@@ -53,8 +53,8 @@ def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet) -> None:
     for n in notes:
         click.echo(n, err=True)
     from iterplan.progress import Progress
-    from runtime.mission import run_mission
     from iterplan.simulators.kinematic import KinematicError, KinematicVehicle
+    from runtime.mission import run_mission
     from runtime.vehicle import Pose
     from runtime.workspace import Locations, home_pose
 

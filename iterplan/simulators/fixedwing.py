@@ -66,6 +66,7 @@ and cosine between steps (see ``bench/bench_vehicle.py``).
 from __future__ import annotations
 
 import math
+
 import numpy as np
 
 from runtime.vehicle import Pose, wrap_pi

@@ -15,9 +15,9 @@ import math
 from collections import deque
 from enum import StrEnum
 
+from iterplan.simulators.fixedwing import FixedWingModel
 from runtime.errors import MissionError
 from runtime.motion import ArrivalDetector, plan_path
-from iterplan.simulators.fixedwing import FixedWingModel
 from runtime.vehicle import Pose
 
 

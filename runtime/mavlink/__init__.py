@@ -1,8 +1,17 @@
 """The runtime's vehicle over MAVLink, for an ArduPilot ArduPlane: see ``runtime.mavlink.vehicle``."""
 
 from .config import MavlinkConfig, VehicleSpec, parse_connection
-from .errors import (ArmRefused, BatteryLow, CommandNotAcknowledged, ConnectError, FlightError, GeofenceViolation,
-                     LinkLost, NotAPlane, VehicleSetupError)
+from .errors import (
+    ArmRefused,
+    BatteryLow,
+    CommandNotAcknowledged,
+    ConnectError,
+    FlightError,
+    GeofenceViolation,
+    LinkLost,
+    NotAPlane,
+    VehicleSetupError,
+)
 from .guidance import Carrot
 from .vehicle import MavlinkVehicle
 

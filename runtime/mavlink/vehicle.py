@@ -41,8 +41,15 @@ from ..motion import ArrivalDetector
 from ..vehicle import Pose
 from .commands import OK_RESULTS, Commands, command_sender
 from .config import MavlinkConfig, VehicleSpec, camera_hook
-from .errors import (ArmRefused, CommandNotAcknowledged, ConnectError, FlightError, LinkLost, NotAPlane,
-                     VehicleSetupError)
+from .errors import (
+    ArmRefused,
+    CommandNotAcknowledged,
+    ConnectError,
+    FlightError,
+    LinkLost,
+    NotAPlane,
+    VehicleSetupError,
+)
 from .guidance import Carrot
 from .link import Link
 from .modes import AUTO, GUIDED, RTL, mavlink, mode_name, result_name

@@ -58,15 +58,14 @@ import math
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from runtime.geometry import Grid
 from iterplan.simulators.fixedwing import FixedWingModel
+from runtime.geometry import Grid
 from runtime.vehicle import Pose
 
 from .battery import Battery
 from .commands import ABSOLUTE_FRAMES, CommandsMixin
 from .failsafes import FailsafesMixin
 from .handlers import MessagesMixin
-from .navigation import NavigationMixin
 from .mission import MISSION, MissionItem, MissionProtocol
 from .modes import (
     AUTO,
@@ -79,8 +78,8 @@ from .modes import (
     SETTABLE_MODES,
     TAKEOFF,
 )
+from .navigation import NAV_CMDS, NavigationMixin
 from .params import Params
-from .navigation import NAV_CMDS
 from .telemetry import SEV_INFO, Telemetry
 
 C = mavlink  # MAV_CMD_* etc.

@@ -13,7 +13,6 @@ from .mission import MISSION, MissionItem
 from .modes import AUTO, GUIDED
 
 
-
 class MessagesMixin:
     """Parameter, mission and mode messages of :class:`Autopilot`."""
 
