@@ -104,6 +104,7 @@ class Carrot:
 
     @property
     def length(self) -> float:
+        """Arc length of the whole polyline, metres."""
         return self.s[-1]
 
     def project(self, x: float, y: float, window: int = 40) -> float:
