@@ -59,7 +59,7 @@ def test_circle_stays_over_the_location_in_guided_and_wait_is_vehicle_time(airbo
     assert v.phase is Phase.STAY
     t0, sim0 = v.now(), sim.time
     v.wait(60.0)   # time to get there and settle on the circle
-    assert v.now() - t0 >= 60.0
+    assert v.now() - t0 >= 60.0 - 1e-9   # (float subtraction of the two clock readings)
     assert sim.time - sim0 >= 59.0   # the autopilot's clock, less one position report in flight
     distances, bearings = [], []
     for _ in range(12):
