@@ -18,9 +18,9 @@ import time
 
 import numpy as np
 
+from iterplan.simulators.fixedwing import FixedWingModel
 from runtime import dubins_reference as ref
 from runtime.motion import ArrivalDetector, plan_path
-from iterplan.simulators.fixedwing import FixedWingModel
 from runtime.vehicle import Pose
 
 SPEED, RHO, DT = 17.0, 50.0, 0.1

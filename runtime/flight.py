@@ -13,14 +13,17 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
+from .errors import InputError
 from .geofence import Geofence, GeofenceError
 from .journal import run_flight
-from .mavlink_vehicle import FlightError, VehicleSetupError
+from .mavlink import FlightError, VehicleSetupError
+from .plan import Plan
 from .preflight import PreflightError, check_or_raise
+from .vehicle import FlightVehicle
 
 
-class SetupFailed(Exception):
-    """The flight could not start: nothing flew (exit code 2 at the CLI)."""
+class SetupFailed(InputError):
+    """The flight could not start: nothing flew (exit code 2)."""
 
 
 @dataclass
@@ -31,13 +34,13 @@ class Flight:
     landing: str     # how the aircraft ended ("landed", "RTL", ...)
 
 
-def fly_plan(plan: dict, controller, vehicle, rundir: Path, *, force: bool = False, fence_margin=None,
+def fly_plan(plan: Plan, controller, vehicle: FlightVehicle, rundir: Path, *, force: bool = False, fence_margin=None,
              gcs_sysid: int = 255, snapshot=None, seed=None, progress=None, locations=None,
              status=lambda text: None) -> Flight:
     """Set up the connected ``vehicle`` and fly ``plan``; raise SetupFailed if it cannot start."""
     try:
         fence = Geofence.from_plan(plan, margin=fence_margin, keep_inside=vehicle.landing_points())
-        fence.write_qgc(rundir / "fence.plan", home=(*vehicle._latlon(*vehicle.home_xy), 0.0),
+        fence.write_qgc(rundir / "fence.plan", home=(*vehicle.latlon(*vehicle.home_xy), 0.0),
                         cruise_speed=float(plan.vehicle.speed))
         params = vehicle.fetch_params()
         for c in check_or_raise(params, plan, force=force, fence=fence, gcs_sysid=gcs_sysid):

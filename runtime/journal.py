@@ -41,16 +41,19 @@ from pathlib import Path
 import numpy as np
 
 from .controller import Controller
+from .errors import InputError
 from .interpreter import Interpreter
 from .mission import Hooks, RunResult, run_mission
+from .plan import Plan
 from .sensors import AdjacencySensor
+from .vehicle import ResumableVehicle
 from .workspace import Locations
 
 JOURNAL_FORMAT = "iterplan-journal/1"
 
 
-class JournalError(Exception):
-    """The journal is missing, unreadable, or from another plan."""
+class JournalError(InputError):
+    """The journal is missing, unreadable, or from another plan (exit 2)."""
 
 
 @dataclass
@@ -76,7 +79,7 @@ def _atomic_write_bytes(path: Path, data: bytes) -> None:
 class Journal:
     """Writes the journal of one run directory (see the module docstring)."""
 
-    def __init__(self, rundir: str | Path, plan: dict):
+    def __init__(self, rundir: str | Path, plan: Plan):
         self.rundir = Path(rundir)
         self.plan = plan
         self.path = self.rundir / "journal.json"
@@ -101,7 +104,7 @@ class Journal:
         """
         layer, vehicle = interp.layer, interp.vehicle
         mark = (layer.stats.go_next, len(layer.stats.arrivals), len(layer.stats.photos), len(vehicle.events),
-                getattr(vehicle, "phase", None), layer.target)
+                vehicle.phase, layer.target)
         now = time.monotonic()
         if mark == self._mark and now - self._saved_at < every:
             return False
@@ -146,7 +149,7 @@ class Journal:
                       "sort_seconds": stats.sort_seconds, "skipped": stats.skipped, "skip_runs": stats.skip_runs},
             "photos": stats.photos,
             "arrivals": stats.arrivals,
-            "vehicle": vehicle.snapshot() if hasattr(vehicle, "snapshot") else {"mission_time": vehicle.now()},
+            "vehicle": vehicle.snapshot(),
             "arrays": self._arrays_file,
             "log_bytes": log_path.stat().st_size if log_path.exists() else 0,
         }
@@ -169,7 +172,7 @@ def _json_default(o):
     raise TypeError(f"{type(o).__name__} is not JSON serialisable")
 
 
-def load(rundir: str | Path, plan: dict | None = None) -> Snapshot:
+def load(rundir: str | Path, plan: Plan | None = None) -> Snapshot:
     """Read RUNDIR's journal (and check it belongs to ``plan``)."""
     rundir = Path(rundir)
     path = rundir / "journal.json"
@@ -226,20 +229,19 @@ def restore(snapshot: Snapshot, interp: Interpreter) -> None:
     v = interp.vehicle
     v.events.clear()
     v.events.extend(d["vehicle_events"])
-    if hasattr(v, "restore"):
-        v.restore(d.get("vehicle") or {})
+    v.restore(d.get("vehicle") or {})
 
 
 class _JournalHooks(Hooks):
     """Keeps the journal beside a run, and restores a run from one."""
 
-    def __init__(self, rundir: Path, plan: dict, vehicle, resume: Snapshot | None, on_done):
+    def __init__(self, rundir: Path, plan: Plan, vehicle, resume: Snapshot | None, on_done):
         self.journal = Journal(rundir, plan)
         self.log_path = rundir / "events.jsonl"
         self.plan, self.vehicle, self.resume, self.on_done = plan, vehicle, resume, on_done
 
     def start(self, interp, log) -> bool:
-        if self.resume is None and hasattr(self.vehicle, "start_clock"):
+        if self.resume is None:
             self.vehicle.start_clock()  # mission time 0: the plan starts now, not when the link came up
         if self.resume is not None:
             restore(self.resume, interp)
@@ -260,7 +262,8 @@ class _JournalHooks(Hooks):
         summary["journal_writes"] = self.journal.writes
 
 
-def run_flight(plan: dict, controller: Controller, vehicle, rundir: str | Path, *, seed: int | None = None,
+def run_flight(plan: Plan, controller: Controller, vehicle: ResumableVehicle, rundir: str | Path, *,
+               seed: int | None = None,
                progress=None, skip_fast: bool = True, locations: Locations | None = None, geofence=None,
                resume: Snapshot | None = None, on_done=None) -> RunResult:
     """``runtime.mission.run_mission`` with a journal, and resumable from one.
@@ -278,5 +281,5 @@ def run_flight(plan: dict, controller: Controller, vehicle, rundir: str | Path, 
             fh.truncate(min(int(resume.doc.get("log_bytes", 0)), log_path.stat().st_size))
     hooks = _JournalHooks(rundir, plan, vehicle, resume, on_done)
     return run_mission(plan, controller, vehicle, rundir, seed=seed, progress=progress, skip_fast=skip_fast,
-                       locations=locations, geofence=geofence, on_photo=getattr(vehicle, "photo_taken", None),
+                       locations=locations, geofence=geofence, on_photo=vehicle.photo_taken,
                        state=resume.state if resume is not None else None, hooks=hooks)

@@ -30,11 +30,6 @@ MAX_LINES = 600
 # branch: other work of issue 9 is splitting these files, and the list shrinks as it lands
 # (an entry for a file that is no longer too long fails below, so the list cannot go stale).
 TOO_LONG_FOR_NOW = {
-    # one class, the whole MAVLink vehicle: being split into link, commands, guidance,
-    # flight state machine and a thin facade
-    "runtime/mavlink_vehicle.py",
-    # the simulated ArduPlane's modes, mission, guided flight and failsafes in one class
-    "iterplan/simulators/arduplane/autopilot.py",
     # declarations, elaboration and controllerSpec -> problem: being split along those seams
     "iterplan_compiler/fsp/spec.py",
 }

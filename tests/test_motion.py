@@ -20,10 +20,10 @@ import pytest
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 
+from iterplan.simulators.fixedwing import FixedWingModel
 from runtime import dubins
 from runtime import dubins_reference as ref
 from runtime.motion import ArrivalDetector, arrival_headings, plan_path
-from iterplan.simulators.fixedwing import FixedWingModel
 from runtime.vehicle import Pose
 
 RHO = 50.0

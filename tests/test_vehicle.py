@@ -24,8 +24,8 @@ import math
 import numpy as np
 import pytest
 
-from runtime import dubins_reference as ref
 from iterplan.simulators.fixedwing import FixedWingModel
+from runtime import dubins_reference as ref
 from runtime.vehicle import Pose, wrap_pi
 
 RHO = 50.0

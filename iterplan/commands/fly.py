@@ -20,12 +20,11 @@ connection string, no heartbeat, not a plane, failed checks, refused arm).
 
 from __future__ import annotations
 
-import sys
-import time
 from pathlib import Path
 
 import click
 
+from iterplan.progress import Progress
 from runtime.errors import InputError, MissionError
 
 from . import Command
@@ -35,59 +34,6 @@ from . import Command
 # should on a real one.
 SIM_PARAMS = {"FS_LONG_ACTN": 1, "FS_GCS_ENABL": 1, "BATT_FS_LOW_ACT": 1, "BATT_LOW_VOLT": 10.5,
               "FENCE_TYPE": 4}
-
-
-class FlyProgress:
-    """Live progress on stderr: mode, position, controller state, locations done, photos."""
-
-    def __init__(self, vehicle, total: int, quiet: bool, every: float | None = None):
-        self.vehicle, self.total, self.quiet = vehicle, total, quiet
-        self.tty = sys.stderr.isatty()
-        self.every = every if every is not None else (0.25 if self.tty else 5.0)
-        self.last = 0.0
-        self.interp = None
-
-    def line(self, interp=None) -> str:
-        interp = interp or self.interp
-        v = self.vehicle
-        p = v.pose()
-        lat, lon = v._latlon(p.x, p.y)
-        text = f"{v.mode_name:<7} {lat:.6f},{lon:.6f} {v.altitude:5.0f} m  t={v.now() / 60:5.1f} min"
-        if interp is not None:
-            text += (f"  state {interp.monitor.state}  locations {interp.layer.iterator.done_count}/{self.total}"
-                     f"  photos {len(interp.layer.stats.photos)}")
-        if v.paused:
-            text += f"  PAUSED ({v.paused})"
-        return text
-
-    def __call__(self, interp) -> None:
-        """After every interpreter step."""
-        self.interp = interp
-        self.tick()
-
-    def tick(self) -> None:
-        """Also from the vehicle's receive loop, so the display moves while the plan waits."""
-        if self.quiet or self.vehicle is None:
-            return
-        now = time.perf_counter()
-        if now - self.last < self.every:
-            return
-        self.last = now
-        if self.tty:
-            sys.stderr.write("\r" + self.line()[:150].ljust(150))
-        else:
-            sys.stderr.write("fly: " + self.line() + "\n")
-        sys.stderr.flush()
-
-    def message(self, text: str) -> None:
-        if self.tty and not self.quiet:
-            sys.stderr.write("\r" + " " * 150 + "\r")
-        sys.stderr.write(f"fly: {text}\n")
-        sys.stderr.flush()
-
-    def close(self) -> None:
-        if self.tty and not self.quiet:
-            sys.stderr.write("\n")
 
 
 @click.command("fly", cls=Command)
@@ -117,6 +63,7 @@ class FlyProgress:
 def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, seed, source_system,
         heartbeat_timeout, link_timeout, fence_margin, quiet) -> None:
     """Fly TASK.yaml (or a compiled DIR) on an ArduPlane over MAVLink."""
+
     if bool(connect) == bool(sim):
         raise InputError("give exactly one of --connect URL or --sim")
     if resume_dir is not None:
@@ -129,7 +76,7 @@ def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, se
 
     from runtime import journal as journal_mod
     from runtime.flight import SetupFailed, fly_plan
-    from runtime.mavlink_vehicle import MavlinkVehicle, VehicleSetupError, parse_connection
+    from runtime.mavlink import MavlinkConfig, MavlinkVehicle, VehicleSetupError, parse_connection
     from runtime.workspace import Locations
 
     snapshot = None
@@ -148,7 +95,7 @@ def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, se
 
     locations = Locations.from_plan(plan)
     messages = []
-    progress = FlyProgress(None, locations.n, quiet)
+    progress = Progress.for_flight(locations.n, quiet)
 
     def status(text: str) -> None:
         messages.append(text)
@@ -162,8 +109,10 @@ def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, se
             connect = f"udpout:127.0.0.1:{simulator.port}"
             status(f"built-in ArduPlane simulator on udp:127.0.0.1:{simulator.port}, speed-up {speedup:g}")
         try:
-            vehicle = MavlinkVehicle(connect, plan, rundir=rundir, baud=baud, source_system=source_system,
-                                     heartbeat_timeout=heartbeat_timeout, link_timeout=link_timeout, status=status)
+            config = MavlinkConfig(baud=baud, source_system=source_system, heartbeat_timeout=heartbeat_timeout,
+                                   link_timeout=link_timeout)
+            vehicle = MavlinkVehicle(connect, plan, config=config, rundir=rundir, status=status)
+            vehicle.connect()
         except VehicleSetupError as err:
             raise InputError(str(err)) from None
         progress.vehicle = vehicle
@@ -179,22 +128,26 @@ def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, se
         except KeyboardInterrupt:
             raise MissionError(f"interrupted: the aircraft returns home (RTL); resume with --resume {rundir}") \
                 from None
-        result, landing = flight.result, flight.landing
         progress.close()
-        s = result.summary
-        click.echo(f"{s['task']}: {result.outcome.reason} ({result.outcome.message}) after "
-                   f"{s['mission_time'] / 60:.1f} min of vehicle time, {s['distance'] / 1000:.2f} km, "
-                   f"{s['go_next']} go_next, {s['arrivals']} arrivals, {s['photos']} photos, "
-                   f"{s['locations_processed']} locations processed; aircraft: {landing}")
-        click.echo(f"  wrote {rundir}/events.jsonl, track.geojson, track.png, summary.json, flight.tlog, "
-                   "fence.plan, journal.json")
-        if result.outcome.reason in ("violation", "error"):
-            raise MissionError(result.outcome.message)
+        _report(flight, rundir)
     finally:
         if vehicle is not None:
             vehicle.close()
         if simulator is not None:
             simulator.stop()
+
+
+def _report(flight, rundir: Path) -> None:
+    """The flight's one-paragraph summary; exit 1 if it stopped in flight."""
+    result, s = flight.result, flight.result.summary
+    click.echo(f"{s['task']}: {result.outcome.reason} ({result.outcome.message}) after "
+               f"{s['mission_time'] / 60:.1f} min of vehicle time, {s['distance'] / 1000:.2f} km, "
+               f"{s['go_next']} go_next, {s['arrivals']} arrivals, {s['photos']} photos, "
+               f"{s['locations_processed']} locations processed; aircraft: {flight.landing}")
+    click.echo(f"  wrote {rundir}/events.jsonl, track.geojson, track.png, summary.json, flight.tlog, "
+               "fence.plan, journal.json")
+    if result.outcome.reason in ("violation", "error"):
+        raise MissionError(result.outcome.message)
 
 
 def _load(target: Path, rundir: Path, InputError):
