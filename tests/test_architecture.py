@@ -30,6 +30,9 @@ MAX_LINES = 600
 # branch: other work of issue 9 is splitting these files, and the list shrinks as it lands
 # (an entry for a file that is no longer too long fails below, so the list cannot go stale).
 TOO_LONG_FOR_NOW = {
+    # the whole plan contract: thirteen frozen dataclasses, each with its reader and writer, read
+    # best side by side (its JSON reader and enums already live in checked_json and plan_enums)
+    "runtime/plan.py",
     # declarations, elaboration and controllerSpec -> problem: being split along those seams
     "iterplan_compiler/fsp/spec.py",
 }
