@@ -6,7 +6,6 @@ again at one location (Find Nemo's stay, search and map's second look).
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -18,6 +17,7 @@ from iterplan_compiler.compile import compile_task_file
 from runtime.mavlink import MavlinkVehicle
 from runtime.mavlink.modes import GUIDED
 from runtime.mavlink.phases import Phase
+from runtime.plan import Plan
 
 TASKS = Path(__file__).resolve().parent.parent / "tasks"
 RHO = 50.0
@@ -28,7 +28,7 @@ CENTRE = (175.0, 175.0)   # the centre of cell (3, 3) of the fire patrol's 7 x 7
 def airborne(tmp_path):
     """A MAVLink vehicle connected to a fresh simulator, taken off and at its cruise altitude."""
     _, plan_path = compile_task_file(TASKS / "fire_patrol.yaml").write(tmp_path)
-    plan = json.loads(plan_path.read_text())
+    plan = Plan.load(plan_path)
     sim = ArduPlaneSimulator(listen="udp:127.0.0.1:0", speedup=25.0, home=(-35.365, 149.163, 584.0, 90.0),
                              params=dict(SIM_PARAMS)).start()
     vehicle = MavlinkVehicle(f"udpout:127.0.0.1:{sim.port}", plan, rundir=tmp_path)
@@ -48,7 +48,7 @@ def airborne(tmp_path):
 
 def test_the_constructor_does_no_io(tmp_path):
     _, plan_path = compile_task_file(TASKS / "fire_patrol.yaml").write(tmp_path)
-    v = MavlinkVehicle("udpout:127.0.0.1:9", json.loads(plan_path.read_text()), rundir=tmp_path / "run")
+    v = MavlinkVehicle("udpout:127.0.0.1:9", Plan.load(plan_path), rundir=tmp_path / "run")
     assert v.conn is None and not (tmp_path / "run").exists()
     v.close()
 

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import inspect
-import json
 from pathlib import Path
 
 import pytest
@@ -11,6 +10,7 @@ import pytest
 from iterplan.simulators.kinematic import KinematicVehicle
 from iterplan_compiler.compile import compile_task_file
 from runtime.mavlink import MavlinkVehicle
+from runtime.plan import Plan
 from runtime.vehicle import FlightVehicle, Pose, ResumableVehicle, Vehicle
 
 TASKS = Path(__file__).resolve().parent.parent / "tasks"
@@ -54,7 +54,7 @@ def kinematic() -> KinematicVehicle:
 def mavlink_vehicle(tmp_path: Path) -> MavlinkVehicle:
     _, plan_path = compile_task_file(TASKS / "fire_patrol.yaml").write(tmp_path)
     # the constructor does no I/O: nothing listens on this port, and nothing needs to
-    return MavlinkVehicle("udpout:127.0.0.1:9", json.loads(plan_path.read_text()))
+    return MavlinkVehicle("udpout:127.0.0.1:9", Plan.load(plan_path))
 
 
 def test_kinematic_vehicle_implements_vehicle():
