@@ -126,6 +126,9 @@ def _register_commands() -> None:
     from .commands.fly import fly
 
     main.add_command(fly)
+    from .commands.setup import setup
+
+    main.add_command(setup)
     from .commands.experiment import experiment
 
     main.add_command(experiment)

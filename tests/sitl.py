@@ -1,0 +1,216 @@
+"""Real ArduPlane SITL for the tests: start one instance, talk to it on loopback, kill it.
+
+``$ITERPLAN_SITL`` names the directory holding ArduPilot's ``start`` script (``.ci/run`` sets it
+when ``../shared/sitl`` exists); without it the SITL tests skip and say why.
+
+Each :class:`Sitl` runs on its own ``--instance`` number and a fresh ``--workdir``. Where the
+kernel lets us (``unshare -n`` and ``nsenter``, as root), it runs in a network namespace of its
+own with only ``lo`` up, so its ports (which ArduPilot binds on 0.0.0.0) are reachable by
+nothing else on the machine and never collide with another test's or another user's SITL; the
+commands a test runs against it (:meth:`Sitl.run`, :meth:`Sitl.popen`) and the sockets it opens
+(:meth:`Sitl.in_netns`) join that namespace. Otherwise it runs on the host's loopback and
+the instance number is one whose ports are free.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+ENV = "ITERPLAN_SITL"
+CLONE_NEWNET = 0x40000000
+
+
+def sitl_dir() -> Path | None:
+    """The directory holding ``start``, or None."""
+    value = os.environ.get(ENV)
+    return Path(value) if value else None
+
+
+def skip_reason() -> str | None:
+    """Why the SITL tests cannot run here, or None when they can."""
+    d = sitl_dir()
+    if d is None:
+        return f"real SITL tests need ${ENV} (the directory of ArduPilot's SITL `start` script; .ci/run sets it)"
+    if not (d / "start").is_file() or not os.access(d / "start", os.X_OK):
+        return f"${ENV}={d} holds no executable `start` script"
+    return None
+
+
+def can_isolate() -> bool:
+    """True if a network namespace with lo up can be made and entered here."""
+    if not shutil.which("unshare") or not shutil.which("nsenter") or not shutil.which("ip"):
+        return False
+    try:
+        r = subprocess.run(["unshare", "-n", "sh", "-c", "ip link set lo up"], capture_output=True, timeout=10)
+    except (OSError, subprocess.TimeoutExpired):
+        return False
+    return r.returncode == 0
+
+
+def _ports_free(instance: int) -> bool:
+    for port in (5760 + 10 * instance, 5762 + 10 * instance, 5763 + 10 * instance):
+        with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+            try:
+                s.bind(("0.0.0.0", port))
+            except OSError:
+                return False
+    return True
+
+
+_instance_lock = threading.Lock()
+_next_instance = [10 + (os.getpid() % 40)]
+
+
+def next_instance(isolated: bool) -> int:
+    """A fresh instance number (one whose ports are free when on the host's loopback)."""
+    with _instance_lock:
+        for _ in range(200):
+            n = _next_instance[0]
+            _next_instance[0] = 10 + (n - 9) % 90
+            if isolated or _ports_free(n):
+                return n
+    raise RuntimeError("no SITL instance with free ports")
+
+
+class Sitl:
+    """One ArduPlane SITL: ``start()``, ``url``, ``run``/``popen`` in its network, ``stop()``."""
+
+    def __init__(self, workdir: Path, *, home=(-35.3650, 149.1630, 584.0, 90.0), speedup: float = 20.0,
+                 params=(), instance: int | None = None, isolate: bool | None = None):
+        self.dir = sitl_dir()
+        self.workdir = Path(workdir)
+        self.home, self.speedup, self.params = home, speedup, list(params)
+        self.isolated = can_isolate() if isolate is None else isolate
+        self.instance = next_instance(self.isolated) if instance is None else instance
+        self.port = 5760 + 10 * self.instance
+        self.holder = None   # the process whose network namespace SITL and its clients share
+        self.pid = None
+
+    @property
+    def url(self) -> str:
+        """The SERIAL0 connection string (loopback)."""
+        return f"tcp:127.0.0.1:{self.port}"
+
+    def extra_url(self, serial: int = 1) -> str:
+        """SERIAL1 (5762 + 10 N) or SERIAL2 (5763 + 10 N): a second ground station."""
+        return f"tcp:127.0.0.1:{self.port + 1 + serial}"
+
+    def _prefix(self) -> list[str]:
+        return ["nsenter", "-t", str(self.holder.pid), "-n"] if self.holder is not None else []
+
+    def start(self, timeout: float = 30.0) -> Sitl:
+        """Start SITL (it boots when the first client connects to SERIAL0); wait until it listens."""
+        self.workdir.mkdir(parents=True, exist_ok=True)
+        if self.isolated:
+            self.holder = subprocess.Popen(["unshare", "-n", "sh", "-c", "ip link set lo up && exec sleep 100000"],
+                                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            self._wait(lambda: self._lo_up(), 10.0, "the network namespace")
+        home = ",".join(f"{v:g}" if i > 1 else f"{v:.7f}" for i, v in enumerate(self.home))
+        cmd = [str(self.dir / "start"), "--instance", str(self.instance), "--home", home,
+               "--speedup", f"{self.speedup:g}", "--workdir", str(self.workdir)]
+        for p in self.params:
+            cmd += ["--param", str(p)]
+        out = subprocess.run(self._prefix() + cmd, capture_output=True, text=True, timeout=30)
+        if out.returncode != 0 or not out.stdout.strip().isdigit():
+            self.stop()
+            raise RuntimeError(f"SITL start failed: {out.stderr.strip()}")
+        self.pid = int(out.stdout.strip())
+        log = self.workdir / "sitl.log"
+        try:
+            self._wait(lambda: "Waiting for connection" in self._log(log) or not self.alive(), timeout,
+                       "SITL's SERIAL0 port")
+        except TimeoutError:
+            self.stop()
+            raise
+        if not self.alive():
+            text = self._log(log)
+            self.stop()
+            raise RuntimeError(f"SITL exited at start: {text[-500:]}")
+        return self
+
+    def _lo_up(self) -> bool:
+        r = subprocess.run(self._prefix() + ["ip", "-o", "link", "show", "lo"], capture_output=True, text=True)
+        return r.returncode == 0 and "UP" in r.stdout
+
+    @staticmethod
+    def _log(path: Path) -> str:
+        try:
+            return path.read_text(errors="replace")
+        except OSError:
+            return ""
+
+    @staticmethod
+    def _wait(cond, timeout: float, what: str) -> None:
+        deadline = time.monotonic() + timeout
+        while not cond():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"no {what} within {timeout:g} s")
+            time.sleep(0.05)
+
+    def alive(self) -> bool:
+        """True while the SITL process runs (a zombie counts as gone)."""
+        if self.pid is None:
+            return False
+        try:
+            with open(f"/proc/{self.pid}/stat") as fh:
+                return fh.read().split(")")[-1].split()[0] != "Z"
+        except OSError:
+            return False
+
+    def run(self, args, timeout: float = 600.0, **kw) -> subprocess.CompletedProcess:
+        """Run a command in SITL's network; return the finished process (text output captured)."""
+        return subprocess.run(self._prefix() + [str(a) for a in args], capture_output=True, text=True,
+                              timeout=timeout, **kw)
+
+    def popen(self, args, **kw) -> subprocess.Popen:
+        """Start a command in SITL's network."""
+        return subprocess.Popen(self._prefix() + [str(a) for a in args], **kw)
+
+    def in_netns(self, fn):
+        """``fn()`` called on a thread inside SITL's network namespace (its sockets stay there)."""
+        if self.holder is None:
+            return fn()
+        box = {}
+
+        def target():
+            try:
+                libc = ctypes.CDLL(None, use_errno=True)
+                fd = os.open(f"/proc/{self.holder.pid}/ns/net", os.O_RDONLY)
+                try:
+                    if libc.setns(fd, CLONE_NEWNET) != 0:
+                        raise OSError(ctypes.get_errno(), "setns failed")
+                finally:
+                    os.close(fd)
+                box["value"] = fn()
+            except BaseException as err:  # handed to the caller's thread
+                box["error"] = err
+        t = threading.Thread(target=target, daemon=True)
+        t.start()
+        t.join()
+        if "error" in box:
+            raise box["error"]
+        return box["value"]
+
+    def stop(self) -> None:
+        """Kill SITL (by its own PID) and the namespace holder; wait until both are gone."""
+        if self.pid is not None and self.alive():
+            try:
+                os.kill(self.pid, signal.SIGTERM)
+                self._wait(lambda: not self.alive(), 10.0, "SITL exit")
+            except (ProcessLookupError, TimeoutError):
+                try:
+                    os.kill(self.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+        if self.holder is not None:
+            self.holder.kill()
+            self.holder.wait(10)
+            self.holder = None
