@@ -214,3 +214,161 @@ class Sitl:
             self.holder.kill()
             self.holder.wait(10)
             self.holder = None
+
+
+
+class Companion:
+    """A second ground station on SITL's SERIAL1: boots the autopilot, waits until it could arm, and
+    stands by as the safety pilot (mode switches, parameters such as SIM_BATT_VOLTAGE).
+
+    ``ready()`` connects to SERIAL0 (SITL boots when a client connects there), then to SERIAL1,
+    waits for a 3D fix, the EKF origin (GPS_GLOBAL_ORIGIN), HOME_POSITION and SYS_STATUS's
+    pre-arm bit healthy, leaves RTL (where a GCS failsafe on the ground leaves the plane: not
+    armable) for MANUAL, and frees SERIAL0 for ``iterplan fly``. Its heartbeats (system 255, the
+    autopilot's GCS id) keep the GCS failsafe quiet until the vehicle is armed, then it goes silent,
+    so link-loss tests see the autopilot's own failsafe. ``times`` holds the vehicle time (s since
+    boot) at which each was first seen. This is what ``iterplan fly`` must do itself (issue 10,
+    item 3); until it does, the tests that need a flight start one of these first.
+    """
+
+    def __init__(self, sitl: Sitl, component: int = 191):
+        os.environ.setdefault("MAVLINK20", "1")
+        from pymavlink import mavutil
+
+        self.sitl, self.component, self.mavutil = sitl, component, mavutil
+        self.mav = mavutil.mavlink
+        self.times: dict = {}
+        self.texts: list = []
+        self.mode = None
+        self.armed = False
+        self.tboot = 0.0
+        self.silent_when_armed = True
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = None
+        self.conn = None
+        # the autopilot counts heartbeats in its own time: at speed-up K, every 0.3/K wall seconds
+        # stays well inside FS_SHORT_TIMEOUT (1.5 s) and FS_LONG_TIMEOUT (5 s)
+        self.period = 0.3 / max(1.0, sitl.speedup)
+
+    def _open(self, url: str, timeout: float = 30.0):
+        deadline = time.monotonic() + timeout
+        while True:
+            try:
+                return self.sitl.in_netns(lambda: self.mavutil.mavlink_connection(
+                    url, source_system=255, source_component=self.component, autoreconnect=False))
+            except OSError:
+                if time.monotonic() > deadline:
+                    raise
+                time.sleep(0.2)
+
+    def _handle(self, msg) -> None:
+        kind = msg.get_type()
+        if hasattr(msg, "time_boot_ms"):
+            self.tboot = msg.time_boot_ms / 1000.0
+        t = self.tboot
+        if kind == "HEARTBEAT" and msg.get_srcSystem() == 1 and msg.type != self.mav.MAV_TYPE_GCS:
+            self.times.setdefault("heartbeat", t)
+            self.mode = msg.custom_mode
+            self.armed = bool(msg.base_mode & self.mav.MAV_MODE_FLAG_SAFETY_ARMED)
+        elif kind == "STATUSTEXT":
+            self.texts.append((t, msg.text))
+        elif kind == "GPS_RAW_INT" and msg.fix_type >= 3:
+            self.times.setdefault("fix", t)
+        elif kind == "GPS_GLOBAL_ORIGIN":
+            self.times.setdefault("origin", t)
+        elif kind == "HOME_POSITION":
+            self.times.setdefault("home", t)
+            self.home = (msg.latitude / 1e7, msg.longitude / 1e7, msg.altitude / 1e3)
+        elif kind == "SYS_STATUS" and msg.onboard_control_sensors_health & self.mav.MAV_SYS_STATUS_PREARM_CHECK:
+            self.times.setdefault("prearm", t)
+
+    def _pump(self, conn, timeout: float) -> None:
+        msg = conn.recv_match(blocking=True, timeout=timeout)
+        while msg is not None:
+            self._handle(msg)
+            msg = conn.recv_match(blocking=False)
+
+    def _beat(self, conn) -> None:
+        with self._lock:
+            conn.mav.heartbeat_send(self.mav.MAV_TYPE_GCS, self.mav.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+
+    def ready(self, timeout: float = 120.0) -> Companion:
+        """Boot SITL through SERIAL0, move to SERIAL1, wait until it could arm (see the class)."""
+        boot = self._open(self.sitl.url)
+        deadline = time.monotonic() + timeout
+        try:
+            self._beat(boot)
+            while "heartbeat" not in self.times:
+                if time.monotonic() > deadline:
+                    raise TimeoutError("no heartbeat from SITL")
+                self._pump(boot, 0.2)
+                self._beat(boot)
+            self.conn = self._open(self.sitl.extra_url(1))
+            self._beat(self.conn)
+            self.conn.mav.request_data_stream_send(1, 1, self.mav.MAV_DATA_STREAM_ALL, 4, 1)
+            last, last_cmd = 0.0, 0.0
+            while not (all(k in self.times for k in ("fix", "origin", "home", "prearm"))
+                       and self.mode not in (None, 11)):
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f"SITL not ready to arm within {timeout:g} s: saw {sorted(self.times)}, "
+                                       f"mode {self.mode}, last texts {self.texts[-5:]}")
+                if time.monotonic() - last > self.period:
+                    last = time.monotonic()
+                    self._beat(boot)
+                    self._beat(self.conn)
+                if time.monotonic() - last_cmd > 0.5:
+                    last_cmd = time.monotonic()
+                    if "home" not in self.times:
+                        self.command(self.mav.MAV_CMD_REQUEST_MESSAGE, self.mav.MAVLINK_MSG_ID_HOME_POSITION)
+                    if self.mode == 11:   # RTL fails the pre-arm checks: leave it first
+                        self.set_mode(0)
+                self._pump(boot, 0.0)
+                self._pump(self.conn, self.period / 2)
+        finally:
+            boot.close()
+        self._thread = threading.Thread(target=self._loop, daemon=True)
+        self._thread.start()
+        return self
+
+    def _loop(self) -> None:
+        last = 0.0
+        while not self._stop.is_set():
+            if time.monotonic() - last > self.period and not (self.armed and self.silent_when_armed):
+                last = time.monotonic()
+                self._beat(self.conn)
+            try:
+                self._pump(self.conn, self.period / 2)
+            except OSError:
+                return
+
+    def command(self, command: int, *params) -> None:
+        """COMMAND_LONG to the autopilot (no wait for the ACK)."""
+        p = list(params) + [0.0] * (7 - len(params))
+        with self._lock:
+            self.conn.mav.command_long_send(1, 1, command, 0, *p)
+
+    def set_mode(self, mode: int) -> None:
+        """Switch the flight mode, as a safety pilot's ground station does."""
+        self.command(self.mav.MAV_CMD_DO_SET_MODE, self.mav.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode)
+
+    def set_param(self, name: str, value: float) -> None:
+        """PARAM_SET (no read-back): e.g. SIM_BATT_VOLTAGE for a low battery."""
+        with self._lock:
+            self.conn.mav.param_set_send(1, 1, name.encode(), float(value), self.mav.MAV_PARAM_TYPE_REAL32)
+
+    def wait(self, cond, timeout: float = 120.0, what: str = "the condition") -> None:
+        """Wait (wall seconds) until ``cond()``, from the tests' thread."""
+        deadline = time.monotonic() + timeout
+        while not cond():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"no {what} within {timeout:g} s")
+            time.sleep(0.05)
+
+    def close(self) -> None:
+        """Stop and close."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(5)
+        if self.conn is not None:
+            self.conn.close()
