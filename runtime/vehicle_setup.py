@@ -65,7 +65,8 @@ class Need:
     ``status``: ``ok`` (the vehicle already has what the plan needs), ``set`` (it will be, or
     was, changed to ``new``), ``missing`` (the vehicle has none of ``candidates``: a failure),
     ``fail`` (present but wrong in a way only a person can fix: ``why`` says how), ``info``
-    (shown for reference, e.g. the turn-radius parameters).
+    (shown for reference, e.g. the turn-radius parameters), ``absent`` (a reference-only parameter
+    this vehicle does not have: nothing relies on it).
     """
 
     what: str
@@ -82,7 +83,8 @@ class Need:
         name = self.name or "/".join(self.candidates)
         cur = "-" if self.current is None else _fmt(self.current)
         new = _fmt(self.new) if self.new is not None and self.status == "set" else ""
-        mark = {"ok": "ok", "set": "SET", "missing": "MISSING", "fail": "FAIL", "info": "info"}[self.status]
+        mark = {"ok": "ok", "set": "SET", "missing": "MISSING", "fail": "FAIL", "info": "info",
+                "absent": "absent"}[self.status]
         text = f"[{mark:<7}] {name:<16} {cur:>10} {('-> ' + new) if new else '':<14} {self.what}"
         return text + (f": {self.why}" if self.why else "")
 
@@ -111,9 +113,11 @@ def _want(what, params, candidates, wanted, why="", reboot=False, ok=None) -> Ne
                 "" if good else why, reboot and not good)
 
 
-def _info(what, params, candidates, check=None) -> Need:
+def _info(what, params, candidates, check=None, required=True) -> Need:
     name = resolve(params, candidates)
     if name is None:
+        if not required:  # shown for reference only: nothing relies on it
+            return Need(what, candidates, None, None, None, "absent", "not on this vehicle")
         return Need(what, candidates, None, None, None, "missing", "the vehicle has no such parameter")
     cur = float(params[name])
     why = check(name, cur) if check is not None else ""
@@ -238,10 +242,10 @@ def flight_needs(params: dict, plan: dict) -> list[Need]:
     return [
         _info("minimum airspeed, m/s", params, AIRSPEED_MIN, in_limits),
         _info("maximum airspeed, m/s", params, AIRSPEED_MAX, in_limits),
-        _info("cruise airspeed (m/s, or cm/s in TRIM_ARSPD_CM)", params, CRUISE),
-        _info("roll limit (deg, or cdeg in LIM_ROLL_CD)", params, ROLL_LIMIT),
-        _info("L1 period, s (sets how tight the autopilot turns)", params, ("NAVL1_PERIOD",)),
-        _info("loiter radius, m", params, ("WP_LOITER_RAD",)),
+        _info("cruise airspeed (m/s, or cm/s in TRIM_ARSPD_CM)", params, CRUISE, required=False),
+        _info("roll limit (deg, or cdeg in LIM_ROLL_CD)", params, ROLL_LIMIT, required=False),
+        _info("L1 period, s (sets how tight the autopilot turns)", params, ("NAVL1_PERIOD",), required=False),
+        _info("loiter radius, m", params, ("WP_LOITER_RAD",), required=False),
     ]
 
 
@@ -271,7 +275,7 @@ def param_file_values(needs: list[Need]) -> dict[str, float]:
     """name -> value of every parameter the plan needs, as it is (or will be) on the vehicle."""
     out = {}
     for n in needs:
-        if n.name is None or n.status in ("missing", "info"):
+        if n.name is None or n.status in ("missing", "info", "absent"):
             continue
         out[n.name] = n.new if n.status == "set" and n.new is not None else n.current
     return out
