@@ -50,7 +50,7 @@ AIRSPEED_MAX = ("AIRSPEED_MAX", "ARSPD_FBW_MAX")
 ROLL_LIMIT = ("ROLL_LIMIT_DEG", "LIM_ROLL_CD")
 CAMERA_SERVO_FUNCTION = 10   # SERVOn_FUNCTION "CameraTrigger"
 CAMERA_RELAY_FUNCTION = 4    # RELAYn_FUNCTION "Camera"
-VOLTS_PER_CELL_FULL, VOLTS_PER_CELL_LOW = 4.2, 3.5
+VOLTS_PER_CELL_MID, VOLTS_PER_CELL_LOW = 3.9, 3.5
 CAMERA_CHOICES = ("servo", "relay", "none", "keep")
 
 
@@ -150,7 +150,8 @@ def battery_needs(params: dict, voltage: float | None) -> list[Need]:
                         float(volt or 0), None, "fail",
                         "BATT_LOW_VOLT and BATT_LOW_MAH are 0 and the battery voltage is unknown: set one"))
     else:
-        cells = max(1, math.ceil(voltage / VOLTS_PER_CELL_FULL - 0.05))
+        # a LiPo reads 3.5..4.2 V a cell: the nearest count at 3.9 V a cell is right over that range
+        cells = max(1, round(voltage / VOLTS_PER_CELL_MID))
         low = round(cells * VOLTS_PER_CELL_LOW, 2)
         out.append(Need("low-battery threshold", ("BATT_LOW_VOLT",), "BATT_LOW_VOLT", float(volt), low, "set",
                         f"{cells} cells at {voltage:.1f} V: {VOLTS_PER_CELL_LOW} V a cell"))
@@ -319,7 +320,7 @@ class ParamLink:
         except Exception as err:  # pymavlink raises OSError, ModuleNotFoundError (serial), ValueError...
             raise SetupError(f"cannot open {device}: {err}") from None
         self.types: dict[str, int] = {}
-        self.voltage: float | None = None
+        self.voltages: list[float] = []
         self._last_hb = 0.0
         self.texts: list[str] = []
         self._wait_heartbeat(heartbeat_timeout)
@@ -340,7 +341,7 @@ class ParamLink:
             return None
         kind = msg.get_type()
         if kind == "SYS_STATUS" and msg.voltage_battery not in (0, 65535):
-            self.voltage = msg.voltage_battery / 1000.0
+            self.voltages.append(msg.voltage_battery / 1000.0)
         elif kind == "STATUSTEXT":
             self.texts.append(msg.text)
         return msg
@@ -420,10 +421,18 @@ class ParamLink:
             raise SetupError(f"the vehicle kept {name} = {_fmt(back)} (asked {_fmt(value)})")
         return back
 
-    def wait_voltage(self, timeout: float = 3.0) -> float | None:
-        """The battery voltage from SYS_STATUS (None if none arrives within ``timeout`` wall seconds)."""
+    @property
+    def voltage(self) -> float | None:
+        """The median battery voltage of the SYS_STATUS messages seen (the first after boot can be off)."""
+        if not self.voltages:
+            return None
+        v = sorted(self.voltages)
+        return v[len(v) // 2]
+
+    def wait_voltage(self, samples: int = 5, timeout: float = 3.0) -> float | None:
+        """Collect ``samples`` SYS_STATUS voltages (or what arrives in ``timeout`` wall seconds)."""
         deadline = time.monotonic() + timeout
-        while self.voltage is None and time.monotonic() < deadline:
+        while len(self.voltages) < samples and time.monotonic() < deadline:
             self._recv(0.1)
         return self.voltage
 
