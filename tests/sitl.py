@@ -372,3 +372,62 @@ class Companion:
             self._thread.join(5)
         if self.conn is not None:
             self.conn.close()
+
+
+class TcpRelay:
+    """A TCP relay client <-> SITL's SERIAL0 that can drop everything for a while (a radio link loss).
+
+    ``port`` is where ``iterplan fly --connect tcp:127.0.0.1:PORT`` goes; while ``cut`` is set,
+    bytes both ways are read and thrown away, as a radio out of range loses them.
+    """
+
+    def __init__(self, sitl: Sitl):
+        self.sitl = sitl
+        self.cut = False
+        self._stop = threading.Event()
+
+        def listen():
+            s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+            s.bind(("127.0.0.1", 0))
+            s.listen(1)
+            return s
+        self.server = sitl.in_netns(listen)
+        self.port = self.server.getsockname()[1]
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        import select
+
+        self.server.settimeout(0.2)
+        client = None
+        while client is None and not self._stop.is_set():
+            try:
+                client, _ = self.server.accept()
+            except socket.timeout:
+                continue
+        if client is None:
+            return
+        up = self.sitl.in_netns(lambda: socket.create_connection(("127.0.0.1", self.sitl.port), timeout=10))
+        pairs = {client: up, up: client}
+        try:
+            while not self._stop.is_set():
+                ready, _, _ = select.select(list(pairs), [], [], 0.05)
+                for s in ready:
+                    data = s.recv(65536)
+                    if not data:
+                        return
+                    if not self.cut:
+                        pairs[s].sendall(data)
+        except OSError:
+            return
+        finally:
+            client.close()
+            up.close()
+
+    def close(self) -> None:
+        """Stop relaying."""
+        self._stop.set()
+        self._thread.join(5)
+        self.server.close()

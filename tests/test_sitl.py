@@ -1,0 +1,357 @@
+"""Real ArduPlane SITL (ArduPilot's own flight code): every shipped task through the CLI as a user
+runs it (``iterplan setup ... --write`` then ``iterplan fly ... --connect tcp:127.0.0.1:PORT``), and
+the faults the built-in simulator tests cover (runtime killed and resumed, pilot override, link
+loss, low battery). Each test starts its own SITL (tests/sitl.py: own instance, own work directory,
+own network namespace where possible, loopback only) and kills it afterwards.
+
+Skipped without $ITERPLAN_SITL (.ci/run sets it when ../shared/sitl exists). Tests marked
+xfail(strict=True) fail today because of the MAVLink vehicle code (issue 10, items 3-7); the
+reason names the item. Nothing here asserts how fast anything is.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+import sitl as sitl_mod
+from conftest import TASKS, iterplan_exe
+
+pytestmark = pytest.mark.skipif(sitl_mod.skip_reason() is not None, reason=sitl_mod.skip_reason() or "")
+
+SPEEDUP = 20.0
+FBWA, GUIDED = 5, 15
+FLIGHT_TIMEOUT = 600.0   # wall seconds: a bound, never a measurement
+
+READINESS = "issue 10 item 3: fly arms at once, before GPS fix/EKF origin/pre-arm healthy and from RTL"
+STAYS = "issue 10 item 5: MavlinkVehicle has no circle() for stays (runtime/layer.py _pace)"
+TRACKING = "issue 10 item 6: on SITL the carrot guidance flies longer and misses approaches"
+BATTERY = "issue 10 item 7: the shipped find_nemo does not fit one battery"
+
+
+def task_path(name: str) -> Path:
+    return TASKS / f"{name}.yaml"
+
+
+def task_home(task: Path) -> tuple[float, float, float, float]:
+    doc = yaml.safe_load(task.read_text())
+    home = (doc.get("vehicle") or {}).get("home") or {}
+    origin = doc["workspace"]["grid"]["origin"]
+    return (float(home.get("lat", origin["lat"])), float(home.get("lon", origin["lon"])), 584.0,
+            float(home.get("heading", 90.0)) % 360)
+
+
+def iterplan(s: sitl_mod.Sitl, *args, timeout: float = FLIGHT_TIMEOUT) -> subprocess.CompletedProcess:
+    """The installed ``iterplan`` run in SITL's network."""
+    return s.run([iterplan_exe(), *args], timeout=timeout)
+
+
+def setup_vehicle(s: sitl_mod.Sitl, task: Path) -> subprocess.CompletedProcess:
+    r = iterplan(s, "setup", task, "--connect", s.url, "--write", "--reboot", timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    return r
+
+
+def fly_args(s: sitl_mod.Sitl, task: Path, rundir: Path, url: str | None = None) -> list:
+    return ["fly", task, "--connect", url or s.url, "--speedup", SPEEDUP, "-o", rundir, "--quiet"]
+
+
+def events(rundir: Path) -> list[dict]:
+    path = rundir / "events.jsonl"
+    out = []
+    if path.exists():
+        for line in path.read_text().splitlines():
+            try:
+                out.append(json.loads(line))
+            except json.JSONDecodeError:
+                pass   # a line being written
+    return out
+
+
+def arrived(rundir: Path) -> list[tuple[int, int]]:
+    return [(e["loc"]["row"], e["loc"]["col"]) for e in events(rundir) if e.get("label") == "arrived"]
+
+
+def summary(rundir: Path) -> dict:
+    return json.loads((rundir / "summary.json").read_text())
+
+
+def missed(stderr: str) -> int:
+    return len(re.findall(r"missed the target", stderr))
+
+
+@pytest.fixture
+def start_sitl(tmp_path):
+    """start_sitl(task=None, params=()) -> a started Sitl at the task's home; killed afterwards."""
+    made = []
+
+    def factory(task: Path | None = None, **kw):
+        home = task_home(task) if task is not None else (-35.3650, 149.1630, 584.0, 90.0)
+        s = sitl_mod.Sitl(tmp_path / f"sitl{len(made)}", home=home, speedup=SPEEDUP, **kw)
+        made.append(s)
+        return s.start()
+    yield factory
+    for s in made:
+        s.stop()
+
+
+@pytest.fixture
+def companion():
+    """companion(sitl) -> a ready Companion (tests/sitl.py) on SERIAL1; closed afterwards."""
+    made = []
+
+    def factory(s):
+        c = sitl_mod.Companion(s)
+        made.append(c)
+        return c.ready()
+    yield factory
+    for c in made:
+        c.close()
+
+
+# ---- one flight per shipped task, shared by the tests that look at it ------------------------------------
+
+
+class Flights:
+    """Each shipped task flown once on SITL (setup, a ground station waits until armable, fly) and
+    once on ``fly --sim``, cached for the module."""
+
+    def __init__(self, base: Path):
+        self.base = base
+        self.sitl_runs: dict[str, dict] = {}
+        self.sim_runs: dict[str, dict] = {}
+
+    def sitl(self, name: str) -> dict:
+        if name not in self.sitl_runs:
+            task, out = task_path(name), self.base / name
+            s = sitl_mod.Sitl(out / "sitl", home=task_home(task), speedup=SPEEDUP)
+            c = None
+            try:
+                s.start()
+                setup_vehicle(s, task)
+                c = sitl_mod.Companion(s).ready()
+                r = iterplan(s, *fly_args(s, task, out / "run"))
+                self.sitl_runs[name] = {"code": r.returncode, "out": r.stdout, "err": r.stderr, "rundir": out / "run"}
+            finally:
+                if c is not None:
+                    c.close()
+                s.stop()
+        return self.sitl_runs[name]
+
+    def sim(self, name: str) -> dict:
+        if name not in self.sim_runs:
+            rundir = self.base / name / "sim"
+            r = subprocess.run([iterplan_exe(), "fly", str(task_path(name)), "--sim", "--speedup", "25", "-o",
+                                str(rundir), "--quiet"], capture_output=True, text=True, timeout=FLIGHT_TIMEOUT)
+            self.sim_runs[name] = {"code": r.returncode, "out": r.stdout, "err": r.stderr, "rundir": rundir}
+        return self.sim_runs[name]
+
+
+@pytest.fixture(scope="module")
+def flights(tmp_path_factory):
+    return Flights(tmp_path_factory.mktemp("sitl_flights"))
+
+
+def expected_end(name: str) -> str:
+    return {"fire_patrol": "done", "ordered_patrol": "done"}.get(name, "done")
+
+
+ALL = ["cover", "find_nemo", "fire_patrol", "ordered_patrol", "search_and_map"]
+assert sorted(p.stem for p in TASKS.glob("*.yaml")) == ALL, "a new shipped task needs its SITL entries here"
+
+
+def xfail(reason):
+    return pytest.mark.xfail(reason=reason, strict=True)
+
+
+@pytest.mark.parametrize("name", [
+    "cover", pytest.param("find_nemo", marks=xfail(STAYS)), "fire_patrol", "ordered_patrol",
+    pytest.param("search_and_map", marks=xfail(STAYS))])
+def test_task_flies_to_its_end(flights, name):
+    run = flights.sitl(name)
+    assert run["code"] == 0, run["out"] + run["err"][-3000:]
+    s = summary(run["rundir"])
+    assert s["outcome"] == expected_end(name)
+    assert "aircraft: landed" in run["out"]
+    assert s["locations_processed"] == s["locations"]
+    assert s["arrivals"] == len(arrived(run["rundir"])) and s["arrivals"] > 0
+
+
+@pytest.mark.parametrize("name", [
+    pytest.param("cover", marks=xfail(TRACKING)), pytest.param("find_nemo", marks=xfail(STAYS)),
+    pytest.param("fire_patrol", marks=xfail(TRACKING)), pytest.param("ordered_patrol", marks=xfail(TRACKING)),
+    pytest.param("search_and_map", marks=xfail(STAYS))])
+def test_task_tracks_as_the_simulator_predicts(flights, name):
+    """At most 1 missed approach per 50 arrivals; distance and mission time within 15 % of fly --sim."""
+    run, sim = flights.sitl(name), flights.sim(name)
+    assert run["code"] == 0 and sim["code"] == 0, run["err"][-2000:] + sim["err"][-2000:]
+    s, p = summary(run["rundir"]), summary(sim["rundir"])
+    assert missed(run["err"]) <= s["arrivals"] / 50
+    assert abs(s["distance"] - p["distance"]) <= 0.15 * p["distance"]
+    assert abs(s["mission_time"] - p["mission_time"]) <= 0.15 * p["mission_time"]
+
+
+# ---- as a user would: setup, then fly at once -------------------------------------------------------------
+
+
+@pytest.mark.parametrize("name", ALL)
+@pytest.mark.xfail(reason=READINESS, strict=True)
+def test_task_flies_right_after_setup(start_sitl, tmp_path, name):
+    """No ground station helps: ``iterplan fly`` must itself wait until the autopilot can arm."""
+    task = task_path(name)
+    s = start_sitl(task)
+    setup_vehicle(s, task)
+    r = iterplan(s, *fly_args(s, task, tmp_path / "run"))
+    assert "refused to arm" not in r.stderr, r.stderr[-2000:]
+    assert r.returncode == 0, r.stderr[-2000:]
+
+
+def test_stock_parameters_are_refused_before_anything_flies(start_sitl, tmp_path):
+    task = task_path("fire_patrol")
+    s = start_sitl(task)
+    r = iterplan(s, *fly_args(s, task, tmp_path / "run"), timeout=120)
+    assert r.returncode == 2, r.stderr
+    assert "FS_LONG_ACTN = 0" in r.stderr and "BATT_FS_LOW_ACT = 0" in r.stderr
+
+
+# ---- setup on the real firmware -----------------------------------------------------------------------
+
+
+def test_setup_from_stock_writes_reads_back_and_the_file_loads_in_arduplane(start_sitl, companion, tmp_path):
+    task = task_path("fire_patrol")
+    s = start_sitl(task)
+    r = iterplan(s, "setup", task, "--connect", s.url, timeout=120)
+    assert r.returncode == 1, r.stdout + r.stderr            # changes needed, none written
+    assert re.search(r"\[SET\s*\] FS_LONG_ACTN\s+0 -> 1", r.stdout)
+    assert re.search(r"\[SET\s*\] RTL_AUTOLAND\s+0 -> 1", r.stdout)
+    assert re.search(r"\[ok\s*\] MAV_GCS_SYSID\s+255", r.stdout)   # this firmware's name, not SYSID_MYGCS
+    assert "SYSID_MYGCS" not in r.stdout
+    saved = tmp_path / "plane.param"
+    r = iterplan(s, "setup", task, "--connect", s.url, "--write", "--reboot", "--save", saved, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "reboot accepted" in r.stdout
+    companion(s)                                               # boots again and becomes armable
+    r = iterplan(s, "setup", task, "--connect", s.url, timeout=120)
+    assert r.returncode == 0 and "every parameter the plan needs" in r.stdout, r.stdout + r.stderr
+    # the saved file, given to a fresh SITL as a defaults file, sets it up as well
+    fresh = start_sitl(task, params=[saved])
+    r = iterplan(fresh, "setup", task, "--connect", fresh.url, timeout=120)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+# ---- faults, on fire patrol --------------------------------------------------------------------------------
+
+
+def flying(s, companion, task):
+    setup_vehicle(s, task)
+    return companion(s)
+
+
+def wait_for(cond, timeout=300.0, what="condition", proc=None):
+    deadline = time.monotonic() + timeout
+    while not cond():
+        if proc is not None and proc.poll() is not None:
+            raise AssertionError(f"fly ended before {what}: {proc.communicate()}")
+        if time.monotonic() > deadline:
+            raise TimeoutError(f"no {what} within {timeout} s")
+        time.sleep(0.01)
+
+
+def test_killed_runtime_resumes_from_the_journal(start_sitl, companion, tmp_path):
+    task = task_path("fire_patrol")
+    s = start_sitl(task)
+    flying(s, companion, task)
+    rundir = tmp_path / "run"
+    proc = s.popen([iterplan_exe(), *fly_args(s, task, rundir)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        wait_for(lambda: len(arrived(rundir)) >= 2, what="two arrivals", proc=proc)
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert json.loads((rundir / "journal.json").read_text())["final"] is None
+    r = iterplan(s, "fly", task, "--connect", s.url, "--resume", rundir, "--quiet")
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert len([e for e in events(rundir) if "resumed" in e]) == 1
+    assert summary(rundir)["locations_processed"] == 49
+    assert sorted(set(arrived(rundir))) == sorted(arrived(rundir))   # nothing repeated
+
+
+def test_pilot_takes_over_and_hands_back(start_sitl, companion, tmp_path):
+    task = task_path("fire_patrol")
+    s = start_sitl(task)
+    pilot = flying(s, companion, task)
+    rundir = tmp_path / "run"
+    proc = s.popen([iterplan_exe(), *fly_args(s, task, rundir)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                   text=True)
+    try:
+        wait_for(lambda: len(arrived(rundir)) >= 2 and pilot.mode == GUIDED, what="two arrivals", proc=proc)
+        pilot.set_mode(FBWA)
+        wait_for(lambda: pilot.mode == FBWA, 30, "FBWA")
+        before = len(events(rundir))
+        time.sleep(20.0 / SPEEDUP)                   # 20 s of vehicle time with the pilot in control
+        assert len(events(rundir)) == before         # the plan waits while the pilot flies
+        assert pilot.mode == FBWA                    # and never takes control back itself
+        pilot.set_mode(GUIDED)
+        out, err = proc.communicate(timeout=FLIGHT_TIMEOUT)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 0, err[-3000:]
+    assert "the pilot switched to FBWA" in err and "GUIDED is back" in err
+    assert summary(rundir)["locations_processed"] == 49
+
+
+def test_link_loss_is_survived(start_sitl, companion, tmp_path):
+    task = task_path("fire_patrol")
+    s = start_sitl(task)
+    flying(s, companion, task)
+    relay = sitl_mod.TcpRelay(s)
+    rundir = tmp_path / "run"
+    proc = s.popen([iterplan_exe(), *fly_args(s, task, rundir, url=f"tcp:127.0.0.1:{relay.port}")],
+                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        wait_for(lambda: len(arrived(rundir)) >= 2, what="two arrivals", proc=proc)
+        relay.cut = True
+        time.sleep(10.0 / SPEEDUP)                   # 10 s of vehicle time without a link
+        relay.cut = False
+        out, err = proc.communicate(timeout=FLIGHT_TIMEOUT)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        relay.close()
+    assert proc.returncode == 0, err[-3000:]
+    assert "link lost" in err and "link restored" in err
+    assert summary(rundir)["locations_processed"] == 49
+
+
+def test_low_battery_returns_and_lands(start_sitl, companion, tmp_path):
+    task = task_path("fire_patrol")
+    s = start_sitl(task)
+    pilot = flying(s, companion, task)
+    rundir = tmp_path / "run"
+    proc = s.popen([iterplan_exe(), *fly_args(s, task, rundir)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                   text=True)
+    try:
+        wait_for(lambda: len(arrived(rundir)) >= 1, what="an arrival", proc=proc)
+        pilot.set_param("SIM_BATT_VOLTAGE", 10.0)   # below BATT_LOW_VOLT 10.5 that setup wrote
+        out, err = proc.communicate(timeout=FLIGHT_TIMEOUT)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1, err[-3000:]
+    assert "battery low" in err and "aircraft: landed" in out
+    assert any("battery low" in e.get("error", "") for e in events(rundir))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(pytest.main([__file__, "-v"]))
