@@ -92,6 +92,7 @@ def fly_sim(task: Path, out: Path, speedup: float, timeout: float) -> dict:
         code, err = r.returncode, r.stderr
     except subprocess.TimeoutExpired as exc:
         code, err = "timeout", (exc.stderr or b"").decode(errors="replace")
+    (out / "sim.stderr").write_text(err)
     sm = summary(out / "sim")
     return {"sim_exit": code, "sim_missed": len(re.findall(r"missed the target", err)),
             "sim_time": sm.get("mission_time"), "sim_distance": sm.get("distance"), "sim_arrivals": sm.get("arrivals"),

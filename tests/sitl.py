@@ -243,6 +243,7 @@ class Companion:
         self.armed = False
         self.tboot = 0.0
         self.silent_when_armed = True
+        self.keep_armable = True
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._thread = None
@@ -332,11 +333,17 @@ class Companion:
         return self
 
     def _loop(self) -> None:
-        last = 0.0
+        last, last_cmd, was_armed = 0.0, 0.0, False
         while not self._stop.is_set():
+            was_armed = was_armed or self.armed
             if time.monotonic() - last > self.period and not (self.armed and self.silent_when_armed):
                 last = time.monotonic()
                 self._beat(self.conn)
+            # until the flight starts, a ground GCS failsafe (heartbeats starved on a loaded machine
+            # count in vehicle time) leaves the plane in RTL, which cannot arm: put it back
+            if not was_armed and self.keep_armable and self.mode == 11 and time.monotonic() - last_cmd > 0.5:
+                last_cmd = time.monotonic()
+                self.set_mode(0)
             try:
                 self._pump(self.conn, self.period / 2)
             except OSError:
