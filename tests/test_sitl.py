@@ -37,6 +37,34 @@ TRACKING = "issue 10 item 6: on SITL the carrot guidance flies longer and misses
 BATTERY = "issue 10 item 7: the shipped find_nemo does not fit one battery"
 
 
+NEMO_SMALL = """pattern: find_nemo
+name: nemo_small
+description: Nine cells next to home; Nemo is in sight at the first one reached, so the plane stays.
+workspace:
+  grid: {origin: {lat: -35.3650, lon: 149.1630}, cell_size: 50, rows: 8, cols: 8, heading: 90}
+regions:
+  island: {rect: {rows: [3, 5], cols: [3, 5]}}
+sensors:
+  interest: {about: next, region: island}
+  nemo:
+    about: current
+    scenario:
+      cells: [[3, 3], [3, 4], [3, 5], [4, 3], [4, 4], [4, 5], [5, 3], [5, 4], [5, 5]]
+      initially_present: true
+      disappear_rate: 0.05
+      appear_rate: 0.0001
+      seed: 7
+actions:
+  take_photo: {camera: mavlink}
+vehicle:
+  speed: 17
+  min_turn_radius: 50
+  altitude: 100
+  home: {lat: -35.3650, lon: 149.1630, heading: 90}
+iterator: {sorter: distance, arrival: rows}
+"""
+
+
 def task_path(name: str) -> Path:
     return TASKS / f"{name}.yaml"
 
@@ -174,7 +202,9 @@ def xfail(reason):
 
 @pytest.mark.parametrize("name", [
     "cover", pytest.param("find_nemo", marks=xfail(STAYS)), "fire_patrol", "ordered_patrol",
-    pytest.param("search_and_map", marks=xfail(STAYS))])
+    # search and map stays only when map mode offers the cell the plane is over, which depends on
+    # where the plane is: its stays are tested by test_stay_over_a_location
+    "search_and_map"])
 def test_task_flies_to_its_end(flights, name):
     run = flights.sitl(name)
     assert run["code"] == 0, run["out"] + run["err"][-3000:]
@@ -197,6 +227,21 @@ def test_task_tracks_as_the_simulator_predicts(flights, name):
     assert missed(run["err"]) <= s["arrivals"] / 50
     assert abs(s["distance"] - p["distance"]) <= 0.15 * p["distance"]
     assert abs(s["mission_time"] - p["mission_time"]) <= 0.15 * p["mission_time"]
+
+
+@pytest.mark.xfail(reason=STAYS, strict=True)
+def test_stay_over_a_location(start_sitl, companion, tmp_path):
+    """Nemo is in sight at the first cell reached: the plane must circle it (GUIDED loiter) until it is gone."""
+    task = tmp_path / "nemo_small.yaml"
+    task.write_text(NEMO_SMALL)
+    s = start_sitl(task)
+    setup_vehicle(s, task)
+    companion(s)
+    rundir = tmp_path / "run"
+    r = iterplan(s, *fly_args(s, task, rundir))
+    assert r.returncode == 0, r.stderr[-3000:]
+    photos = [e for e in events(rundir) if e.get("label") == "take_photo"]
+    assert photos and summary(rundir)["locations_processed"] == 64
 
 
 # ---- as a user would: setup, then fly at once -------------------------------------------------------------
