@@ -137,6 +137,12 @@ class Sitl:
         return self
 
     def _lo_up(self) -> bool:
+        # the holder must have entered its own namespace first (right after Popen it is still ours)
+        try:
+            if os.readlink(f"/proc/{self.holder.pid}/ns/net") == os.readlink("/proc/self/ns/net"):
+                return False
+        except OSError:
+            return False
         r = subprocess.run(self._prefix() + ["ip", "-o", "link", "show", "lo"], capture_output=True, text=True)
         return r.returncode == 0 and "UP" in r.stdout
 
