@@ -188,10 +188,6 @@ def flights(tmp_path_factory):
     return Flights(tmp_path_factory.mktemp("sitl_flights"))
 
 
-def expected_end(name: str) -> str:
-    return {"fire_patrol": "done", "ordered_patrol": "done"}.get(name, "done")
-
-
 ALL = ["cover", "find_nemo", "fire_patrol", "ordered_patrol", "search_and_map"]
 assert sorted(p.stem for p in TASKS.glob("*.yaml")) == ALL, "a new shipped task needs its SITL entries here"
 
@@ -209,15 +205,18 @@ def test_task_flies_to_its_end(flights, name):
     run = flights.sitl(name)
     assert run["code"] == 0, run["out"] + run["err"][-3000:]
     s = summary(run["rundir"])
-    assert s["outcome"] == expected_end(name)
+    assert s["outcome"] == "done"
     assert "aircraft: landed" in run["out"]
-    assert s["locations_processed"] == s["locations"]
+    if name != "ordered_patrol":   # which ends on its 4th arrival, wherever the iterator is
+        assert s["locations_processed"] == s["locations"]
     assert s["arrivals"] == len(arrived(run["rundir"])) and s["arrivals"] > 0
+    assert s["photos"] > 0
 
 
 @pytest.mark.parametrize("name", [
     pytest.param("cover", marks=xfail(TRACKING)), pytest.param("find_nemo", marks=xfail(STAYS)),
-    pytest.param("fire_patrol", marks=xfail(TRACKING)), pytest.param("ordered_patrol", marks=xfail(TRACKING)),
+    pytest.param("fire_patrol", marks=xfail(TRACKING)),
+    "ordered_patrol",   # three long legs: within 6 % of --sim already (measured 265 s against 281 s)
     pytest.param("search_and_map", marks=xfail(STAYS))])
 def test_task_tracks_as_the_simulator_predicts(flights, name):
     """At most 1 missed approach per 50 arrivals; distance and mission time within 15 % of fly --sim."""
