@@ -418,7 +418,7 @@ class TcpRelay:
         while client is None and not self._stop.is_set():
             try:
                 client, _ = self.server.accept()
-            except socket.timeout:
+            except TimeoutError:
                 continue
         if client is None:
             return

@@ -9,7 +9,7 @@ one only a person can fix, or a write the vehicle did not keep).
 from __future__ import annotations
 
 import json
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import click
@@ -89,7 +89,7 @@ def _run(link, plan, vs, *, write, save, camera, reboot, source_system, connect)
         vs.apply(link, needs, say=lambda text: click.echo("  " + text))
     if save is not None:
         header = (f"iterplan setup for {plan['name']} on system {link.sysid} ({connect}), "
-                  f"{datetime.now(timezone.utc).strftime('%Y-%m-%d %H:%M UTC')}\n"
+                  f"{datetime.now(UTC).strftime('%Y-%m-%d %H:%M UTC')}\n"
                   "NAME,VALUE lines: MAVProxy `param load FILE`, Mission Planner, ArduPilot --defaults")
         vs.write_param_file(save, vs.param_file_values(needs), header)
         click.echo(f"  saved {len(vs.param_file_values(needs))} parameters to {save}")
