@@ -9,7 +9,8 @@ own with only ``lo`` up, so its ports (which ArduPilot binds on 0.0.0.0) are rea
 nothing else on the machine and never collide with another test's or another user's SITL; the
 commands a test runs against it (:meth:`Sitl.run`, :meth:`Sitl.popen`) and the sockets it opens
 (:meth:`Sitl.in_netns`) join that namespace. Otherwise it runs on the host's loopback and
-the instance number is one whose ports are free.
+the instance number is one whose ports are free. ``stop()`` deletes ArduPilot's dataflash logs
+unless ``$ITERPLAN_SITL_KEEP_LOGS`` is set.
 """
 
 from __future__ import annotations
@@ -220,6 +221,10 @@ class Sitl:
             self.holder.kill()
             self.holder.wait(10)
             self.holder = None
+        # ArduPilot's dataflash logs (LOG_BITMASK 65535 in plane.parm) run to tens of MB a flight;
+        # sitl.log, eeprom.bin and the run's own outputs stay
+        if not os.environ.get("ITERPLAN_SITL_KEEP_LOGS"):
+            shutil.rmtree(self.workdir / "logs", ignore_errors=True)
 
 
 
