@@ -216,3 +216,34 @@ def test_param_file_round_trip(tmp_path):
     assert path.read_text().splitlines() == ["# header", "FS_LONG_ACTN,1", "BATT_LOW_VOLT,10.5"]
     (tmp_path / "b.param").write_text("# MAVProxy style\nFS_LONG_ACTN      1.000000\nRTL_AUTOLAND\t1 # comment\n")
     assert vs.read_param_file(tmp_path / "b.param") == {"FS_LONG_ACTN": 1.0, "RTL_AUTOLAND": 1.0}
+
+
+def test_setup_against_the_sim_vehicle_command(tmp_path, task, run_cli):
+    """The installed commands, as a user runs them: `iterplan sim-vehicle` with its defaults, then setup."""
+    import re
+    import signal
+    import subprocess
+
+    from conftest import iterplan_exe
+
+    proc = subprocess.Popen([iterplan_exe(), "sim-vehicle", "--listen", "udp:127.0.0.1:0", "--speedup", "20"],
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        port = re.search(r"udp:127\.0\.0\.1:(\d+)", proc.stdout.readline()).group(1)
+        code, out, err = run_cli("setup", task, "--connect", f"udpout:127.0.0.1:{port}", "--camera", "keep",
+                                 "--write", "--save", tmp_path / "sim.param")
+        assert code == 0, out + err
+        code, out, err = run_cli("setup", task, "--connect", f"udpout:127.0.0.1:{port}", "--camera", "keep")
+        assert code == 0 and "every parameter the plan needs" in out, out + err
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(10)
+    assert vs.read_param_file(tmp_path / "sim.param")["RTL_AUTOLAND"] == 1
+
+
+def test_setup_reads_a_compiled_directory(sim, task, tmp_path):
+    from iterplan_compiler.compile import compile_task_file
+
+    compile_task_file(task).write(tmp_path / "compiled")
+    code, out, err = run(setup, [tmp_path / "compiled", "--connect", url(sim), "--camera", "none"])
+    assert code == 1 and out.startswith("ordered_small:"), out + err

@@ -28,8 +28,9 @@ from conftest import TASKS, iterplan_exe
 pytestmark = pytest.mark.skipif(sitl_mod.skip_reason() is not None, reason=sitl_mod.skip_reason() or "")
 
 SPEEDUP = 20.0
-FBWA, GUIDED = 5, 15
+FBWA, RTL, GUIDED = 5, 11, 15
 FLIGHT_TIMEOUT = 600.0   # wall seconds: a bound, never a measurement
+CI_PARAMS = Path(__file__).with_name("sitl_ci.parm")   # FS_LONG_TIMEOUT for a loaded machine (see the file)
 
 READINESS = "issue 10 item 3: fly arms at once, before GPS fix/EKF origin/pre-arm healthy and from RTL"
 STAYS = "issue 10 item 5: MavlinkVehicle has no circle() for stays (runtime/layer.py _pace)"
@@ -123,6 +124,7 @@ def start_sitl(tmp_path):
 
     def factory(task: Path | None = None, **kw):
         home = task_home(task) if task is not None else (-35.3650, 149.1630, 584.0, 90.0)
+        kw["params"] = [CI_PARAMS, *kw.get("params", ())]
         s = sitl_mod.Sitl(tmp_path / f"sitl{len(made)}", home=home, speedup=SPEEDUP, **kw)
         made.append(s)
         return s.start()
@@ -160,7 +162,7 @@ class Flights:
     def sitl(self, name: str) -> dict:
         if name not in self.sitl_runs:
             task, out = task_path(name), self.base / name
-            s = sitl_mod.Sitl(out / "sitl", home=task_home(task), speedup=SPEEDUP)
+            s = sitl_mod.Sitl(out / "sitl", home=task_home(task), speedup=SPEEDUP, params=[CI_PARAMS])
             c = None
             try:
                 s.start()
@@ -358,15 +360,19 @@ def test_pilot_takes_over_and_hands_back(start_sitl, companion, tmp_path):
 def test_link_loss_is_survived(start_sitl, companion, tmp_path):
     task = task_path("fire_patrol")
     s = start_sitl(task)
-    flying(s, companion, task)
+    pilot = flying(s, companion, task)
     relay = sitl_mod.TcpRelay(s)
+    modes = []
     rundir = tmp_path / "run"
     proc = s.popen([iterplan_exe(), *fly_args(s, task, rundir, url=f"tcp:127.0.0.1:{relay.port}")],
                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         wait_for(lambda: len(arrived(rundir)) >= 2, what="two arrivals", proc=proc)
         relay.cut = True
-        time.sleep(10.0 / SPEEDUP)                   # 10 s of vehicle time without a link
+        cut_until = time.monotonic() + 30.0 / SPEEDUP   # 30 s of vehicle time without a link:
+        while time.monotonic() < cut_until:             # beyond FS_LONG_TIMEOUT (20 s here)
+            modes.append(pilot.mode)
+            time.sleep(0.01)
         relay.cut = False
         out, err = proc.communicate(timeout=FLIGHT_TIMEOUT)
     finally:
@@ -375,6 +381,7 @@ def test_link_loss_is_survived(start_sitl, companion, tmp_path):
         relay.close()
     assert proc.returncode == 0, err[-3000:]
     assert "link lost" in err and "link restored" in err
+    assert RTL in modes                              # the autopilot's own failsafe took over meanwhile
     assert summary(rundir)["locations_processed"] == 49
 
 
