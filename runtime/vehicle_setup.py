@@ -309,7 +309,9 @@ class ParamLink:
     """A ground-station link for parameters only: list, set with retries, read back, reboot.
 
     Waits are in wall seconds (parameter traffic does not depend on the simulation's speed-up);
-    GCS heartbeats go out while we wait, so a vehicle with the GCS failsafe on keeps hearing us.
+    GCS heartbeats go out while we wait (every 20 wall ms: fast enough for a SITL at 100x), so a
+    vehicle with the GCS failsafe on keeps hearing us. Closing the link stops them: with
+    ``FS_GCS_ENABL`` 1 a disarmed ArduPlane then goes to RTL, where it cannot arm (docs/flying.md).
     """
 
     def __init__(self, device: str, *, baud: int = 57600, source_system: int = 255, source_component: int = 190,
@@ -327,7 +329,8 @@ class ParamLink:
 
     def _beat(self) -> None:
         now = time.monotonic()
-        if now - self._last_hb >= 0.5:
+        # the GCS failsafe counts in vehicle time: a SITL at 100x needs our heartbeat every few wall ms
+        if now - self._last_hb >= 0.02:
             self._last_hb = now
             self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
 
