@@ -36,6 +36,8 @@ READINESS = "issue 10 item 3: fly arms at once, before GPS fix/EKF origin/pre-ar
 STAYS = "issue 10 item 5: MavlinkVehicle has no circle() for stays (runtime/layer.py _pace)"
 TRACKING = "issue 10 item 6: on SITL the carrot guidance flies longer and misses approaches"
 BATTERY = "issue 10 item 7: the shipped find_nemo does not fit one battery"
+SEARCH = ("issue 10 items 6-7: on SITL search and map's greedy search can wander away from the target "
+          "and run out of battery")
 
 
 NEMO_SMALL = """pattern: find_nemo
@@ -199,10 +201,12 @@ def xfail(reason):
 
 
 @pytest.mark.parametrize("name", [
-    "cover", pytest.param("find_nemo", marks=xfail(STAYS)), "fire_patrol", "ordered_patrol",
-    # search and map stays only when map mode offers the cell the plane is over, which depends on
-    # where the plane is: its stays are tested by test_stay_over_a_location
-    "search_and_map"])
+    "cover", pytest.param("find_nemo", marks=xfail(f"{STAYS}; then {BATTERY}")), "fire_patrol", "ordered_patrol",
+    # Not strict: on SITL the search order follows the path actually flown. One flight found the
+    # target after 18 arrivals and landed (6.8 km); another searched away from it and ran out of
+    # battery after 365 arrivals (39 km, 0 photos). Its stays (map mode offering the cell the plane
+    # is over) are tested, deterministically, by test_stay_over_a_location.
+    pytest.param("search_and_map", marks=pytest.mark.xfail(reason=SEARCH, strict=False))])
 def test_task_flies_to_its_end(flights, name):
     run = flights.sitl(name)
     assert run["code"] == 0, run["out"] + run["err"][-3000:]
