@@ -38,6 +38,8 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
             "Fly TASK.yaml (or a compiled DIR) on an ArduPlane over MAVLink."),
     "patterns": ("iterplan.commands.compile", "patterns_cmd",
                  "List the task patterns, or show pattern NAME with its parameters."),
+    "setup": ("iterplan.commands.setup", "setup",
+              "Check and set the ArduPlane parameters TASK needs, and save them as a .param file."),
     "sim": ("iterplan.commands.sim", "sim",
             "Simulate a mission of TASK.yaml (or a compiled DIR) in accelerated time."),
     "sim-vehicle": ("iterplan.commands.sim_vehicle", "sim_vehicle",
