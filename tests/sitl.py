@@ -264,6 +264,8 @@ class Companion:
         self.period = 0.3 / max(1.0, sitl.speedup)
 
     def _open(self, url: str, timeout: float = 30.0):
+        from runtime.mavlink.link import use_mavlink2
+
         deadline = time.monotonic() + timeout
         while True:
             try:
