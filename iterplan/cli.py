@@ -39,7 +39,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "patterns": ("iterplan.commands.compile", "patterns_cmd",
                  "List the task patterns, or show pattern NAME with its parameters."),
     "setup": ("iterplan.commands.setup", "setup",
-              "Check and set the ArduPlane parameters TASK needs, and save them as a .param file."),
+              "List (and with --write set) the ArduPlane parameters TASK needs."),
     "sim": ("iterplan.commands.sim", "sim",
             "Simulate a mission of TASK.yaml (or a compiled DIR) in accelerated time."),
     "sim-vehicle": ("iterplan.commands.sim_vehicle", "sim_vehicle",

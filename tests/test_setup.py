@@ -13,6 +13,8 @@ from iterplan.commands.setup import setup
 from iterplan.simulators.arduplane import ArduPlaneSimulator
 from runtime import vehicle_setup as vs
 
+from plan_helpers import make_plan
+
 HOME = (-35.365, 149.163, 584.0, 90.0)
 
 ORDERED = """
@@ -144,8 +146,8 @@ def test_bad_task_is_exit_2(tmp_path):
 # ---- the parameter logic on other firmware versions --------------------------------------------------
 
 
-PLAN = {"name": "p", "vehicle": {"speed": 17.0, "altitude": 100.0, "min_turn_radius": 50.0},
-        "actions": {"take_photo": {"camera": "mavlink"}}}
+PLAN = make_plan(name="p", vehicle={"speed": 17.0, "altitude": 100.0, "min_turn_radius": 50.0},
+                 actions={"take_photo": {"camera": "mavlink"}})
 
 
 def needs_by_name(params, plan=None, **kw):
@@ -198,7 +200,7 @@ def test_camera_output_choice():
     assert relay["CAM1_TYPE"].new == 2 and relay["RELAY2_FUNCTION"].new == 4   # RELAY1 is a plain relay
     busy = needs_by_name({"CAM1_TYPE": 0, "SERVO9_FUNCTION": 33}, camera="servo")
     assert busy["SERVOn_FUNCTION"].status == "fail"
-    hook_only = {**PLAN, "actions": {"take_photo": {"camera": "hook", "hook": "m:f"}}}
+    hook_only = make_plan(name="p", actions={"take_photo": {"camera": "hook", "hook": "m:f"}})
     assert vs.camera_needs(params, hook_only) == []
 
 

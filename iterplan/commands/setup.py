@@ -85,14 +85,14 @@ def _run(link, plan, vs, *, write, save, camera, reboot, source_system, connect)
     params = link.fetch_all()
     link.wait_voltage()  # the battery threshold is derived from it
     needs = vs.plan_needs(params, plan, gcs_sysid=source_system, camera=camera, voltage=link.voltage)
-    click.echo(f"{plan['name']}: {len(params)} parameters on system {link.sysid}; what the plan needs:")
+    click.echo(f"{plan.name}: {len(params)} parameters on system {link.sysid}; what the plan needs:")
     for n in needs:
         click.echo("  " + n.row())
     todo, bad = vs.changes(needs), vs.problems(needs)
     if write and todo:
         vs.apply(link, needs, say=lambda text: click.echo("  " + text))
     if save is not None:
-        header = (f"iterplan setup for {plan['name']} on system {link.sysid} ({connect}), "
+        header = (f"iterplan setup for {plan.name} on system {link.sysid} ({connect}), "
                   f"{datetime.now(UTC).strftime('%Y-%m-%d %H:%M UTC')}\n"
                   "NAME,VALUE lines: MAVProxy `param load FILE`, Mission Planner, ArduPilot --defaults")
         vs.write_param_file(save, vs.param_file_values(needs), header)
