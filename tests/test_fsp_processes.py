@@ -147,9 +147,20 @@ def test_deterministic_prefix_determinises():
     assert d.is_deterministic() and d.n_states == 2
 
 
-def test_undefined_local_process_is_an_error():
-    with pytest.raises(FspError, match="local process not defined: Q"):
-        load_spec("P = (a -> Q).").process("P")
+def test_undefined_local_process_is_error_with_mtsa_warning():
+    # LTSA maps a name that is not a local definition to ERROR ("Q defined to be ERROR"),
+    # even when a top-level process of that name exists (mtsa-dialect-extensions §10).
+    spec = load_spec("Q = (b -> Q).\nP = (a -> Q | c -> P).")
+    p = spec.process("P")
+    assert (0, "a", ERROR) in p.edges() and "b" not in p.alphabet
+    assert any("Q defined to be ERROR" in w for w in spec.warnings)
+
+
+def test_error_initial_process_is_a_tau_step_to_error():
+    # StateMachine.check_for_ERROR: 0 -tau-> ERROR, keeping the compiled alphabet.
+    spec = load_spec("Bad = E[2], E[i:0..1] = (go[i] -> E[i]).")
+    bad = spec.process("Bad")
+    assert bad.trans == [{"tau": [ERROR]}] and bad.alphabet == {"go.0", "go.1"}
 
 
 def test_composite_referring_to_a_controller_calls_resolve():

@@ -2,19 +2,18 @@
 
 from __future__ import annotations
 
+from runtime.errors import InputError
 
-class FspError(Exception):
-    """A spec that is wrong, or that iterplan does not support.
+
+class FspError(InputError):
+    """A spec that is wrong, or that iterplan does not support (exit code 2).
 
     ``str()`` is ``file:line:col: message`` so that editors can jump to it.
     """
 
     def __init__(self, message: str, line: int | None = None, column: int | None = None,
                  filename: str = "<spec>"):
-        super().__init__(message)
-        self.message = message
-        self.line = line
-        self.column = column
+        super().__init__(message, file=filename, line=line, column=column)
         self.filename = filename
 
     def __str__(self) -> str:

@@ -53,6 +53,11 @@ class ProcessBuilder:
         self._drain()
         alphabet = {a for row in self.trans for a in row}
         alphabet.discard("tau")
+        if initial == ERROR:
+            # LTSA (StateMachine.check_for_ERROR): a process whose initial state is
+            # ERROR is the one-state machine 0 -tau-> ERROR, over its whole alphabet.
+            self.trans = [{"tau": [ERROR]}]
+            initial = 0
         lts = LTS(self.name, frozenset(alphabet), self.trans, initial)
         for c in extras:
             if not isinstance(c, Tree):
@@ -153,17 +158,20 @@ class ProcessBuilder:
                 self.keys[key] = sid
                 return sid
         shown = name + "".join(f"[{v}]" for v in idx)
+        line = getattr(getattr(where, "meta", None), "line", None) or getattr(where, "line", "?")
         if any(len(pats) == len(idx) for pats, _ in self.locals.get(name, [])):
             # LTSA: a reference whose index is out of the declared range is ERROR.
-            line = getattr(getattr(where, "meta", None), "line", "?")
             self.warnings.append(f"line {line}: {shown} is outside the declared index range "
                                  f"of {name}: it is ERROR (as in LTSA)")
-            self.keys[key] = ERROR
-            return ERROR
-        if name == self.def_name and idx:
-            raise self.scope.err(where, f"process {shown}: {name} has no indexed definition")
-        raise self.scope.err(where, f"local process not defined: {shown} (in {self.name}; "
-                                    "references to other top-level processes are not supported)")
+        else:
+            # LTSA (StateExpr.endTransition / StateDefn.crunchAlias): a name that is not a
+            # local definition of this process -- even a top-level process -- is ERROR.
+            shown_dots = ".".join([name] + [str(v) for v in idx])
+            self.warnings.append(f"line {line}: Warning - {shown_dots} defined to be ERROR "
+                                 f"({shown} is not a local process of {self.def_name}; "
+                                 "MTSA does not call other top-level processes from a body)")
+        self.keys[key] = ERROR
+        return ERROR
 
     def _match(self, pats, idx) -> dict | None:
         if len(pats) != len(idx):

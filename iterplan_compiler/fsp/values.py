@@ -6,11 +6,15 @@ segments joined by dots, so ``go[1]`` is ``go.1`` and ``[s].bind`` is ``car.bind
 
 from __future__ import annotations
 
+import re
 from itertools import product
 
 from lark import Token, Tree
 
 from .errors import FspError, error_at
+
+_INT_LABEL = re.compile(r"-?[0-9]+")
+_DECIMAL_LABEL = re.compile(r"-?[0-9]+\.[0-9]+")
 
 
 class Scope:
@@ -134,10 +138,22 @@ class Scope:
                 lo, hi = self.ranges[name]
                 return list(range(lo, hi + 1))
             if name in self.sets:
-                return list(self.sets[name])
+                return [self._set_value(ch[0], label) for label in self.sets[name]]
             raise self.err(ch[0], f"range or set not defined: {name}")
         lo, hi = self.int_of(ch[0], env), self.int_of(ch[1], env)
         return list(range(lo, hi + 1))
+
+    def _set_value(self, where, label: str) -> int | str:
+        """The value a variable bound over a set takes: LTSA's ``Value(String)``
+        turns a label that reads as a number into that number, so ``[s:{[0],[1]}]``
+        binds s to the integers 0 and 1 (``s == 0`` holds, ``R[0]`` matches)."""
+        if _INT_LABEL.fullmatch(label):
+            return int(label)
+        if _DECIMAL_LABEL.fullmatch(label):
+            raise self.err(where, f"the set label '{label}' reads as the decimal number "
+                                  f"{label} in MTSA (BigDecimal); iterplan does not support "
+                                  "decimal index values")
+        return label
 
     def bindings(self, decls, env: dict) -> list[dict]:
         """All environments for a list of ``index_decl`` trees ``[i:R][j:S]``."""

@@ -1,0 +1,196 @@
+"""Declarations of an FSP spec: constants, ranges, sets, processes, composites,
+fluents, asserts, properties and controllerSpecs, in MTSA's tables."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from lark import Tree
+
+from ..lts import LTS, Fluent
+from .errors import FspError
+
+PREFIX_ORDER = ["closure", "abstract", "deterministic", "minimal", "compose", "property",
+                "optimistic", "pessimistic", "component", "controller", "gr", "rtc",
+                "rtcAnalysis", "starenv", "plant", "checkCompatibility", "controlled_det",
+                "probabilistic", "mdp", "heuristic", "monolithicDirector"]
+SUPPORTED_PREFIXES = {"deterministic", "minimal", "property", "controller", "gr",
+                      "checkCompatibility", "heuristic"}
+CONTROLLER_KINDS = ("controller", "heuristic", "checkCompatibility")
+SUPPORTED_SPEC_KEYS = ("safety", "assumption", "liveness", "controllable", "nonblocking")
+UNSUPPORTED_SPEC_KEYS = ("permissive", "buchi", "failure", "lazyness", "marking",
+                         "non_transient", "reachability", "concurrencyFluents",
+                         "activityFluents", "test_latency", "disturbances",
+                         "exceptionHandling", "controlstack")
+
+NONDET_MESSAGE = ("MTSA would solve this with its nondeterministic/partial-information "
+                  "algorithm, which iterplan does not implement")
+
+Resolver = Callable[[str], LTS]
+
+# Above this many states an ltl_property monitor is composed on the fly instead.
+MONITOR_EXPLICIT_CAP = 20000
+
+
+@dataclass
+class Composite:
+    """One ``||NAME = ...`` definition."""
+
+    name: str
+    kind: str                      # "controller", "heuristic", "checkCompatibility", "plain"
+    prefixes: frozenset[str]       # e.g. {"minimal"}; the kind keyword is not repeated here
+    line: int
+    goal: str | None = None        # the controllerSpec of ``~{G}``
+    tree: Tree | None = field(default=None, repr=False)
+
+
+@dataclass
+class ControllerSpec:
+    """A ``controllerSpec`` block: key -> value tree (None for flags)."""
+
+    name: str
+    line: int
+    entries: dict[str, object]
+    entry_lines: dict[str, int]
+
+
+
+class Declarations:
+    """The declaration tables of a spec and the checks MTSA makes while parsing."""
+
+    # ============================================================ declarations
+    def _err(self, node, message: str) -> FspError:
+        return self.scope.err(node, message)
+
+    def _declare(self, tree: Tree) -> None:
+        for item in tree.children:
+            handler = getattr(self, "_decl_" + item.data)
+            handler(item)
+
+    def _unique(self, node, name: str) -> None:
+        tables = (self.processes, self.composites, self.scope.consts, self.scope.ranges,
+                  self.scope.sets)
+        if any(name in t for t in tables):
+            raise self._err(node, f"{name} is defined twice")
+
+    def _decl_const_def(self, item: Tree):
+        name = str(item.children[0])
+        self._unique(item, name)
+        self.scope.consts[name] = self.scope.eval(item.children[1], {})
+
+    def _decl_range_def(self, item: Tree):
+        name = str(item.children[0])
+        self._unique(item, name)
+        self.scope.ranges[name] = (self.scope.int_of(item.children[1], {}),
+                                   self.scope.int_of(item.children[2], {}))
+
+    def _decl_set_def(self, item: Tree):
+        name = str(item.children[0])
+        self._unique(item, name)
+        self.scope.sets[name] = self.scope.set_labels(item.children[1], {})
+
+    def _decl_fun_def(self, item: Tree):
+        name = str(item.children[0])
+        params = [str(t) for t in item.children[1:-1]]
+        self.scope.funs[name] = (params, item.children[-1])
+
+    def _decl_progress_def(self, item: Tree):
+        self.warnings.append(f"line {item.meta.line}: progress {item.children[0]} ignored")
+
+    def _decl_menu_def(self, item: Tree):
+        pass  # menus only drive the LTSA animator
+
+    def _decl_definition(self, item: Tree):
+        prefixes = [str(t) for t in item.children[0].children]
+        body = item.children[1]
+        self._check_prefixes(item, prefixes)
+        name = str(body.children[0])
+        self._unique(body, name)
+        if body.data == "process_def":
+            for p in prefixes:
+                if p not in ("property", "deterministic", "minimal"):
+                    raise self._err(item, f"'{p}' on process {name}: The operation requires "
+                                          "a composite model (write ||" + name + " = ...)")
+            self.processes[name] = (body, frozenset(prefixes))
+            return
+        kinds = [p for p in prefixes if p in ("controller", "gr", "heuristic", "checkCompatibility")]
+        if len(kinds) > 1:
+            raise self._err(item, f"{name}: only one of controller/heuristic/checkCompatibility")
+        kind = {"gr": "controller"}.get(kinds[0], kinds[0]) if kinds else "plain"
+        goal = None
+        for c in body.children:
+            if isinstance(c, Tree) and c.data == "goal":
+                goal = str(c.children[0])
+        if kind != "plain" and goal is None:
+            raise self._err(item, f"{kind} ||{name} needs a goal: ||{name} = (ENV)~{{Spec}}.")
+        if kind == "plain" and goal is not None:
+            self.warnings.append(f"line {item.meta.line}: ||{name} has ~{{{goal}}} but no "
+                                 "'controller' keyword: MTSA silently ignores the goal")
+        others = frozenset(p for p in prefixes if p not in kinds)
+        self.composites[name] = Composite(name, kind, others, item.meta.line, goal, body)
+
+    def _check_prefixes(self, item: Tree, prefixes: list[str]) -> None:
+        positions = [PREFIX_ORDER.index(p) for p in prefixes]
+        if positions != sorted(positions) or len(set(positions)) != len(positions):
+            raise self._err(item, "process identifier expected: prefix keywords must come in "
+                                  "MTSA's order (" + " ".join(PREFIX_ORDER) + "), e.g. "
+                                  "'minimal controller ||C'")
+        for p in prefixes:
+            if p not in SUPPORTED_PREFIXES:
+                raise self._err(item, f"the '{p}' prefix is not supported by iterplan "
+                                      "(supported: deterministic minimal property controller "
+                                      "checkCompatibility heuristic)")
+
+    def _not_an_operator(self, item: Tree, what: str) -> None:
+        name = str(item.children[0])
+        if name in ("X", "U", "W"):
+            raise self._err(item, f"a {what} cannot be named {name}: X, U and W are FLTL "
+                                  "operators (MTSA: syntax error in LTL expression)")
+
+    def _decl_fluent_def(self, item: Tree):
+        self._not_an_operator(item, "fluent")
+        ch = item.children
+        name = str(ch[0])
+        decls = [c for c in ch[1:] if isinstance(c, Tree) and c.data == "index_decl"]
+        rest = [c for c in ch[1:] if not (isinstance(c, Tree) and c.data == "index_decl")]
+        init_node, term_node = rest[0], rest[1]
+        initially = rest[2] if len(rest) > 2 else None
+        for env in self.scope.bindings(decls, {}):
+            full = ".".join([name] + [str(env[str(d.children[0])]) for d in decls])
+            ini = frozenset(self.scope.labels(init_node, env))
+            term = frozenset(self.scope.labels(term_node, env))
+            if ini & term:
+                raise self._err(item, f"Predicate {full} True & False sets must be disjoint "
+                                      f"(both hold {', '.join(sorted(ini & term))})")
+            value = False
+            if initially is not None:
+                value = self.scope.int_of(initially.children[0], env) > 0
+            self.fluents[full] = Fluent(full, ini, term, value)
+
+    def _decl_assert_def(self, item: Tree):
+        self._not_an_operator(item, "assert")
+        self.asserts[str(item.children[0])] = item
+
+    def _decl_ltl_property_def(self, item: Tree):
+        self.ltl_properties[str(item.children[0])] = item
+
+    def _decl_constraint_def(self, item: Tree):
+        self.constraints[str(item.children[0])] = item
+
+    def _decl_controller_spec(self, item: Tree):
+        name = str(item.children[0])
+        entries: dict[str, object] = {}
+        lines: dict[str, int] = {}
+        for entry in item.children[1:]:
+            key = str(entry.children[0])
+            entries[key] = entry.children[1] if len(entry.children) > 1 else None
+            lines[key] = entry.children[0].line
+        self.controller_specs[name] = ControllerSpec(name, item.meta.line, entries, lines)
+
+    def _check_goal_references(self) -> None:
+        for comp in self.composites.values():
+            if comp.kind != "plain" and comp.goal not in self.controller_specs:
+                raise self._err(comp.tree, f"controllerSpec {comp.goal} is not defined "
+                                           f"(used by ||{comp.name})")
+

@@ -1,0 +1,196 @@
+"""controllerSpec -> SynthesisProblem: the plant, controllable set and goals of a
+controller composite, with MTSA's checks and refusals."""
+
+from __future__ import annotations
+
+from lark import Tree
+
+from ..lts import LTS, Goal, SynthesisProblem
+from . import lts_ops
+from .declarations import (
+    NONDET_MESSAGE,
+    SUPPORTED_SPEC_KEYS,
+    UNSUPPORTED_SPEC_KEYS,
+    Composite,
+    ControllerSpec,
+    Resolver,
+)
+from .errors import FspError
+from .fltl import OPERATOR_TEXT, atoms, temporal_operator
+
+
+class Problems:
+    """The synthesis side of a spec."""
+
+    # =========================================================== synthesis side
+    def controller_spec(self, name: str) -> ControllerSpec:
+        """The controllerSpec used by controller composite ``name``."""
+        comp = self._controller_composite(name)
+        return self.controller_specs[comp.goal]
+
+    def _controller_composite(self, name: str) -> Composite:
+        comp = self.composites.get(name)
+        if comp is None:
+            raise FspError(f"composite not defined: {name}", None, None, self.filename)
+        if comp.kind == "plain":
+            raise self._err(comp.tree, f"||{name} is not a controller composite")
+        return comp
+
+    def environment_alphabet(self, name: str, resolve: Resolver | None = None) -> frozenset[str]:
+        """Alphabet of the body of composite ``name`` (no safety automata)."""
+        machines = self.body_machines(name, resolve)
+        return frozenset().union(*(m.alphabet for m in machines))
+
+    def synthesis_problem(self, name: str, resolve: Resolver | None = None) -> SynthesisProblem:
+        """The GR(1) problem of a controller/heuristic/checkCompatibility composite.
+
+        plant = body machines || safety items (reachable), then the composite's
+        ``deterministic``/``minimal`` prefixes (MTSA applies them to the plant).
+        Refuses nondeterministic or tau plants and unsupported controllerSpec keys."""
+        comp = self._controller_composite(name)
+        cspec = self.controller_specs[comp.goal]
+        self._check_spec_keys(cspec)
+        warnings: list[str] = []
+        machines = self.body_machines(name, resolve)
+        env_alpha = frozenset().union(*(m.alphabet for m in machines))
+        safety_names = self._names(cspec, "safety")
+        safety = []
+        for sname, where in safety_names:
+            kind, lts = self.safety_machine(sname, resolve, where, warnings)
+            if kind == "constraint":
+                warnings.append(f"constraint {sname} in safety blocks both players (current MTSA "
+                                "source; the 2014 binary treats it as a property): use "
+                                "ltl_property for requirements")
+            if kind in ("ltl_property", "constraint", "property"):
+                foreign = sorted(lts.alphabet - env_alpha)
+                if foreign:
+                    warnings.append(f"{kind} {sname}: actions {', '.join(foreign)} are not in the "
+                                    "environment alphabet; they become free moves of the "
+                                    "safety automaton")
+            safety.append(lts)
+        plant = lts_ops.compose(machines + safety, name)
+        plant = self._apply_prefixes(plant, comp.prefixes - {"property"}, comp.tree)
+        plant = LTS(name, plant.alphabet, plant.trans, plant.initial)
+        self._check_plant(comp, plant)
+        controllable = self._controllable(cspec, plant, warnings)
+        assumptions = [self._goal(n, w, "assumption") for n, w in self._names(cspec, "assumption")]
+        guarantees = [self._goal(n, w, "liveness") for n, w in self._names(cspec, "liveness")]
+        fluents = {}
+        for g in assumptions + guarantees:
+            for fname in _formula_fluents(g.formula):
+                fluents[fname] = self.fluents[fname]
+        for fl in fluents.values():
+            foreign = sorted((fl.initiating | fl.terminating) - plant.alphabet)
+            if foreign:
+                warnings.append(f"fluent {fl.name}: actions {', '.join(foreign)} are not in the "
+                                "plant alphabet; the fluent automaton performs them alone, as a "
+                                "free (uncontrollable unless listed) move in every state")
+        self.warnings += [w for w in warnings if w not in self.warnings]
+        warnings = list(self.warnings)   # elaboration warnings (ERROR references) first
+        return SynthesisProblem(name, plant, controllable, assumptions, guarantees, fluents,
+                                [n for n, _ in safety_names], warnings)
+
+    def _check_spec_keys(self, cspec: ControllerSpec) -> None:
+        for key in cspec.entries:
+            if key in SUPPORTED_SPEC_KEYS:
+                continue
+            line = cspec.entry_lines[key]
+            if key in UNSUPPORTED_SPEC_KEYS:
+                why = f"the controllerSpec key '{key}' is not supported by iterplan"
+            else:
+                why = f"unknown controllerSpec key '{key}' (MTSA: Controller symbol expected)"
+            raise FspError(f"{why}; supported: {', '.join(SUPPORTED_SPEC_KEYS)}; not supported: "
+                           f"{', '.join(UNSUPPORTED_SPEC_KEYS)}", line, None, self.filename)
+        if "controllable" not in cspec.entries:
+            raise FspError(f"controllerSpec {cspec.name} has no controllable set (MTSA throws a "
+                           "NullPointerException)", cspec.line, None, self.filename)
+
+    def _check_plant(self, comp: Composite, plant: LTS) -> None:
+        if lts_ops.has_tau(plant):
+            raise self._err(comp.tree, f"the plant of {comp.name} has tau (hidden) moves: "
+                                       f"{NONDET_MESSAGE}")
+        if not lts_ops.is_deterministic(plant):
+            for s, row in enumerate(plant.trans):
+                for a, t in row.items():
+                    if len(t) > 1:
+                        raise self._err(comp.tree, f"the plant of {comp.name} is nondeterministic "
+                                                   f"(state {s} has {len(t)} '{a}' moves): "
+                                                   f"{NONDET_MESSAGE}")
+
+    def _names(self, cspec: ControllerSpec, key: str) -> list[tuple[str, object]]:
+        """Names listed under ``key`` (``F[1]`` becomes ``F.1``), with their trees."""
+        value = cspec.entries.get(key)
+        if value is None:
+            return []
+        if not isinstance(value, Tree) or value.data != "set_literal":
+            raise FspError(f"{key} = {{...}} expected in controllerSpec {cspec.name}",
+                           cspec.entry_lines[key], None, self.filename)
+        names = []
+        for item in value.children:
+            head = item.children[0]
+            if isinstance(head, Tree) and head.data == "set_name":
+                idx = [str(self.scope.eval(c.children[0], {})) for c in item.children[1:]
+                       if isinstance(c, Tree) and c.data == "index_value"]
+                names.append((".".join([str(head.children[0])] + idx), head.children[0]))
+            else:
+                label = self.scope.labels(item, {})
+                if key in ("liveness", "assumption"):
+                    raise self._err(item, "Liveness goals and assumptions may not use events. "
+                                          f"Please define a fluent instead ({', '.join(label)}; "
+                                          "the 2014 MTSA build says: Undefined predicate)")
+                raise self._err(item, f"{key} lists names, not the action {', '.join(label)}")
+        return names
+
+    def _controllable(self, cspec, plant: LTS, warnings: list[str]) -> frozenset[str]:
+        value = cspec.entries["controllable"]
+        if isinstance(value, Tree) and value.data == "set_literal":
+            labels = self.scope.set_labels(value, {})
+        elif isinstance(value, Tree) and value.data == "spec_name":
+            labels = self.scope.set_labels(Tree("set_name", [value.children[0]]), {})
+        else:
+            raise FspError("controllable = {...} expected", cspec.entry_lines["controllable"],
+                           None, self.filename)
+        missing = [a for a in labels if a not in plant.alphabet]
+        if missing:
+            warnings.append(f"controllable actions not in the plant: {', '.join(missing)} "
+                            "(MTSA accepts them silently)")
+        return frozenset(labels)
+
+    def _goal(self, name: str, where, key: str) -> Goal:
+        if name in self.fluents and key == "liveness" and name not in self.asserts:
+            return Goal(name, ("fluent", name))
+        if name not in self.asserts:
+            if key == "assumption" and name in self.fluents:
+                raise self._err(where, f"Assertion not defined [{name}]: an assumption must "
+                                       "name an assert, not a fluent")
+            what = "ltl_property" if name in self.ltl_properties else "name"
+            raise self._err(where, f"Fluent/assertion not defined: {name}"
+                                   + (" (an ltl_property cannot be a goal)"
+                                      if what == "ltl_property" else ""))
+        formula = self._expander().inline_assert(name, where)
+        op = temporal_operator(formula)
+        if op:
+            raise self._err(self.asserts[name],
+                            f"assert {name} is used in {key} but has the temporal operator "
+                            f"{OPERATOR_TEXT[op]}: liveness and assumption formulas must be "
+                            "propositional over fluents, the []<> is implicit "
+                            "(MTSA: UnsupportedOperationException)")
+        actions = sorted(lab for a in atoms(formula) if a[0] == "action" for lab in a[1])
+        if actions:
+            raise self._err(self.asserts[name],
+                            "Liveness goals and assumptions may not use events. Please define a "
+                            f"fluent instead (assert {name} uses {', '.join(actions)}; the 2014 "
+                            f"MTSA build says: Undefined predicate: {actions[0]})")
+        return Goal(name, formula)
+
+    def finish_controller(self, name: str, controller: LTS) -> LTS:
+        """What MTSA shows as ``C`` after synthesis: the controller with the
+        composite's hiding applied (recomposing with the safety automata is
+        trace-neutral and skipped)."""
+        comp = self._controller_composite(name)
+        out = self._apply_hiding(comp, controller, self._composite_env(comp))
+        return LTS(name, out.alphabet, out.trans, out.initial)
+
+
+def _formula_fluents(formula) -> list[str]:
+    return list(dict.fromkeys(a[1] for a in atoms(formula) if a[0] == "fluent"))
