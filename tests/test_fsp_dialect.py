@@ -1,10 +1,13 @@
 """MTSA dialect: elaboration rules and extensions, against tests/vectors/dialect/."""
 
 import json
+import os
 from pathlib import Path
 
 import pytest
+from click.testing import CliRunner
 
+from iterplan.commands.synth import synth
 from iterplan_compiler.fsp import FspError, load_spec, load_spec_file
 from iterplan_compiler.lts import ERROR
 from iterplan_compiler.synthesis.api import solve_composite
@@ -75,3 +78,57 @@ def test_v13_reference_to_top_level_process_is_error():
     result = solve_composite(load_spec_file(path), "C")
     assert result.verdict == exp["composites"]["C"]["verdict"] == "unrealizable"
     assert any("Other defined to be ERROR" in w for w in result.warnings)
+
+
+# ------------------------------------------------------------- --backend mtsa
+MTSA_JAR = os.environ.get("MTSA_JAR")
+
+
+@pytest.mark.skipif(not MTSA_JAR, reason="set MTSA_JAR=/path/to/mtsa.jar to run against real MTSA")
+def test_backend_mtsa_takes_the_file_as_it_is(tmp_path):
+    # A `?` (MTS maybe) label: the builtin refuses it, MTSA solves it. The file is
+    # handed to MTSA without going through the builtin front end first.
+    path, _ = vector("maybe_2014_syntax")
+    runner = CliRunner()
+    builtin = runner.invoke(synth, [str(path), "-o", str(tmp_path)])
+    assert builtin.exit_code == 2
+    res = runner.invoke(synth, [str(path), "--backend", "mtsa", "--mtsa-jar", MTSA_JAR,
+                                "-o", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    assert "C: realizable" in res.output
+
+
+def test_backend_mtsa_without_a_jar_fails_cleanly_on_a_spec_the_builtin_refuses(tmp_path, monkeypatch):
+    monkeypatch.delenv("MTSA_JAR", raising=False)
+    path, _ = vector("maybe_2014_syntax")
+    res = CliRunner().invoke(synth, [str(path), "--backend", "mtsa", "--controller", "C",
+                                     "-o", str(tmp_path)])
+    assert res.exit_code == 2
+    assert "MTSA_JAR" in res.output and "'?'" not in res.output
+
+
+def test_v14_error_initial_component_heuristic_versus_controller():
+    # DCS never takes tau, so `Bad = Undefined.` (0 -tau-> ERROR) is neutral for a heuristic
+    # composite; a monolithic controller composite loses to the hidden step into ERROR.
+    path, exp = vector("v14")
+    spec = load_spec_file(path)
+    h = solve_composite(spec, "H")
+    c = solve_composite(spec, "C")
+    assert h.verdict == exp["composites"]["H"]["verdict"] == "realizable"
+    assert traces_equal(h.controller, exp["composites"]["H"]["transitions"])
+    assert c.verdict == exp["composites"]["C"]["verdict"] == "unrealizable"
+
+
+def test_heuristic_error_initial_component_keeps_its_alphabet():
+    # MTSA's deliveryGrid benchmarks: Matrix = Elem[2][2] is out of range, so Matrix is
+    # 0 -tau-> ERROR over all go/arrived labels; under DCS it blocks them (never moves).
+    spec = load_spec("Matrix = Elem[2], Elem[i:0..1] = (go[i] -> Elem[i]).\n"
+                     "Robot = (go[0..1] -> Robot | grab -> Robot).\n"
+                     "fluent G = <grab, go[0..1]>\nassert A = G\n"
+                     "set Ctrl = {go[0..1], grab}\n"
+                     "controllerSpec S = { liveness = {A} controllable = {Ctrl} }\n"
+                     "heuristic ||H = (Robot || Matrix)~{S}.")
+    result = solve_composite(spec, "H")
+    assert result.verdict == "realizable"
+    assert result.controller.alphabet >= {"go.0", "go.1"}
+    assert all(a == "grab" for _, a, _ in result.controller.edges())

@@ -139,9 +139,13 @@ def synth(spec, controller_name, backend, mtsa_jar, minimise, out_dir):
     from iterplan_compiler.synthesis.minimise import minimise as minimise_lts
     from iterplan_compiler.synthesis.output import write_controller_files
 
-    loaded = _load(spec)
-    name = _pick(loaded, controller_name)
-    composite = loaded.spec.composites[name]
+    if backend == "mtsa" and Path(spec).suffix.lower() not in YAML_SUFFIXES:
+        loaded = _load_for_mtsa(spec)   # MTSA reads the file as it is
+    else:
+        loaded = _load(spec)
+    name = _pick_for_mtsa(loaded, controller_name, mtsa_jar) if loaded.spec is None else \
+        _pick(loaded, controller_name)
+    kind = loaded.spec.composites[name].kind if loaded.spec is not None else "mtsa"
     out_name = name if loaded.path.suffix.lower() not in YAML_SUFFIXES else loaded.name
     if backend == "mtsa":
         result = _run_mtsa(loaded, name, mtsa_jar, out_dir)
@@ -157,7 +161,7 @@ def synth(spec, controller_name, backend, mtsa_jar, minimise, out_dir):
     written = write_controller_files(result, out_dir, out_name, loaded.sha256, backend, controller)
 
     stats = result.stats or {}
-    click.echo(f"{name}: {result.verdict}  [{composite.kind}, {backend}]")
+    click.echo(f"{name}: {result.verdict}  [{kind}, {backend}]")
     if result.verdict == "process":
         click.echo(f"  time: {_ms(stats.get('seconds'))}")
     else:
@@ -180,6 +184,41 @@ def synth(spec, controller_name, backend, mtsa_jar, minimise, out_dir):
                 click.echo(f"    ({play.note})")
     click.echo("  wrote: " + ", ".join(str(p) for p in written))
     sys.exit(0 if result.verdict in ("realizable", "process", "compatible") else 1)
+
+
+def _load_for_mtsa(path_str: str) -> _Loaded:
+    """An .lts file for MTSA, unparsed: the builtin front end must not refuse what MTSA reads.
+    The builtin's reading is kept when it has one, to pick the controller by default."""
+    path = Path(path_str)
+    if not path.is_file():
+        raise BadInput(f"{path}: no such file")
+    try:
+        data = path.read_bytes()
+        text = data.decode()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BadInput(f"{path}: {exc}") from exc
+    FspError, load_spec, _ = _fsp()
+    try:
+        spec = _load_text(load_spec, text, str(path))
+    except FspError:
+        spec = None
+    return _Loaded(spec, path.stem, path, text, None, data)
+
+
+def _pick_for_mtsa(loaded: _Loaded, requested: str | None, jar) -> str:
+    """The composite to hand to MTSA: the requested one, else the only one MTSA lists."""
+    if requested:
+        return requested
+    try:
+        from iterplan_compiler.synthesis.mtsa import list_composites
+
+        names = list_composites(str(loaded.path), jar=jar)
+    except Exception as exc:  # MtsaBackendError carries a user-facing message
+        raise BadInput(str(exc)) from exc
+    if len(names) == 1:
+        return names[0]
+    raise BadInput(f"{loaded.path}: choose the composite with --controller NAME "
+                   f"(MTSA lists: {', '.join(names) or 'none'})")
 
 
 def _run_mtsa(loaded: _Loaded, name: str, jar, out_dir):

@@ -119,16 +119,23 @@ class Elaboration:
                         self.scope.eval(p.children[1], env)
         return env
 
-    def body_machines(self, name: str, resolve: Resolver | None = None) -> list[LTS]:
+    def body_machines(self, name: str, resolve: Resolver | None = None,
+                      flatten: bool = False) -> list[LTS]:
         """The machines of a composite's body, in order (the first one is MTSA's
-        environment for controller composites)."""
+        environment for controller composites). With ``flatten`` a nested plain
+        composite contributes its own machines instead of their composition, as
+        MTSA's ``CompositionExpression.compose`` does for ``heuristic`` composites."""
         comp = self.composites[name]
         env = self._composite_env(comp)
         body = [c for c in comp.tree.children[1:] if isinstance(c, Tree)
                 and c.data in ("comp_elem", "comp_forall")]
         if not body:
             raise self._err(comp.tree, f"||{name} has no body")
-        return self._elements(body[0], env, resolve)
+        outer, self._flatten = getattr(self, "_flatten", False), flatten
+        try:
+            return self._elements(body[0], env, resolve)
+        finally:
+            self._flatten = outer
 
     def _apply_hiding(self, comp: Composite, lts: LTS, env: dict) -> LTS:
         for c in comp.tree.children:
@@ -197,8 +204,21 @@ class Elaboration:
                     raise self._err(atom, f"{name} is a {comp.kind} composite: it needs "
                                           "synthesis first (pass resolve=)")
                 return [resolve(name)]
+            if getattr(self, "_flatten", False):
+                return self._flattened(comp, atom, resolve)
             return [self.compose(name, resolve)]
         raise self._err(atom, f"process or composite not defined: {name}")
+
+    def _flattened(self, comp: Composite, where, resolve) -> list[LTS]:
+        """The machines of nested composite ``comp`` for a heuristic (DCS) composite.
+        Hiding or prefixes on it would change what DCS sees in ways not pinned
+        down here (docs/mtsa-dialect-extensions.md §11), so they are refused."""
+        hidden = any(isinstance(c, Tree) and c.data in ("hide", "expose") for c in comp.tree.children)
+        if hidden or comp.prefixes:
+            raise self._err(where, f"||{comp.name} is used in a heuristic composite, which MTSA "
+                                   "flattens into its machines; iterplan does not support hiding "
+                                   "or prefixes on such a nested composite")
+        return self.body_machines(comp.name, resolve, flatten=True)
 
     # =================================================================== safety
     def monitor(self, name: str) -> LTS:

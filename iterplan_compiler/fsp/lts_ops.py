@@ -220,6 +220,29 @@ def remove_errors(lts: LTS) -> LTS:
     return reachable(LTS(lts.name, lts.alphabet, trans, lts.initial))
 
 
+def drop_tau(lts: LTS) -> LTS:
+    """The LTS without its tau transitions (the alphabet is kept): what MTSA's DCS
+    sees of a component, since it never takes tau steps."""
+    if not has_tau(lts):
+        return lts
+    trans = [{a: t for a, t in row.items() if a != TAU} for row in lts.trans]
+    return reachable(LTS(lts.name, lts.alphabet, trans, lts.initial))
+
+
+def tau_reaches_error(lts: LTS) -> bool:
+    """Can the initial state reach ERROR by tau steps alone?"""
+    seen, stack = {lts.initial}, [lts.initial]
+    while stack:
+        s = stack.pop()
+        for t in lts.trans[s].get(TAU, ()):
+            if t == ERROR:
+                return True
+            if t not in seen:
+                seen.add(t)
+                stack.append(t)
+    return False
+
+
 def has_tau(lts: LTS) -> bool:
     return any(TAU in row for row in lts.trans)
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from lark import Tree
 
-from ..lts import LTS, Goal, SynthesisProblem
+from ..lts import ERROR, LTS, Goal, SynthesisProblem
 from . import lts_ops
 from .declarations import (
     NONDET_MESSAGE,
@@ -17,6 +17,9 @@ from .declarations import (
 )
 from .errors import FspError
 from .fltl import OPERATOR_TEXT, atoms, temporal_operator
+
+# The label shown for an unobservable step into ERROR (not an FSP label: never controllable).
+HIDDEN_STEP = "(tau)"
 
 
 class Problems:
@@ -51,7 +54,12 @@ class Problems:
         cspec = self.controller_specs[comp.goal]
         self._check_spec_keys(cspec)
         warnings: list[str] = []
-        machines = self.body_machines(name, resolve)
+        if comp.kind == "heuristic":
+            # DCS composes on the fly over the flattened components and never takes a
+            # tau step (mtsa-dialect-extensions §11): same plant as dropping every tau.
+            machines = [lts_ops.drop_tau(m) for m in self.body_machines(name, resolve, flatten=True)]
+        else:
+            machines = self.body_machines(name, resolve)
         env_alpha = frozenset().union(*(m.alphabet for m in machines))
         safety_names = self._names(cspec, "safety")
         safety = []
@@ -71,6 +79,13 @@ class Problems:
         plant = lts_ops.compose(machines + safety, name)
         plant = self._apply_prefixes(plant, comp.prefixes - {"property"}, comp.tree)
         plant = LTS(name, plant.alphabet, plant.trans, plant.initial)
+        if lts_ops.has_tau(plant) and lts_ops.tau_reaches_error(plant):
+            # Whatever the partial-observability algorithm does, an unobservable,
+            # uncontrollable path from the start into ERROR loses (MTSA: v14 ||C).
+            warnings.append(f"the plant of {name} reaches ERROR by tau (hidden) steps from its "
+                            "initial state: no controller can prevent it (MTSA solves this on its "
+                            "partial-observability path, with the same verdict)")
+            plant = LTS(name, plant.alphabet | {HIDDEN_STEP}, [{HIDDEN_STEP: [ERROR]}], 0)
         self._check_plant(comp, plant)
         controllable = self._controllable(cspec, plant, warnings)
         assumptions = [self._goal(n, w, "assumption") for n, w in self._names(cspec, "assumption")]
