@@ -132,3 +132,37 @@ def test_heuristic_error_initial_component_keeps_its_alphabet():
     assert result.verdict == "realizable"
     assert result.controller.alphabet >= {"go.0", "go.1"}
     assert all(a == "grab" for _, a, _ in result.controller.edges())
+
+
+# ------------------------------------------------------------------ redefinition
+def test_v17_process_and_composite_may_share_a_name_and_the_body_uses_the_process():
+    path, exp = vector("v17")
+    result = solve_composite(load_spec_file(path), "C")
+    comp = exp["composites"]["C"]
+    assert result.verdict == comp["verdict"] == "realizable"
+    assert traces_equal(result.controller, comp["transitions"])
+
+
+def test_v19_duplicate_process_is_fatal_with_mtsa_message():
+    path, exp = vector("v19")
+    with pytest.raises(FspError, match=exp["mtsa_message"]) as info:
+        load_spec_file(path)
+    assert info.value.line == 3 and info.value.exit_code == 2
+
+
+@pytest.mark.parametrize("text, message", [
+    ("const N = 1\nconst N = 2", "duplicate constant definition: N"),
+    ("set S = {a}\nset S = {b}", "duplicate set definition: S"),
+    ("fluent F = <a, b>\nfluent F = <b, a>", "duplicate LTL predicate definition: F"),
+    ("fluent F = <a, b>\nassert A = F\nassert A = !F", "duplicate LTL property definition: A"),
+    ("P = (a -> P).\nassert P = F\nfluent F = <a, b>", "name already defined  P"),
+    ("P = (a -> P).\n||C = (P).\n||C = (P).", "duplicate composite definition: C"),
+])
+def test_same_table_duplicates_are_fatal(text, message):
+    with pytest.raises(FspError, match=message):
+        load_spec(text)
+
+
+def test_names_in_different_tables_coexist():
+    spec = load_spec("set P = {a}\nP = (a -> P).\nfluent F = <a, b>\nassert F = !F\n||P = (P).")
+    assert "P" in spec.processes and "P" in spec.composites and "P" in spec.scope.sets

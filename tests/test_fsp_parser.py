@@ -174,7 +174,8 @@ def test_unexpected_character():
 
 
 def test_duplicate_definitions():
-    with pytest.raises(FspError, match="P is defined twice"):
+    # MTSA's message; a name in two different tables is allowed (test_fsp_dialect.py).
+    with pytest.raises(FspError, match="duplicate process definition: P"):
         load_spec("P = (a -> P).\nP = (b -> P).")
 
 

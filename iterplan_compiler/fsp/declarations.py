@@ -68,26 +68,33 @@ class Declarations:
             handler = getattr(self, "_decl_" + item.data)
             handler(item)
 
-    def _unique(self, node, name: str) -> None:
-        tables = (self.processes, self.composites, self.scope.consts, self.scope.ranges,
-                  self.scope.sets)
-        if any(name in t for t in tables):
-            raise self._err(node, f"{name} is defined twice")
+    def _unique(self, node, name: str, table: dict, what: str) -> None:
+        """MTSA keeps one table per kind of definition: a name defined twice in one
+        table is fatal, with MTSA's message; the same name in two tables is allowed
+        and resolved per use site (mtsa-dialect-extensions §9)."""
+        if name in table:
+            raise self._err(node, f"duplicate {what} definition: {name}")
+
+    def _not_a_process_name(self, node, name: str) -> None:
+        """``validateUniqueProcessName``: an assert, ltl_property, constraint or
+        controllerSpec may not take the name of an already parsed process or composite."""
+        if name in self.processes or name in self.composites:
+            raise self._err(node, f"name already defined  {name}")
 
     def _decl_const_def(self, item: Tree):
         name = str(item.children[0])
-        self._unique(item, name)
+        self._unique(item, name, self.scope.consts, "constant")
         self.scope.consts[name] = self.scope.eval(item.children[1], {})
 
     def _decl_range_def(self, item: Tree):
         name = str(item.children[0])
-        self._unique(item, name)
+        self._unique(item, name, self.scope.ranges, "range")
         self.scope.ranges[name] = (self.scope.int_of(item.children[1], {}),
                                    self.scope.int_of(item.children[2], {}))
 
     def _decl_set_def(self, item: Tree):
         name = str(item.children[0])
-        self._unique(item, name)
+        self._unique(item, name, self.scope.sets, "set")
         self.scope.sets[name] = self.scope.set_labels(item.children[1], {})
 
     def _decl_fun_def(self, item: Tree):
@@ -106,7 +113,10 @@ class Declarations:
         body = item.children[1]
         self._check_prefixes(item, prefixes)
         name = str(body.children[0])
-        self._unique(body, name)
+        if body.data == "process_def":
+            self._unique(body, name, self.processes, "process")
+        else:
+            self._unique(body, name, self.composites, "composite")
         if body.data == "process_def":
             for p in prefixes:
                 if p not in ("property", "deterministic", "minimal"):
@@ -166,20 +176,32 @@ class Declarations:
             value = False
             if initially is not None:
                 value = self.scope.int_of(initially.children[0], env) > 0
+            self._unique(item, full, self.fluents, "LTL predicate")
             self.fluents[full] = Fluent(full, ini, term, value)
 
     def _decl_assert_def(self, item: Tree):
         self._not_an_operator(item, "assert")
-        self.asserts[str(item.children[0])] = item
+        name = str(item.children[0])
+        self._unique(item, name, self.asserts, "LTL property")
+        self._not_a_process_name(item, name)
+        self.asserts[name] = item
 
     def _decl_ltl_property_def(self, item: Tree):
-        self.ltl_properties[str(item.children[0])] = item
+        name = str(item.children[0])
+        self._unique(item, name, {**self.ltl_properties, **self.constraints}, "LTL constraint/property")
+        self._not_a_process_name(item, name)
+        self.ltl_properties[name] = item
 
     def _decl_constraint_def(self, item: Tree):
-        self.constraints[str(item.children[0])] = item
+        name = str(item.children[0])
+        self._unique(item, name, {**self.ltl_properties, **self.constraints}, "LTL constraint/property")
+        self._not_a_process_name(item, name)
+        self.constraints[name] = item
 
     def _decl_controller_spec(self, item: Tree):
         name = str(item.children[0])
+        self._unique(item, name, self.controller_specs, "Goal")
+        self._not_a_process_name(item, name)
         entries: dict[str, object] = {}
         lines: dict[str, int] = {}
         for entry in item.children[1:]:
