@@ -166,3 +166,26 @@ def test_same_table_duplicates_are_fatal(text, message):
 def test_names_in_different_tables_coexist():
     spec = load_spec("set P = {a}\nP = (a -> P).\nfluent F = <a, b>\nassert F = !F\n||P = (P).")
     assert "P" in spec.processes and "P" in spec.composites and "P" in spec.scope.sets
+
+
+# ------------------------------------------------------------ updatingController
+def test_updating_controller_block_parses_and_is_refused_clearly():
+    path, _ = vector("updating_controller")
+    spec = load_spec_file(path)
+    assert spec.composites["UpdCont"].kind == "updatingController"
+    assert spec.composites["UpdCont"].update == {"oldController": "EC", "mapping": "EC",
+                                                  "oldGoal": "S", "newGoal": "S"}
+    assert solve_composite(spec, "Old").verdict == "realizable"   # the rest of the file works
+    with pytest.raises(FspError, match="updatingController UpdCont.*not supported") as info:
+        solve_composite(spec, "UpdCont")
+    assert info.value.line == 6
+
+
+@pytest.mark.parametrize("body, message", [
+    ("mapping = M,\n oldController = E,", "} expected"),        # out of MTSA's key order
+    ("oldEnvironment = E,", "} expected"),                       # 2014 syntax
+    ("oldController = E", "','"),                                 # the comma is required
+])
+def test_updating_controller_syntax_as_mtsa(body, message):
+    with pytest.raises(FspError, match=message):
+        load_spec("updatingController U = {\n " + body + "\n}")

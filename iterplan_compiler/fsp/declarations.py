@@ -29,6 +29,9 @@ NONDET_MESSAGE = ("MTSA would solve this with its nondeterministic/partial-infor
 
 Resolver = Callable[[str], LTS]
 
+# updatingController keys, in the only order MTSA's parser accepts.
+UPDATE_KEYS = ("oldController", "mapping", "oldGoal", "newGoal", "transition", "nonblocking")
+
 # Above this many states an ltl_property monitor is composed on the fly instead.
 MONITOR_EXPLICIT_CAP = 20000
 
@@ -43,6 +46,7 @@ class Composite:
     line: int
     goal: str | None = None        # the controllerSpec of ``~{G}``
     tree: Tree | None = field(default=None, repr=False)
+    update: dict[str, str] = field(default_factory=dict)   # updatingController references
 
 
 @dataclass
@@ -210,9 +214,32 @@ class Declarations:
             lines[key] = entry.children[0].line
         self.controller_specs[name] = ControllerSpec(name, item.meta.line, entries, lines)
 
+    def _decl_updating_controller(self, item: Tree):
+        name = str(item.children[0])
+        pos = -1
+        refs: dict[str, str] = {}
+        for entry in item.children[1:]:
+            key = str(entry.children[0])
+            if key not in UPDATE_KEYS or UPDATE_KEYS.index(key) <= pos:
+                raise self._err(entry.children[0], f"}} expected (updatingController {name}: "
+                                "the keys are " + ", ".join(UPDATE_KEYS) + ", in that order; "
+                                f"'{key}' is not recognised here)")
+            pos = UPDATE_KEYS.index(key)
+            if (entry.data == "update_flag") != (key == "nonblocking"):
+                raise self._err(entry.children[0], f"updatingController {name}: "
+                                + ("nonblocking takes no value" if key == "nonblocking"
+                                   else f"{key} = Name, expected"))
+            if entry.data != "update_flag":
+                refs[key] = str(entry.children[1])
+        self._unique(item, name, self.composites, "composite")
+        # MTSA registers the block as a composite under its own name.
+        self.composites[name] = Composite(name, "updatingController", frozenset(), item.meta.line,
+                                          None, item, refs)
+
     def _check_goal_references(self) -> None:
         for comp in self.composites.values():
-            if comp.kind != "plain" and comp.goal not in self.controller_specs:
+            if comp.kind not in ("plain", "updatingController") and \
+                    comp.goal not in self.controller_specs:
                 raise self._err(comp.tree, f"controllerSpec {comp.goal} is not defined "
                                            f"(used by ||{comp.name})")
 

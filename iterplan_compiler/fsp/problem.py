@@ -37,6 +37,11 @@ class Problems:
             raise FspError(f"composite not defined: {name}", None, None, self.filename)
         if comp.kind == "plain":
             raise self._err(comp.tree, f"||{name} is not a controller composite")
+        if comp.kind == "updatingController":
+            raise self._err(comp.tree, f"updatingController {name}: MTSA's dynamic controller "
+                                       "update (docs/mtsa-controller-update.md) is not supported by "
+                                       "the builtin engine; the other composites of this file can "
+                                       "be synthesised, and --backend mtsa solves this one")
         return comp
 
     def environment_alphabet(self, name: str, resolve: Resolver | None = None) -> frozenset[str]:

@@ -161,6 +161,9 @@ def solve_composite(spec, name: str, cache: dict | None = None) -> SynthesisResu
     composite = spec.composites[name]
     kind = composite.kind
     prefixes = set(getattr(composite, "prefixes", ()) or ())
+    if kind == "updatingController":
+        spec.synthesis_problem(name)  # refuses, located at the block
+        raise SynthesisError(f"{name}: updatingController is not supported")
     if kind in ("controller", "heuristic"):
         problem = spec.synthesis_problem(name)
         result = solve(problem)
