@@ -189,3 +189,17 @@ def test_updating_controller_block_parses_and_is_refused_clearly():
 def test_updating_controller_syntax_as_mtsa(body, message):
     with pytest.raises(FspError, match=message):
         load_spec("updatingController U = {\n " + body + "\n}")
+
+
+# ------------------------------------------------------------------------ audit
+def test_deterministic_controller_hides_before_synthesis_as_mtsa():
+    # applyOperations: hiding, then determinise, then synthesis. Hiding `x` first makes
+    # the plant (a -> b) after determinisation: `b` is reached and the goal holds.
+    spec = load_spec("E = (a -> x -> b -> E | a -> c -> E).\nfluent B = <b, a>\nassert G = B\n"
+                     "set Ctrl = {a}\ncontrollerSpec S = { liveness = {G} controllable = {Ctrl} }\n"
+                     "deterministic controller ||C = (E)\\{x}~{S}.\n"
+                     "minimal controller ||M = (E)\\{x}~{S}.")
+    problem = spec.synthesis_problem("C")
+    assert "x" not in problem.plant.alphabet and problem.plant.is_deterministic()
+    with pytest.raises(FspError, match="tau"):    # minimal with tau: refused, not approximated
+        spec.synthesis_problem("M")

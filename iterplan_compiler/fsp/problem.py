@@ -82,6 +82,10 @@ class Problems:
                                     "safety automaton")
             safety.append(lts)
         plant = lts_ops.compose(machines + safety, name)
+        if comp.prefixes & {"deterministic", "minimal"}:
+            # CompositeState.applyOperations hides *before* determinise/minimise, so the
+            # plant those prefixes (and then synthesis) see has the hidden labels as tau.
+            plant = self._apply_hiding(comp, plant, self._composite_env(comp))
         plant = self._apply_prefixes(plant, comp.prefixes - {"property"}, comp.tree)
         plant = LTS(name, plant.alphabet, plant.trans, plant.initial)
         if lts_ops.has_tau(plant) and lts_ops.tau_reaches_error(plant):
