@@ -203,3 +203,28 @@ def test_deterministic_controller_hides_before_synthesis_as_mtsa():
     assert "x" not in problem.plant.alphabet and problem.plant.is_deterministic()
     with pytest.raises(FspError, match="tau"):    # minimal with tau: refused, not approximated
         spec.synthesis_problem("M")
+
+
+# ------------------------------------------------------------------ parameters
+def test_v15_parameterised_assert_and_ltl_property():
+    path, exp = vector("v15")
+    spec = load_spec_file(path)
+    result = solve_composite(spec, "C")
+    comp = exp["composites"]["C"]
+    assert result.verdict == comp["verdict"] == "realizable"
+    assert traces_equal(result.controller, comp["transitions"])
+    assert spec.monitor("NoSkip", (0,)).name == "NoSkip(0)"
+
+
+def test_parameterised_assert_macro_with_nested_arguments():
+    # The shape of MTSA's Patrol_3_Locations.lts (the authors' iterator example).
+    spec = load_spec("range R = 0..1\nfluent Y[s:R] = <y[s], h>\nfluent N[s:R] = <n[s], h>\n"
+                     "assert Resp(S=0) = (Y[S] || N[S])\nassert Both(S=0) = (Resp(S) && Y[S])\n"
+                     "assert G = Both(1)\n"
+                     "ltl_property P(S=0) = [](h -> Both(S))\n"
+                     "E = (h -> (y[0] -> E | y[1] -> E)).\n||Env = (E || P(1)).")
+    assert spec._expander().inline_assert("G", None) == (
+        "and", ("or", ("fluent", "Y.1"), ("fluent", "N.1")), ("fluent", "Y.1"))
+    with pytest.raises(FspError, match="actuals do not match formal parameters"):
+        spec._expander().inline_assert("Resp", None, [0, 1])
+    assert spec.compose("Env").n_states >= 2

@@ -8,7 +8,7 @@ from ..lts import LTS
 from . import lts_ops
 from .declarations import MONITOR_EXPLICIT_CAP, Composite, Resolver
 from .errors import FspError
-from .fltl import FormulaExpander
+from .fltl import FormulaExpander, parameter_env
 from .monitor import Monitor, MonitorTooLarge, NotSafety
 from .process import ProcessBuilder, relabel_pairs
 
@@ -193,8 +193,10 @@ class Elaboration:
                 args += [self.scope.eval(a, env) for a in c.children]
         if name in self.processes:
             return [self.process(name, tuple(args))]
-        if (name in self.ltl_properties or name in self.constraints) and not args:
-            return [self.monitor(name)]      # LTSA composes safety automata by name
+        if name in self.ltl_properties or name in self.constraints:
+            # LTSA composes safety automata by name, instantiated with the actual
+            # parameters (AssertDefinition.compileConstraint: the machine is `P(0)`).
+            return [self.monitor(name, tuple(args))]
         if name in self.composites:
             comp = self.composites[name]
             if args:
@@ -221,34 +223,35 @@ class Elaboration:
         return self.body_machines(comp.name, resolve, flatten=True)
 
     # =================================================================== safety
-    def monitor(self, name: str) -> LTS:
+    def monitor(self, name: str, args: tuple = ()) -> LTS:
         """The explicit, minimised safety automaton of ``ltl_property`` (with ERROR)
         or ``constraint`` (ERROR transitions removed: it blocks, as in the current
-        MTSA source)."""
-        if name not in self._monitor_cache:
-            lts = self.lazy_monitor(name).to_lts()
+        MTSA source), its parameters bound to ``args`` (else their defaults)."""
+        key = (name, tuple(args))
+        if key not in self._monitor_cache:
+            lts = self.lazy_monitor(name, args).to_lts()
             # MTSA minimises its safety automata; the minimal DFA keeps plant sizes equal.
-            self._monitor_cache[name] = lts_ops.minimise(lts)
-        return self._monitor_cache[name]
+            self._monitor_cache[key] = lts_ops.minimise(lts)
+        return self._monitor_cache[key]
 
-    def lazy_monitor(self, name: str) -> Monitor:
-        """The same automaton as ``monitor(name)`` before minimisation, built on demand."""
+    def lazy_monitor(self, name: str, args: tuple = ()) -> Monitor:
+        """The same automaton as ``monitor(name, args)`` before minimisation, built on demand."""
         is_constraint = name in self.constraints and name not in self.ltl_properties
         tree = self.constraints[name] if is_constraint else self.ltl_properties[name]
-        env: dict = {}
+        env = parameter_env(self.scope, tree, args, tree)
         ext: list[str] = []
         formula_tree = None
         for c in tree.children[1:]:
             if isinstance(c, Tree) and c.data == "params":
-                for p in c.children:
-                    env[str(p.children[0])] = self.scope.eval(p.children[1], env)
-            elif isinstance(c, Tree) and c.data == "alph_ext":
+                continue
+            if isinstance(c, Tree) and c.data == "alph_ext":
                 ext = self.scope.set_labels(c.children[0], env)
             else:
                 formula_tree = c
         formula = self._expander().expand(formula_tree, env)
+        shown = name + ("(" + ",".join(map(str, args)) + ")" if args else "")
         try:
-            return Monitor(name, formula, self.fluents, ext, require_box=not is_constraint,
+            return Monitor(shown, formula, self.fluents, ext, require_box=not is_constraint,
                            blocking=is_constraint)
         except NotSafety:
             raise self._err(tree, f"LTL constraint must be safety: {name}") from None
@@ -258,8 +261,8 @@ class Elaboration:
     def _plant_monitor(self, name: str, warnings: list[str]):
         """Explicit minimised monitor when it is small (MTSA-identical plant sizes),
         else the on-the-fly monitor (same traces, only reachable pairs built)."""
-        if name in self._monitor_cache:
-            return self._monitor_cache[name]
+        if (name, ()) in self._monitor_cache:
+            return self._monitor_cache[(name, ())]
         lazy = self.lazy_monitor(name)
         try:
             lts = lazy.to_lts(cap=MONITOR_EXPLICIT_CAP)
@@ -268,8 +271,8 @@ class Elaboration:
                             "composed on the fly and not minimised, so the plant's state count "
                             "may differ from MTSA's (same traces)")
             return self.lazy_monitor(name)
-        self._monitor_cache[name] = lts_ops.minimise(lts)
-        return self._monitor_cache[name]
+        self._monitor_cache[(name, ())] = lts_ops.minimise(lts)
+        return self._monitor_cache[(name, ())]
 
     def safety_machine(self, name: str, resolve: Resolver | None = None, where=None,
                        warnings: list[str] | None = None) -> tuple[str, LTS]:

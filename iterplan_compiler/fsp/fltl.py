@@ -64,6 +64,12 @@ class FormulaExpander:
             return ("action", frozenset(self.scope.labels(node, env)))
         if kind == "l_name":
             return self._name(node, env)
+        if kind == "l_call":
+            base = str(ch[0])
+            if base not in self.asserts:
+                raise self.scope.err(node, f"LTL assertion not defined: {base} (only asserts "
+                                           "take arguments in a formula)")
+            return self.inline_assert(base, node, [self.scope.eval(a, env) for a in ch[1:]])
         raise self.scope.err(node, f"unsupported LTL construct: {kind}")
 
     def _name(self, node: Tree, env: dict):
@@ -80,22 +86,32 @@ class FormulaExpander:
                                        "an assert such as (F || !F))")
         raise self.scope.err(node, f"LTL fluent or assertion not defined: {name}")
 
-    def inline_assert(self, name: str, where):
-        """The expanded formula of ``assert name``, with its parameters' defaults."""
+    def inline_assert(self, name: str, where, args=()):
+        """The expanded formula of ``assert name``: a macro, its parameters bound to
+        ``args`` and the rest to their defaults (``FormulaSyntax.expand``)."""
         if name in self._active:
             raise self.scope.err(where, f"assert {name} is defined in terms of itself")
         tree = self.asserts[name]
-        env = {}
         body = tree.children[-1]
-        for c in tree.children[1:-1]:
-            if isinstance(c, Tree) and c.data == "params":
-                for p in c.children:
-                    env[str(p.children[0])] = self.scope.eval(p.children[1], env)
+        env = parameter_env(self.scope, tree, args, where)
         self._active.append(name)
         try:
             return self.expand(body, env)
         finally:
             self._active.pop()
+
+
+def parameter_env(scope: Scope, tree: Tree, args, where) -> dict:
+    """Bindings of a definition's ``(P=default, ...)`` list for actual ``args``."""
+    params = [p for c in tree.children[1:] if isinstance(c, Tree) and c.data == "params"
+              for p in c.children]
+    if len(args) > len(params):
+        raise scope.err(where, f"{tree.children[0]}: actuals do not match formal parameters "
+                               f"({len(params)} declared, {len(args)} given)")
+    env: dict = {}
+    for i, p in enumerate(params):
+        env[str(p.children[0])] = args[i] if i < len(args) else scope.eval(p.children[1], env)
+    return env
 
 
 def atoms(formula):

@@ -33,7 +33,7 @@ class Spec(Declarations, Elaboration, Problems):
         self.controller_specs: dict[str, ControllerSpec] = {}
         self.warnings: list[str] = []
         self._process_cache: dict[tuple, LTS] = {}
-        self._monitor_cache: dict[str, LTS] = {}
+        self._monitor_cache: dict[tuple, LTS] = {}
         self._composite_cache: dict[str, LTS] = {}
         self._declare(parse(text, filename))
         self._check_goal_references()
