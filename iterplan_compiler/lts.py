@@ -83,3 +83,6 @@ class SynthesisProblem:
     fluents: dict[str, Fluent]
     safety_names: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    # controllerSpec ``failure``: states where these hold excuse every guarantee, i.e.
+    # []<>G_j is read as []<>(G_j or F) (MTSA GRRankSystem / GRGameSolver.best).
+    failures: list[Goal] = field(default_factory=list)

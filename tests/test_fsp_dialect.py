@@ -11,6 +11,7 @@ from iterplan.commands.synth import synth
 from iterplan_compiler.fsp import FspError, load_spec, load_spec_file
 from iterplan_compiler.lts import ERROR
 from iterplan_compiler.synthesis.api import solve_composite
+from iterplan_compiler.synthesis.check import check_controller
 
 VECTORS = Path(__file__).resolve().parent / "vectors" / "dialect"
 
@@ -227,4 +228,22 @@ def test_parameterised_assert_macro_with_nested_arguments():
         "and", ("or", ("fluent", "Y.1"), ("fluent", "N.1")), ("fluent", "Y.1"))
     with pytest.raises(FspError, match="actuals do not match formal parameters"):
         spec._expander().inline_assert("Resp", None, [0, 1])
-    assert spec.compose("Env").n_states >= 2
+    assert (0, "h", ERROR) in spec.compose("Env").edges()   # Y.1 is false right after h
+
+
+# --------------------------------------------------------------------- failure
+def test_v05_failure_excuses_the_guarantee():
+    path, exp = vector("v05")
+    spec = load_spec_file(path)
+    c, c0 = solve_composite(spec, "C"), solve_composite(spec, "C0")
+    assert c.verdict == exp["composites"]["C"]["verdict"] == "realizable"
+    assert traces_equal(c.controller, exp["composites"]["C"]["transitions"])
+    assert c0.verdict == exp["composites"]["C0"]["verdict"] == "unrealizable"
+    report = check_controller(spec.synthesis_problem("C"), c.controller)
+    assert report.ok, report.format()
+
+
+def test_failure_is_refused_for_heuristic_as_mtsa():
+    text = vector("v05")[0].read_text().replace("controller ||C =", "heuristic ||C =")
+    with pytest.raises(FspError, match="Failure tag is not supported for heuristic analysis"):
+        solve_composite(load_spec(text), "C")

@@ -206,7 +206,7 @@ def test_action_label_listed_in_liveness():
 
 
 def test_unsupported_controller_spec_keys_are_listed():
-    for key in ("permissive", "buchi = {G}", "failure = {G}", "lazyness = 2", "marking = {go}"):
+    for key in ("permissive", "buchi = {G}", "lazyness = 2", "marking = {go}"):
         with pytest.raises(FspError, match="not supported") as info:
             problem("controllerSpec S = { liveness = {G} controllable = {Ctrl} " + key + " }")
         assert "permissive" in str(info.value) and "marking" in str(info.value)
@@ -314,7 +314,7 @@ def test_fluent_sets_must_be_disjoint():
 
 @needs_vectors
 def test_on_the_fly_monitors_give_the_same_plant_language(monkeypatch):
-    import iterplan_compiler.fsp.spec as spec_module
+    import iterplan_compiler.fsp.elaborate as spec_module
 
     explicit = load_spec_file(CONFORMANCE / "firepatrol.lts").synthesis_problem("C").plant
     monkeypatch.setattr(spec_module, "MONITOR_EXPLICIT_CAP", 2)

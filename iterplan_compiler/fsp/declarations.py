@@ -18,8 +18,9 @@ PREFIX_ORDER = ["closure", "abstract", "deterministic", "minimal", "compose", "p
 SUPPORTED_PREFIXES = {"deterministic", "minimal", "property", "controller", "gr",
                       "checkCompatibility", "heuristic"}
 CONTROLLER_KINDS = ("controller", "heuristic", "checkCompatibility")
-SUPPORTED_SPEC_KEYS = ("safety", "assumption", "liveness", "controllable", "nonblocking")
-UNSUPPORTED_SPEC_KEYS = ("permissive", "buchi", "failure", "lazyness", "marking",
+SUPPORTED_SPEC_KEYS = ("safety", "assumption", "liveness", "controllable", "nonblocking",
+                       "failure")
+UNSUPPORTED_SPEC_KEYS = ("permissive", "buchi", "lazyness", "marking",
                          "non_transient", "reachability", "concurrencyFluents",
                          "activityFluents", "test_latency", "disturbances",
                          "exceptionHandling", "controlstack")
@@ -31,9 +32,6 @@ Resolver = Callable[[str], LTS]
 
 # updatingController keys, in the only order MTSA's parser accepts.
 UPDATE_KEYS = ("oldController", "mapping", "oldGoal", "newGoal", "transition", "nonblocking")
-
-# Above this many states an ltl_property monitor is composed on the fly instead.
-MONITOR_EXPLICIT_CAP = 20000
 
 
 @dataclass

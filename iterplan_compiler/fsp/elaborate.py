@@ -6,11 +6,14 @@ from lark import Token, Tree
 
 from ..lts import LTS
 from . import lts_ops
-from .declarations import MONITOR_EXPLICIT_CAP, Composite, Resolver
+from .declarations import Composite, Resolver
 from .errors import FspError
 from .fltl import FormulaExpander, parameter_env
 from .monitor import Monitor, MonitorTooLarge, NotSafety
 from .process import ProcessBuilder, relabel_pairs
+
+# Above this many states an ltl_property monitor is composed on the fly instead.
+MONITOR_EXPLICIT_CAP = 20000
 
 
 class Elaboration:

@@ -99,8 +99,9 @@ class Problems:
         controllable = self._controllable(cspec, plant, warnings)
         assumptions = [self._goal(n, w, "assumption") for n, w in self._names(cspec, "assumption")]
         guarantees = [self._goal(n, w, "liveness") for n, w in self._names(cspec, "liveness")]
+        failures = self._failures(comp, cspec)
         fluents = {}
-        for g in assumptions + guarantees:
+        for g in assumptions + guarantees + failures:
             for fname in _formula_fluents(g.formula):
                 fluents[fname] = self.fluents[fname]
         for fl in fluents.values():
@@ -112,7 +113,24 @@ class Problems:
         self.warnings += [w for w in warnings if w not in self.warnings]
         warnings = list(self.warnings)   # elaboration warnings (ERROR references) first
         return SynthesisProblem(name, plant, controllable, assumptions, guarantees, fluents,
-                                [n for n, _ in safety_names], warnings)
+                                [n for n, _ in safety_names], warnings, failures)
+
+    def _failures(self, comp: Composite, cspec: ControllerSpec) -> list[Goal]:
+        """``failure = {A, ...}``: assert names, propositional like assumptions."""
+        names = self._names(cspec, "failure")
+        if not names:
+            return []
+        line = cspec.entry_lines["failure"]
+        if comp.kind == "heuristic":
+            # hcs prints this and leaves the composition null: an error, not a verdict.
+            raise FspError("Failure tag is not supported for heuristic analysis. (MTSA; "
+                           f"controllerSpec {cspec.name} used by heuristic ||{comp.name})",
+                           line, None, self.filename)
+        if comp.kind == "checkCompatibility":
+            raise FspError(f"checkCompatibility ||{comp.name} with a failure list is not "
+                           "supported by iterplan (MTSA first removes faults and makes "
+                           "failure-initiating actions controllable)", line, None, self.filename)
+        return [self._goal(n, w, "assumption") for n, w in names]
 
     def _check_spec_keys(self, cspec: ControllerSpec) -> None:
         for key in cspec.entries:

@@ -75,7 +75,7 @@ def solve(problem: SynthesisProblem, explain_failure: bool = True) -> SynthesisR
 def _solve(problem: SynthesisProblem, explain_failure: bool) -> SynthesisResult:
     started = time.perf_counter()
     game = build_game(problem)
-    ranks = solve_ranks(game)
+    ranks = solve_ranks(game.rank_game())
     warnings = list(problem.warnings) + _game_warnings(problem, game)
     if ranks.winning(game.init):
         controller, _ = build_controller(game, ranks, problem.name)
@@ -84,7 +84,7 @@ def _solve(problem: SynthesisProblem, explain_failure: bool) -> SynthesisResult:
             _stats(problem, game, started), warnings=warnings,
         )
     stats = _stats(problem, game, started)
-    play = explain(game, ranks, list(problem.safety_names)) if explain_failure else None
+    play = explain(game.rank_game(), ranks, list(problem.safety_names)) if explain_failure else None
     return SynthesisResult(
         problem.name, "unrealizable", None, frozenset(problem.controllable), stats,
         failing_goal=play.failing if play else None, counterplay=play, warnings=warnings,

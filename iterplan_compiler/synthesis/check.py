@@ -89,7 +89,7 @@ def check_controller(problem: SynthesisProblem, controller: LTS, all_failures: b
 def _check(problem: SynthesisProblem, controller: LTS, all_failures: bool) -> CheckReport:
     plant = problem.plant
     goals_used: set[str] = set()
-    for goal in [*problem.assumptions, *problem.guarantees]:
+    for goal in [*problem.assumptions, *problem.guarantees, *problem.failures]:
         _names(goal.formula, goals_used)
     fluents = [problem.fluents[name] for name in sorted(goals_used)]
     free = sorted(set().union(*(f.initiating | f.terminating for f in fluents)) - plant.alphabet)
@@ -167,8 +167,11 @@ def _liveness(problem: SynthesisProblem, start, succ: dict) -> list[Failure]:
     targets = lambda v: [w for _, w in succ[v]]  # noqa: E731
     edges = lambda v: succ[v]  # noqa: E731
     assumptions = [g.formula for g in problem.assumptions] or [("true",)]
+    excused = [f.formula for f in problem.failures]
     for goal in problem.guarantees:
-        region = [v for v in nodes if not _holds(goal.formula, v[2])]
+        # controllerSpec ``failure``: []<>G_j is []<>(G_j or some failure formula).
+        region = [v for v in nodes if not _holds(goal.formula, v[2])
+                  and not any(_holds(f, v[2]) for f in excused)]
         region_set = set(region)
         for comp in sccs(region, targets):
             if not is_nontrivial(comp, lambda v: [w for w in targets(v) if w in region_set]):

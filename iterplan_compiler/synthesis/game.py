@@ -18,7 +18,7 @@ single ERROR state of the product is one game state with no successors.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from ..lts import ERROR, TAU, Formula, SynthesisProblem
 from .errors import SynthesisError
@@ -45,6 +45,15 @@ class Game:
     fluent_names: list[str]
     error: int | None = None  # game index of ERROR when reachable
     free_actions: frozenset[str] = field(default_factory=frozenset)
+    failures: list[bool] | None = None  # F membership (controllerSpec ``failure``), if any
+
+    def rank_game(self) -> Game:
+        """The game the ranks are computed on: a failure state counts as a visit of
+        every guarantee (MTSA ``best``/``getNextGuarantee`` and the rank heights)."""
+        if not self.failures:
+            return self
+        goals = [[g or f for g, f in zip(g_set, self.failures)] for g_set in self.guarantees]
+        return replace(self, guarantees=goals)
 
     @property
     def n(self) -> int:
@@ -57,7 +66,7 @@ class Game:
 def goal_fluents(problem: SynthesisProblem) -> list[str]:
     """Names of the fluents that occur in assumptions or guarantees, first-use order."""
     names: list[str] = []
-    for goal in [*problem.assumptions, *problem.guarantees]:
+    for goal in [*problem.assumptions, *problem.guarantees, *problem.failures]:
         for f in formula_fluents(goal.formula):
             if f not in problem.fluents:
                 raise SynthesisError(f"goal {goal.name}: undefined fluent {f!r}")
@@ -174,6 +183,10 @@ def build_game(problem: SynthesisProblem) -> Game:
 
     a_sets, a_names = membership(problem.assumptions, "TRUE")
     g_sets, g_names = membership(problem.guarantees, "TRUE")
+    failures = None
+    if problem.failures:
+        f_sets = [_evaluate(goal.formula, names, valuation) for goal in problem.failures]
+        failures = [any(col) for col in zip(*f_sets)]
     return Game(
         init=init,
         plant_state=plant_state,
@@ -191,6 +204,7 @@ def build_game(problem: SynthesisProblem) -> Game:
         fluent_names=names,
         error=error_id,
         free_actions=free,
+        failures=failures,
     )
 
 

@@ -25,12 +25,15 @@ def kept_successors(game: Game, ranks: Ranks, s: int, j: int) -> set[int]:
     n_g = len(game.guarantees)
     in_goal = game.guarantees[j][s]
     nxt = (j + 1) % n_g if in_goal else j
+    # A failure state lets the rank increase but does not advance the memory
+    # (GRGameSolver.buildStrategy: rankMayIncrease vs getNextGuaranteeStrategy).
+    may_increase = in_goal or bool(game.failures and game.failures[s])
     r_s = ranks.r[j][s]
     kept: set[int] = set()
     for label, t in game.out[s]:
         if label not in game.controllable:
             kept.add(t)
-        elif in_goal:
+        elif may_increase:
             if ranks.r[nxt][t] != INF:
                 kept.add(t)
         else:
