@@ -86,3 +86,6 @@ class SynthesisProblem:
     # controllerSpec ``failure``: states where these hold excuse every guarantee, i.e.
     # []<>G_j is read as []<>(G_j or F) (MTSA GRRankSystem / GRGameSolver.best).
     failures: list[Goal] = field(default_factory=list)
+    # controllerSpec ``marking`` on a heuristic/monolithicDirector composite: the
+    # nonblocking objective of synthesis/nonblocking.py replaces the GR(1) goals.
+    marking: frozenset[str] | None = None

@@ -247,3 +247,55 @@ def test_failure_is_refused_for_heuristic_as_mtsa():
     text = vector("v05")[0].read_text().replace("controller ||C =", "heuristic ||C =")
     with pytest.raises(FspError, match="Failure tag is not supported for heuristic analysis"):
         solve_composite(load_spec(text), "C")
+
+
+# --------------------------------------------------------------------- marking
+@pytest.mark.parametrize("name, composite", [("v01", "C"), ("v02", "C"), ("v03", "C")])
+def test_marking_nonblocking_verdicts_as_mtsa(name, composite):
+    path, exp = vector(name)
+    spec = load_spec_file(path)
+    result = solve_composite(spec, composite)
+    want = exp["composites"][composite]
+    assert result.verdict == want["verdict"]
+    if result.verdict == "realizable":
+        # DCS controllers are not unique: check the property, and here MTSA's is the supremal one.
+        assert check_controller(spec.synthesis_problem(composite), result.controller).ok
+        assert result.controller.n_states == want["states"]
+        assert traces_equal(result.controller, want["transitions"])
+
+
+def test_v01_is_not_gr1():
+    # []<>done would be unrealizable (the environment can fail forever); nonblocking is not.
+    text = vector("v01")[0].read_text().replace("marking = {done}\n  nonblocking", "liveness = {D}")
+    text = "fluent Dn = <done, start>\nassert D = Dn\n" + text
+    assert solve_composite(load_spec(text), "C").verdict == "unrealizable"
+
+
+def test_v04_marking_is_ignored_on_a_controller_composite():
+    path, exp = vector("v04")
+    result = solve_composite(load_spec_file(path), "C")
+    assert result.verdict == "realizable"
+    assert traces_equal(result.controller, exp["composites"]["C"]["transitions"])
+    assert any("marking" in w and "ignored" in w for w in result.warnings)
+
+
+@pytest.mark.parametrize("spec_body, prefix, message", [
+    ("liveness = {A} marking = {done} nonblocking", "heuristic", "only one of them"),
+    ("marking = {done}", "heuristic", "add nonblocking"),
+    ("liveness = {A} nonblocking", "heuristic", "nonblocking DCS"),
+    ("liveness = {A} marking = {done}", "monolithicDirector", "not goals and assumptions"),
+])
+def test_marking_combinations_mtsa_refuses_or_iterplan_does_not_decide(spec_body, prefix, message):
+    text = ("Env = (start -> done -> Env).\nfluent F = <done, start>\nassert A = F\n"
+            "set Ctrl = {start, done}\n"
+            f"controllerSpec G = {{ controllable = {{Ctrl}} {spec_body} }}\n{prefix} ||C = (Env)~{{G}}.")
+    with pytest.raises(FspError, match=message):
+        solve_composite(load_spec(text), "C")
+
+
+def test_nonblocking_check_catches_a_blocking_controller():
+    # v03's plant itself as the controller: no deadlock, no ERROR, but after `fail` the
+    # `spin` loop never reaches `done` again.
+    problem = load_spec_file(vector("v03")[0]).synthesis_problem("C")
+    report = check_controller(problem, problem.plant, all_failures=True)
+    assert not report.ok and any(f.prop == "nonblocking" for f in report.failures)

@@ -94,7 +94,8 @@ def _load_text(load_spec, text: str, filename: str):
         return load_spec(text)
 
 
-def _pick(loaded: _Loaded, requested: str | None, kinds=("controller", "heuristic")) -> str:
+def _pick(loaded: _Loaded, requested: str | None,
+          kinds=("controller", "heuristic", "monolithicDirector")) -> str:
     """The composite to synthesise: the requested one, else the only controller."""
     composites = loaded.spec.composites
     if requested:

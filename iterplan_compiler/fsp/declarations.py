@@ -15,12 +15,12 @@ PREFIX_ORDER = ["closure", "abstract", "deterministic", "minimal", "compose", "p
                 "optimistic", "pessimistic", "component", "controller", "gr", "rtc",
                 "rtcAnalysis", "starenv", "plant", "checkCompatibility", "controlled_det",
                 "probabilistic", "mdp", "heuristic", "monolithicDirector"]
-SUPPORTED_PREFIXES = {"deterministic", "minimal", "property", "controller", "gr",
-                      "checkCompatibility", "heuristic"}
-CONTROLLER_KINDS = ("controller", "heuristic", "checkCompatibility")
+SUPPORTED_PREFIXES = {"deterministic", "minimal", "compose", "property", "controller", "gr",
+                      "checkCompatibility", "heuristic", "monolithicDirector"}
+CONTROLLER_KINDS = ("controller", "heuristic", "checkCompatibility", "monolithicDirector")
 SUPPORTED_SPEC_KEYS = ("safety", "assumption", "liveness", "controllable", "nonblocking",
-                       "failure")
-UNSUPPORTED_SPEC_KEYS = ("permissive", "buchi", "lazyness", "marking",
+                       "failure", "marking")
+UNSUPPORTED_SPEC_KEYS = ("permissive", "buchi", "lazyness",
                          "non_transient", "reachability", "concurrencyFluents",
                          "activityFluents", "test_latency", "disturbances",
                          "exceptionHandling", "controlstack")
@@ -126,9 +126,10 @@ class Declarations:
                                           "a composite model (write ||" + name + " = ...)")
             self.processes[name] = (body, frozenset(prefixes))
             return
-        kinds = [p for p in prefixes if p in ("controller", "gr", "heuristic", "checkCompatibility")]
+        kinds = [p for p in prefixes if p in ("controller", "gr") + CONTROLLER_KINDS[1:]]
         if len(kinds) > 1:
-            raise self._err(item, f"{name}: only one of controller/heuristic/checkCompatibility")
+            raise self._err(item, f"{name}: only one of controller/heuristic/checkCompatibility/"
+                                  "monolithicDirector")
         kind = {"gr": "controller"}.get(kinds[0], kinds[0]) if kinds else "plain"
         goal = None
         for c in body.children:
@@ -151,8 +152,7 @@ class Declarations:
         for p in prefixes:
             if p not in SUPPORTED_PREFIXES:
                 raise self._err(item, f"the '{p}' prefix is not supported by iterplan "
-                                      "(supported: deterministic minimal property controller "
-                                      "checkCompatibility heuristic)")
+                                      "(supported: " + " ".join(sorted(SUPPORTED_PREFIXES)) + ")")
 
     def _not_an_operator(self, item: Tree, what: str) -> None:
         name = str(item.children[0])

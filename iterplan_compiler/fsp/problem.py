@@ -96,10 +96,14 @@ class Problems:
                             "partial-observability path, with the same verdict)")
             plant = LTS(name, plant.alphabet | {HIDDEN_STEP}, [{HIDDEN_STEP: [ERROR]}], 0)
         self._check_plant(comp, plant)
-        controllable = self._controllable(cspec, plant, warnings)
+        controllable = self._controllable(cspec, plant, warnings) \
+            if "controllable" in cspec.entries else frozenset()
         assumptions = [self._goal(n, w, "assumption") for n, w in self._names(cspec, "assumption")]
         guarantees = [self._goal(n, w, "liveness") for n, w in self._names(cspec, "liveness")]
         failures = self._failures(comp, cspec)
+        marking = self._marking(comp, cspec, assumptions, guarantees, warnings)
+        if comp.kind == "heuristic":
+            self._heuristic_goal_actions(comp, assumptions + guarantees, plant)
         fluents = {}
         for g in assumptions + guarantees + failures:
             for fname in _formula_fluents(g.formula):
@@ -113,7 +117,67 @@ class Problems:
         self.warnings += [w for w in warnings if w not in self.warnings]
         warnings = list(self.warnings)   # elaboration warnings (ERROR references) first
         return SynthesisProblem(name, plant, controllable, assumptions, guarantees, fluents,
-                                [n for n, _ in safety_names], warnings, failures)
+                                [n for n, _ in safety_names], warnings, failures, marking)
+
+    def _marking(self, comp: Composite, cspec: ControllerSpec, assumptions, guarantees,
+                 warnings: list[str]) -> frozenset[str] | None:
+        """The marked actions of a heuristic/monolithicDirector composite, with MTSA's
+        checks (TransitionSystemDispatcher.hcs / monolithicDirectorSynthesis); None for
+        a GR(1) problem."""
+        has_marking = "marking" in cspec.entries
+        line = cspec.entry_lines.get("marking", cspec.line)
+        where = f"(controllerSpec {cspec.name}, {comp.kind} ||{comp.name})"
+
+        def refuse(message: str):
+            raise FspError(f"{message} {where}", line, None, self.filename)
+
+        if comp.kind == "monolithicDirector":
+            if guarantees or assumptions:
+                refuse("monolithic director implements a nonblocking director for marked "
+                       "states, not goals and assumptions as in GR1 (MTSA leaves the "
+                       "composition unchanged)")
+            if not has_marking:
+                refuse("monolithicDirector needs a marking = {...} set")
+        elif comp.kind == "heuristic":
+            if bool(guarantees) == has_marking:
+                refuse("Marking or liveness requirements (only one of them) are required for "
+                       "heuristic analysis.")
+            if not has_marking:
+                if "nonblocking" in cspec.entries:
+                    refuse("a heuristic composite with liveness and nonblocking runs MTSA's "
+                           "nonblocking DCS over the goal automata, which iterplan does not "
+                           "implement")
+                return None
+            if assumptions:
+                refuse("assumptions together with marking in a heuristic composite are not "
+                       "supported by iterplan")
+            if "nonblocking" not in cspec.entries:
+                refuse("marking without nonblocking runs MTSA's blocking DCS, whose meaning "
+                       "for marked states iterplan does not implement; add nonblocking")
+        elif has_marking:
+            warnings.append(f"marking in controllerSpec {cspec.name} is ignored by {comp.kind} "
+                            f"||{comp.name} (MTSA's GR(1) path never reads it)")
+            return None
+        else:
+            return None
+        value = cspec.entries["marking"]
+        if not isinstance(value, Tree) or value.data != "set_literal":
+            refuse("marking = {...} expected")
+        return frozenset(self.scope.set_labels(value, {}))
+
+    def _heuristic_goal_actions(self, comp: Composite, goals, plant: LTS) -> None:
+        """hcs refuses goal fluents over actions the plant does not have (it prints this
+        and builds nothing), where the GR(1) path would let them move freely."""
+        used = set()
+        for g in goals:
+            for fname in _formula_fluents(g.formula):
+                fl = self.fluents[fname]
+                used |= fl.initiating | fl.terminating
+        missing = sorted(used - plant.alphabet - {"tau"})
+        if missing:
+            raise self._err(comp.tree, "Assumptions and Guarantees cant include actions that "
+                                       "are not permited by the plant (MTSA, heuristic "
+                                       f"||{comp.name}): {', '.join(missing)}")
 
     def _failures(self, comp: Composite, cspec: ControllerSpec) -> list[Goal]:
         """``failure = {A, ...}``: assert names, propositional like assumptions."""
@@ -143,7 +207,7 @@ class Problems:
                 why = f"unknown controllerSpec key '{key}' (MTSA: Controller symbol expected)"
             raise FspError(f"{why}; supported: {', '.join(SUPPORTED_SPEC_KEYS)}; not supported: "
                            f"{', '.join(UNSUPPORTED_SPEC_KEYS)}", line, None, self.filename)
-        if "controllable" not in cspec.entries:
+        if "controllable" not in cspec.entries and "marking" not in cspec.entries:
             raise FspError(f"controllerSpec {cspec.name} has no controllable set (MTSA throws a "
                            "NullPointerException)", cspec.line, None, self.filename)
 

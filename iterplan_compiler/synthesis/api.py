@@ -19,6 +19,7 @@ from .errors import SynthesisError
 from .game import Game, build_game
 from .gr1 import INF, solve_ranks
 from .minimise import minimise
+from .nonblocking import solve_nonblocking
 from .strategy import build_controller
 
 
@@ -164,9 +165,9 @@ def solve_composite(spec, name: str, cache: dict | None = None) -> SynthesisResu
     if kind == "updatingController":
         spec.synthesis_problem(name)  # refuses, located at the block
         raise SynthesisError(f"{name}: updatingController is not supported")
-    if kind in ("controller", "heuristic"):
+    if kind in ("controller", "heuristic", "monolithicDirector"):
         problem = spec.synthesis_problem(name)
-        result = solve(problem)
+        result = solve_nonblocking(problem) if problem.marking is not None else solve(problem)
         if result.counterplay is not None and result.counterplay.kind == "safety":
             culprit = _violated_safety(spec, problem.safety_names, result.counterplay.labels())
             if culprit:

@@ -80,7 +80,16 @@ def check_controller(problem: SynthesisProblem, controller: LTS, all_failures: b
     was_enabled = gc.isenabled()
     gc.disable()  # many small tuples, no cycles: the collector would only slow us down
     try:
-        return _check(problem, controller, all_failures)
+        report = _check(problem, controller, all_failures)
+        if problem.marking is not None and (report.ok or all_failures):
+            # marking problems: nonblocking instead of the (empty) GR(1) guarantees
+            from .nonblocking import is_nonblocking
+
+            if not is_nonblocking(problem, controller):
+                report = CheckReport(False, report.failures + [Failure(
+                    "nonblocking", "a reachable state cannot reach a marked state", [])],
+                    report.product_states)
+        return report
     finally:
         if was_enabled:
             gc.enable()
