@@ -89,3 +89,6 @@ class SynthesisProblem:
     # controllerSpec ``marking`` on a heuristic/monolithicDirector composite: the
     # nonblocking objective of synthesis/nonblocking.py replaces the GR(1) goals.
     marking: frozenset[str] | None = None
+    # MTS plants (labels with ``?``): the star steps of fsp/mts.py; the solver answers
+    # All / Some / No implementations (MTS control, FM 2012).
+    star_actions: frozenset[str] | None = None

@@ -299,3 +299,40 @@ def test_nonblocking_check_catches_a_blocking_controller():
     problem = load_spec_file(vector("v03")[0]).synthesis_problem("C")
     report = check_controller(problem, problem.plant, all_failures=True)
     assert not report.ok and any(f.prop == "nonblocking" for f in report.failures)
+
+
+# ------------------------------------------------------------------------- MTS
+@pytest.mark.parametrize("name, answer", [("v08", "all"), ("v09", "some")])
+def test_mts_maybe_labels_all_or_some_implementations(name, answer):
+    path, exp = vector(name)
+    result = solve_composite(load_spec_file(path), "C")
+    want = exp["composites"]["C"]
+    assert result.verdict == want["verdict"] == "realizable"
+    assert result.mts_answer == answer
+    assert answer.capitalize() in result.warnings[0]
+    assert result.controller.n_states == want["states"]
+    assert traces_equal(result.controller, want["transitions"])
+
+
+def test_mts_no_implementation_is_unrealizable():
+    spec = load_spec("fluent Done = <work, go>\nassert D = Done\n"
+                     "Env = (go -> W), W = (fail -> Dead | work? -> Env), Dead = (spin -> Dead).\n"
+                     "controllerSpec G = { liveness = {D} controllable = {go} }\n"
+                     "controller ||C = (Env)~{G}.")
+    result = solve_composite(spec, "C")
+    assert result.verdict == "unrealizable" and result.mts_answer == "no"
+
+
+def test_mts_plant_must_be_deterministic_as_mtsa():
+    spec = load_spec("Env = (go? -> A | go -> B), A = (a -> Env), B = (b -> Env).\n"
+                     "controllerSpec G = { controllable = {go} }\ncontroller ||C = (Env)~{G}.")
+    with pytest.raises(FspError, match=r"The domain model \[C\] must be deterministic \[FM-2012\]"):
+        solve_composite(spec, "C")
+
+
+def test_mts_composition_synchronises_on_the_base_label():
+    from iterplan_compiler.fsp import mts
+    spec = load_spec("A = (x? -> y -> A).\nB = (x -> z -> B).")
+    plant = mts.compose_mts([spec.process("A"), spec.process("B")], "P")
+    assert plant.alphabet == {"x", "y", "z"}
+    assert set(plant.trans[0]) == {"x?"}          # one synchronised move, maybe

@@ -119,9 +119,12 @@ def test_commas_between_controller_spec_entries():
         load_spec("controllerSpec S = { liveness = {G}, controllable = {C} }")
 
 
-def test_question_mark_labels_are_refused_with_the_reason():
+def test_question_mark_labels_are_refused_outside_mts_control_with_the_reason():
+    # `?` marks an MTS maybe transition; only controller composites solve MTS plants
+    # (test_fsp_dialect.py), an LTS composition would misread it.
+    spec = load_spec("ENV = (has.next? -> ENV).\nE2 = (has.next -> E2).\n||S = (ENV || E2).")
     with pytest.raises(FspError, match="MTS maybe transition") as info:
-        load_spec("ENV = (has.next? -> ENV).")
+        spec.compose("S")
     assert "has.next?" in str(info.value)
     assert str(info.value).startswith("<spec>:1:")
 

@@ -5,11 +5,12 @@ from __future__ import annotations
 from lark import Token, Tree
 
 from ..lts import LTS
-from . import lts_ops
+from . import lts_ops, mts
 from .declarations import Composite, Resolver
 from .errors import FspError
 from .fltl import FormulaExpander, parameter_env
 from .monitor import Monitor, MonitorTooLarge, NotSafety
+from .parser import maybe_label_error
 from .process import ProcessBuilder, relabel_pairs
 
 # Above this many states an ltl_property monitor is composed on the fly instead.
@@ -92,12 +93,19 @@ class Elaboration:
             return self._composite_cache[key]
         env = self._composite_env(comp)
         machines = self.body_machines(name, resolve)
+        self.refuse_maybe(machines, f"the plain composite ||{name}")
         lts = lts_ops.compose(machines, name)
         lts = self._apply_hiding(comp, lts, env)
         lts = self._apply_prefixes(lts, comp.prefixes, comp.tree)
         if key is not None:
             self._composite_cache[key] = lts
         return lts
+
+    def refuse_maybe(self, machines, where: str) -> None:
+        """Refuse MTS maybe labels outside the MTS control path: LTS composition would
+        treat ``a?`` and ``a`` as different actions."""
+        if self.maybe_label is not None and mts.has_maybe(machines):
+            raise maybe_label_error(self.maybe_label, self.filename, where)
 
     def _uses_controllers(self, name: str, seen=None) -> bool:
         """Does composite ``name`` (transitively) use a controller composite?"""

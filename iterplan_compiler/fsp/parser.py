@@ -34,29 +34,36 @@ def _parser() -> lark.Lark:
 
 
 def parse(text: str, filename: str = "<spec>") -> lark.Tree:
-    """Parse a whole spec; every syntax error becomes an FspError."""
-    _refuse_question_marks(text, filename)
+    """Parse a whole spec; every syntax error becomes an FspError. Labels may contain
+    ``?`` (MTS maybe transitions, see ``mts.py``; ``find_maybe_label`` locates one)."""
     try:
         return _parser().parse(text)
     except UnexpectedInput as exc:
         raise _translate(exc, text, filename) from None
 
 
-def _refuse_question_marks(text: str, filename: str) -> None:
-    # MTSA lexes `?` as part of an identifier and then treats the label as an MTS
-    # "maybe" transition; iterplan only does the LTS (GR(1)) path.
+def find_maybe_label(text: str) -> tuple[int, int, str] | None:
+    """(line, column, label) of the first label containing ``?`` outside comments:
+    MTSA lexes ``?`` as part of an identifier and reads the label as an MTS maybe
+    transition."""
     stripped = re.sub(r"/\*.*?\*/", lambda m: re.sub(r"[^\n]", " ", m.group()), text, flags=re.DOTALL)
     stripped = re.sub(r"//[^\n]*", "", stripped)
     for lineno, line in enumerate(stripped.split("\n"), 1):
         m = re.search(r"[A-Za-z0-9_]\?|\?[A-Za-z_]", line)
         if m:
             word = re.search(r"[A-Za-z0-9_?.]*\?[A-Za-z0-9_?]*", line[max(0, m.start() - 40):])
-            label = word.group() if word else "?"
-            raise FspError(
-                f"'?' in the label '{label}' is not supported: MTSA reads any label containing '?' "
-                "as an MTS maybe transition and then solves the MTS control problem. "
-                "Spell the action without '?', e.g. has.next or hasNext",
-                lineno, m.start() + 2, filename)
+            return lineno, m.start() + 2, word.group() if word else "?"
+    return None
+
+
+def maybe_label_error(found: tuple[int, int, str], filename: str, where: str) -> FspError:
+    """The refusal for a maybe label used where iterplan does not read MTSs."""
+    line, column, label = found
+    return FspError(
+        f"'?' in the label '{label}': MTSA reads any label containing '?' as an MTS maybe "
+        f"transition; iterplan solves MTS plants only in a controller composite (the MTS "
+        f"control problem), not in {where}. Spell the action without '?', e.g. has.next or "
+        "hasNext, if no maybe transition is meant", line, column, filename)
 
 
 def _describe(expected) -> str:

@@ -6,7 +6,7 @@ from __future__ import annotations
 from lark import Tree
 
 from ..lts import ERROR, LTS, Goal, SynthesisProblem
-from . import lts_ops
+from . import lts_ops, mts
 from .declarations import (
     NONDET_MESSAGE,
     SUPPORTED_SPEC_KEYS,
@@ -17,6 +17,7 @@ from .declarations import (
 )
 from .errors import FspError
 from .fltl import OPERATOR_TEXT, atoms, temporal_operator
+from .parser import maybe_label_error
 
 # The label shown for an unobservable step into ERROR (not an FSP label: never controllable).
 HIDDEN_STEP = "(tau)"
@@ -59,6 +60,10 @@ class Problems:
         cspec = self.controller_specs[comp.goal]
         self._check_spec_keys(cspec)
         warnings: list[str] = []
+        if self.maybe_label is not None:
+            leaves = self.body_machines(name, resolve, flatten=True)
+            if mts.has_maybe(leaves):
+                return self._mts_problem(comp, cspec, leaves, warnings)
         if comp.kind == "heuristic":
             # DCS composes on the fly over the flattened components and never takes a
             # tau step (mtsa-dialect-extensions §11): same plant as dropping every tau.
@@ -81,6 +86,7 @@ class Problems:
                                     "environment alphabet; they become free moves of the "
                                     "safety automaton")
             safety.append(lts)
+        self.refuse_maybe(machines + safety, f"{comp.kind} ||{name} (its safety items)")
         plant = lts_ops.compose(machines + safety, name)
         if comp.prefixes & {"deterministic", "minimal"}:
             # CompositeState.applyOperations hides *before* determinise/minimise, so the
@@ -118,6 +124,35 @@ class Problems:
         warnings = list(self.warnings)   # elaboration warnings (ERROR references) first
         return SynthesisProblem(name, plant, controllable, assumptions, guarantees, fluents,
                                 [n for n, _ in safety_names], warnings, failures, marking)
+
+    def _mts_problem(self, comp: Composite, cspec: ControllerSpec, machines,
+                     warnings: list[str]) -> SynthesisProblem:
+        """The starred GR(1) problem of a controller composite over an MTS plant
+        (``mts.py``); ``star_actions`` tells the solver to try All, then Some."""
+        name = comp.name
+        if comp.kind != "controller" or comp.prefixes:
+            raise maybe_label_error(self.maybe_label, self.filename, f"{comp.kind} ||{name}"
+                                    + (" with prefixes" if comp.prefixes else ""))
+        if self._names(cspec, "safety") or self._names(cspec, "failure") or \
+                "marking" in cspec.entries:
+            raise maybe_label_error(self.maybe_label, self.filename,
+                                    f"||{name} with safety, failure or marking (MTSA stops with "
+                                    "a NullPointerException on an MTS with ltl_properties)")
+        plant = mts.compose_mts(machines, name)
+        bad = mts.nondeterministic_state(plant)
+        if bad is not None:
+            raise self._err(comp.tree, f"The domain model [{name}] must be deterministic "
+                                       f"[FM-2012] (MTSA; state {bad} of the MTS plant)")
+        star_plant, stars = mts.starred(plant)
+        star_plant = LTS(name, star_plant.alphabet, star_plant.trans, star_plant.initial)
+        controllable = self._controllable(cspec, plant, warnings) - stars
+        assumptions = [self._goal(n, w, "assumption") for n, w in self._names(cspec, "assumption")]
+        guarantees = [self._goal(n, w, "liveness") for n, w in self._names(cspec, "liveness")]
+        fluents = {f: self.fluents[f] for g in assumptions + guarantees
+                   for f in _formula_fluents(g.formula)}
+        self.warnings += [w for w in warnings if w not in self.warnings]
+        return SynthesisProblem(name, star_plant, controllable, assumptions, guarantees, fluents,
+                                [], list(self.warnings), star_actions=stars)
 
     def _marking(self, comp: Composite, cspec: ControllerSpec, assumptions, guarantees,
                  warnings: list[str]) -> frozenset[str] | None:

@@ -13,7 +13,7 @@ from lark import Tree
 from ..lts import LTS, Fluent
 from .declarations import CONTROLLER_KINDS, PREFIX_ORDER, Composite, ControllerSpec, Declarations  # noqa: F401
 from .elaborate import Elaboration
-from .parser import parse
+from .parser import find_maybe_label, parse
 from .problem import Problems
 from .values import Scope
 
@@ -35,6 +35,7 @@ class Spec(Declarations, Elaboration, Problems):
         self._process_cache: dict[tuple, LTS] = {}
         self._monitor_cache: dict[tuple, LTS] = {}
         self._composite_cache: dict[str, LTS] = {}
+        self.maybe_label = find_maybe_label(text)   # an MTS maybe label, if any
         self._declare(parse(text, filename))
         self._check_goal_references()
 

@@ -40,6 +40,7 @@ class SynthesisResult:
     counterplay: CounterPlay | None = None
     warnings: list[str] = field(default_factory=list)
     backend: str = "builtin"
+    mts_answer: str | None = None   # "all" / "some" / "no" for an MTS plant
 
     @property
     def realizable(self) -> bool:
@@ -105,6 +106,22 @@ def _game_warnings(problem: SynthesisProblem, game: Game) -> list[str]:
     return out
 
 
+def solve_mts(problem: SynthesisProblem) -> SynthesisResult:
+    """MTS control (fsp/mts.py): All implementations when the star steps are the
+    environment's, else Some when they are the controller's, else No. "All" and "Some"
+    both give a controller (realizable); the answer is the first warning line."""
+    result = solve(problem)
+    if result.realizable:
+        answer = f"All implementations of {problem.name} can be controlled"
+    else:
+        result = solve(replace(problem, controllable=problem.controllable | problem.star_actions))
+        answer = (f"Some implementations of {problem.name} can be controlled and some cannot."
+                  if result.realizable else f"No implementation of {problem.name} can be controlled")
+    result.warnings = [f"MTS plant: {answer} (MTSA's MTS control problem)"] + result.warnings
+    result.mts_answer = answer.split()[0].lower()
+    return result
+
+
 def check_compatibility(problem: SynthesisProblem) -> SynthesisResult:
     """§6.5: the assumptions are compatible iff with guarantee FALSE every reachable
     game state is losing, i.e. the controller can force an assumption violation nowhere."""
@@ -167,7 +184,12 @@ def solve_composite(spec, name: str, cache: dict | None = None) -> SynthesisResu
         raise SynthesisError(f"{name}: updatingController is not supported")
     if kind in ("controller", "heuristic", "monolithicDirector"):
         problem = spec.synthesis_problem(name)
-        result = solve_nonblocking(problem) if problem.marking is not None else solve(problem)
+        if problem.marking is not None:
+            result = solve_nonblocking(problem)
+        elif problem.star_actions is not None:
+            result = solve_mts(problem)
+        else:
+            result = solve(problem)
         if result.counterplay is not None and result.counterplay.kind == "safety":
             culprit = _violated_safety(spec, problem.safety_names, result.counterplay.labels())
             if culprit:
