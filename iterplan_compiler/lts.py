@@ -92,3 +92,6 @@ class SynthesisProblem:
     # MTS plants (labels with ``?``): the star steps of fsp/mts.py; the solver answers
     # All / Some / No implementations (MTS control, FM 2012).
     star_actions: frozenset[str] | None = None
+    # Plant-side marker actions (controlled determinisation's ``-1``) that MTSA closes
+    # the controller under (TraceInclusionClosure): hidden in the shown controller.
+    closure_actions: frozenset[str] = frozenset()

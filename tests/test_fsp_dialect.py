@@ -336,3 +336,32 @@ def test_mts_composition_synchronises_on_the_base_label():
     plant = mts.compose_mts([spec.process("A"), spec.process("B")], "P")
     assert plant.alphabet == {"x", "y", "z"}
     assert set(plant.trans[0]) == {"x?"}          # one synchronised move, maybe
+
+
+# ------------------------------------------------------- nondeterministic plants
+def test_v10_nondeterministic_plant_legal_controller():
+    path, exp = vector("v10")
+    result = solve_composite(load_spec_file(path), "C")
+    want = exp["composites"]["C"]
+    assert result.verdict == want["verdict"] == "realizable"
+    assert "-1" not in {a for _, a, _ in result.controller.edges()}
+    assert traces_equal(result.controller, want["transitions"])   # retry (only in B) is gone
+
+
+def test_controlled_determinisation_is_mtsas():
+    # v18's CD composite: 0 -(-1)-> 2 -go-> 1 -ok-> 0
+    from iterplan_compiler.fsp import lts_ops
+    path, exp = vector("v18")
+    spec = load_spec_file(path)
+    cd = lts_ops.controlled_determinisation(spec.process("Env"), {"go", "retry"})
+    assert traces_equal(cd, exp["composites"]["CD"]["transitions"])
+
+
+def test_v11_nondeterministic_plant_with_nonblocking_is_refused():
+    with pytest.raises(FspError, match="nondeterministic"):
+        solve_composite(load_spec_file(vector("v11")[0]), "C")
+
+
+def test_v12_tau_plant_is_refused_not_approximated():
+    with pytest.raises(FspError, match="tau"):
+        solve_composite(load_spec_file(vector("v12")[0]), "C")

@@ -243,6 +243,58 @@ def tau_reaches_error(lts: LTS) -> bool:
     return False
 
 
+CONTROL_MARKER = "-1"
+
+
+def controlled_determinisation(lts: LTS, controllable) -> LTS:
+    """MTSA's controlled determinisation of a tau-free nondeterministic plant
+    (``ControllerUtils.getControllableDeterminisationFor``): a subset construction in
+    which, from a set Q, an uncontrollable action leads to the union of its successors
+    from the states of Q that enable some uncontrollable action; when not every state of
+    Q does, an (uncontrollable) marker step ``-1`` leads to a copy of Q where the
+    controller may act; a controllable action is enabled only if every state of Q enables
+    it and leads to the union. ERROR, an element like any other, enables nothing."""
+    controllable = frozenset(controllable)
+
+    def row(s):
+        return lts.trans[s] if s != ERROR else {}
+
+    start = (frozenset([lts.initial]), False)
+    index = {start: 0}
+    order = [start]
+    trans: list[dict[str, list[int]]] = []
+
+    def target(key) -> int:
+        t = index.get(key)
+        if t is None:
+            t = index[key] = len(order)
+            order.append(key)
+        return t
+
+    k = 0
+    while k < len(order):
+        states, marked = order[k]
+        k += 1
+        out: dict[str, list[int]] = {}
+        trans.append(out)
+        if marked:            # the copy after -1: only the controllable moves
+            acting = sorted({a for s in states for a in row(s) if a in controllable})
+            for a in acting:
+                if all(a in row(s) for s in states):
+                    out[a] = [target((frozenset(t for s in states for t in row(s)[a]), False))]
+            continue
+        mixed = [s for s in states if any(a not in controllable for a in row(s))]
+        for a in sorted({a for s in mixed for a in row(s) if a not in controllable}):
+            out[a] = [target((frozenset(t for s in mixed for t in row(s).get(a, ())), False))]
+        if len(mixed) != len(states):
+            out[CONTROL_MARKER] = [target((states, True))]
+        else:
+            for a in sorted({a for s in states for a in row(s) if a in controllable}):
+                if all(a in row(s) for s in states):
+                    out[a] = [target((frozenset(t for s in states for t in row(s)[a]), False))]
+    return LTS(lts.name, lts.alphabet | {CONTROL_MARKER}, trans, 0)
+
+
 def has_tau(lts: LTS) -> bool:
     return any(TAU in row for row in lts.trans)
 

@@ -101,9 +101,19 @@ class Problems:
                             "initial state: no controller can prevent it (MTSA solves this on its "
                             "partial-observability path, with the same verdict)")
             plant = LTS(name, plant.alphabet | {HIDDEN_STEP}, [{HIDDEN_STEP: [ERROR]}], 0)
-        self._check_plant(comp, plant)
         controllable = self._controllable(cspec, plant, warnings) \
             if "controllable" in cspec.entries else frozenset()
+        closure: frozenset[str] = frozenset()
+        if self._legal_path(comp, cspec, plant):
+            # "Solving the nondeterministic control problem. Checking for Legal LTS
+            # controllers." (TransitionSystemDispatcher.synthesise, no nonblocking)
+            warnings.append(f"the plant of {name} is nondeterministic: solved on its controlled "
+                            "determinisation (MTSA's legal controllers); the marker step -1 is "
+                            "hidden in the controller")
+            plant = lts_ops.controlled_determinisation(plant, controllable)
+            plant = LTS(name, plant.alphabet, plant.trans, plant.initial)
+            closure = frozenset({lts_ops.CONTROL_MARKER})
+        self._check_plant(comp, plant)
         assumptions = [self._goal(n, w, "assumption") for n, w in self._names(cspec, "assumption")]
         guarantees = [self._goal(n, w, "liveness") for n, w in self._names(cspec, "liveness")]
         failures = self._failures(comp, cspec)
@@ -123,7 +133,16 @@ class Problems:
         self.warnings += [w for w in warnings if w not in self.warnings]
         warnings = list(self.warnings)   # elaboration warnings (ERROR references) first
         return SynthesisProblem(name, plant, controllable, assumptions, guarantees, fluents,
-                                [n for n, _ in safety_names], warnings, failures, marking)
+                                [n for n, _ in safety_names], warnings, failures, marking,
+                                closure_actions=closure)
+
+    def _legal_path(self, comp: Composite, cspec: ControllerSpec, plant: LTS) -> bool:
+        """Does MTSA take its controlled-determinisation path for this plant?"""
+        if lts_ops.has_tau(plant) or lts_ops.is_deterministic(plant):
+            return False
+        if comp.kind != "controller" or "nonblocking" in cspec.entries or cspec.entries.get("failure"):
+            return False      # NondetControlProblem / DCS / other paths: refused below
+        return True
 
     def _mts_problem(self, comp: Composite, cspec: ControllerSpec, machines,
                      warnings: list[str]) -> SynthesisProblem:

@@ -13,6 +13,7 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 
+from ..fsp.lts_ops import determinise, hide, renamed
 from ..lts import LTS, SynthesisProblem
 from .counterplay import CounterPlay, explain
 from .errors import SynthesisError
@@ -190,6 +191,9 @@ def solve_composite(spec, name: str, cache: dict | None = None) -> SynthesisResu
             result = solve_mts(problem)
         else:
             result = solve(problem)
+        if problem.closure_actions and result.controller is not None:
+            hidden = hide(result.controller, sorted(problem.closure_actions))
+            result.controller = renamed(determinise(hidden), name)
         if result.counterplay is not None and result.counterplay.kind == "safety":
             culprit = _violated_safety(spec, problem.safety_names, result.counterplay.labels())
             if culprit:
