@@ -348,13 +348,40 @@ def test_v10_nondeterministic_plant_legal_controller():
     assert traces_equal(result.controller, want["transitions"])   # retry (only in B) is gone
 
 
-def test_controlled_determinisation_is_mtsas():
-    # v18's CD composite: 0 -(-1)-> 2 -go-> 1 -ok-> 0
-    from iterplan_compiler.fsp import lts_ops
+def bisimilar_to(lts, transitions) -> bool:
+    """Strong bisimilarity of ``lts`` (from its initial state) and MTSA's transition
+    list (from state 0), by naive partition refinement on the disjoint union."""
+    succ = {}
+    for s, row in enumerate(lts.trans):
+        succ[("a", s)] = {(a, ("a", t)) for a, ts in row.items() for t in ts}
+    for s, a, t in transitions:
+        succ.setdefault(("b", s), set()).add((a, ("b", t)))
+        succ.setdefault(("b", t), set())
+    for node in [n for moves in list(succ.values()) for _, n in moves]:
+        succ.setdefault(node, set())
+    block = {n: 0 for n in succ}
+    while True:
+        sig = {n: frozenset((a, block[t]) for a, t in succ[n]) for n in succ}
+        ids: dict = {}
+        new = {n: ids.setdefault((block[n], sig[n]), len(ids)) for n in succ}
+        if len(set(new.values())) == len(set(block.values())):
+            return new[("a", lts.initial)] == new[("b", 0)]
+        block = new
+
+
+@pytest.mark.parametrize("composite", ["S", "P", "CD"])
+def test_v18_starenv_plant_controlled_det_as_mtsa(composite):
     path, exp = vector("v18")
-    spec = load_spec_file(path)
-    cd = lts_ops.controlled_determinisation(spec.process("Env"), {"go", "retry"})
-    assert traces_equal(cd, exp["composites"]["CD"]["transitions"])
+    result = solve_composite(load_spec_file(path), composite)
+    want = exp["composites"][composite]
+    assert result.verdict == "process" and result.controller.n_states == want["states"]
+    assert bisimilar_to(result.controller, want["transitions"])
+
+
+def test_bisimilar_to_can_fail():
+    path, exp = vector("v18")
+    s = solve_composite(load_spec_file(path), "S").controller
+    assert not bisimilar_to(s, exp["composites"]["P"]["transitions"])
 
 
 def test_v11_nondeterministic_plant_with_nonblocking_is_refused():

@@ -16,8 +16,13 @@ PREFIX_ORDER = ["closure", "abstract", "deterministic", "minimal", "compose", "p
                 "rtcAnalysis", "starenv", "plant", "checkCompatibility", "controlled_det",
                 "probabilistic", "mdp", "heuristic", "monolithicDirector"]
 SUPPORTED_PREFIXES = {"deterministic", "minimal", "compose", "property", "controller", "gr",
-                      "checkCompatibility", "heuristic", "monolithicDirector"}
+                      "checkCompatibility", "heuristic", "monolithicDirector", "starenv", "plant",
+                      "controlled_det"}
 CONTROLLER_KINDS = ("controller", "heuristic", "checkCompatibility", "monolithicDirector")
+# Composites MTSA transforms without synthesis (mtsa-dialect-extensions §8): built like
+# plain composites, by Elaboration.transform.
+TRANSFORM_KINDS = ("starenv", "plant", "controlled_det")
+BUILT_KINDS = ("plain",) + TRANSFORM_KINDS
 SUPPORTED_SPEC_KEYS = ("safety", "assumption", "liveness", "controllable", "nonblocking",
                        "failure", "marking")
 UNSUPPORTED_SPEC_KEYS = ("permissive", "buchi", "lazyness",
@@ -126,16 +131,18 @@ class Declarations:
                                           "a composite model (write ||" + name + " = ...)")
             self.processes[name] = (body, frozenset(prefixes))
             return
-        kinds = [p for p in prefixes if p in ("controller", "gr") + CONTROLLER_KINDS[1:]]
-        if len(kinds) > 1:
-            raise self._err(item, f"{name}: only one of controller/heuristic/checkCompatibility/"
-                                  "monolithicDirector")
+        kinds = [p for p in prefixes if p in ("controller", "gr") + CONTROLLER_KINDS[1:]
+                 + TRANSFORM_KINDS]
+        if len(kinds) > 1 or (kinds and kinds[0] in TRANSFORM_KINDS and len(prefixes) > 1):
+            raise self._err(item, f"{name}: iterplan takes one of controller/heuristic/"
+                                  "checkCompatibility/monolithicDirector, or starenv/plant/"
+                                  "controlled_det alone")
         kind = {"gr": "controller"}.get(kinds[0], kinds[0]) if kinds else "plain"
         goal = None
         for c in body.children:
             if isinstance(c, Tree) and c.data == "goal":
                 goal = str(c.children[0])
-        if kind != "plain" and goal is None:
+        if kind not in ("plain", "starenv") and goal is None:
             raise self._err(item, f"{kind} ||{name} needs a goal: ||{name} = (ENV)~{{Spec}}.")
         if kind == "plain" and goal is not None:
             self.warnings.append(f"line {item.meta.line}: ||{name} has ~{{{goal}}} but no "
@@ -236,7 +243,7 @@ class Declarations:
 
     def _check_goal_references(self) -> None:
         for comp in self.composites.values():
-            if comp.kind not in ("plain", "updatingController") and \
+            if comp.kind not in ("plain", "starenv", "updatingController") and \
                     comp.goal not in self.controller_specs:
                 raise self._err(comp.tree, f"controllerSpec {comp.goal} is not defined "
                                            f"(used by ||{comp.name})")

@@ -6,9 +6,9 @@ from lark import Token, Tree
 
 from ..lts import LTS
 from . import lts_ops, mts
-from .declarations import Composite, Resolver
+from .declarations import BUILT_KINDS, TRANSFORM_KINDS, Composite, Resolver
 from .errors import FspError
-from .fltl import FormulaExpander, parameter_env
+from .fltl import FormulaExpander, atoms, parameter_env
 from .monitor import Monitor, MonitorTooLarge, NotSafety
 from .parser import maybe_label_error
 from .process import ProcessBuilder, relabel_pairs
@@ -67,7 +67,7 @@ class Elaboration:
             return self.process(name)
         if name in self.composites:
             comp = self.composites[name]
-            if comp.kind != "plain":
+            if comp.kind not in BUILT_KINDS:
                 if resolve is None:
                     raise FspError(f"{name} is a {comp.kind} composite: its LTS comes from "
                                    "synthesis (pass resolve=)", comp.line, None, self.filename)
@@ -82,6 +82,8 @@ class Elaboration:
         comp = self.composites.get(name)
         if comp is None:
             raise FspError(f"composite not defined: {name}", None, None, self.filename)
+        if comp.kind in TRANSFORM_KINDS:
+            return self.transform(comp, resolve)
         if comp.kind != "plain":
             if resolve is None:
                 raise self._err(comp.tree, f"{name} is a {comp.kind} composite; use "
@@ -101,6 +103,38 @@ class Elaboration:
             self._composite_cache[key] = lts
         return lts
 
+    def transform(self, comp: Composite, resolve: Resolver | None = None) -> LTS:
+        """``starenv`` (the star model of the composed plant), ``plant`` (the plant with
+        the goal fluents embedded: the game arena) and ``controlled_det`` (the controlled
+        determinisation of a nondeterministic plant, marker -1 kept), as MTSA builds them."""
+        machines = self.body_machines(comp.name, resolve, flatten=self.maybe_label is not None)
+        maybe = mts.has_maybe(machines)
+        if maybe and comp.kind != "starenv":
+            raise maybe_label_error(self.maybe_label, self.filename, f"{comp.kind} ||{comp.name}")
+        lts = mts.compose_mts(machines, comp.name) if maybe else lts_ops.compose(machines, comp.name)
+        if lts_ops.has_tau(lts):
+            raise self._err(comp.tree, f"{comp.kind} ||{comp.name}: a plant with tau (hidden) "
+                                       "moves is not supported here")
+        if comp.kind == "starenv":
+            return lts_ops.renamed(mts.starred(lts)[0], comp.name)
+        cspec = self.controller_specs[comp.goal]
+        if comp.kind == "plant":
+            names = [n for key in ("assumption", "liveness") for n, _ in self._names(cspec, key)]
+            fluents = []
+            for n in names:
+                goal = self._goal(n, None, "liveness")
+                for f in dict.fromkeys(a[1] for a in atoms(goal.formula) if a[0] == "fluent"):
+                    if f not in [fl.name for fl in fluents]:
+                        fluents.append(self.fluents[f])
+            return lts_ops.compose([lts] + [lts_ops.fluent_lts(f) for f in fluents], comp.name)
+        if lts_ops.is_deterministic(lts):
+            return lts
+        if "controllable" not in cspec.entries:
+            raise self._err(comp.tree, "Controllable actions not defined. (MTSA, controlled_det "
+                                       f"||{comp.name})")
+        controllable = self._controllable(cspec, lts, [])
+        return lts_ops.controlled_determinisation(lts, controllable)
+
     def refuse_maybe(self, machines, where: str) -> None:
         """Refuse MTS maybe labels outside the MTS control path: LTS composition would
         treat ``a?`` and ``a`` as different actions."""
@@ -117,7 +151,7 @@ class Elaboration:
                                                           and v.type == "UPPER"):
             other = self.composites.get(str(tok))
             if other is not None and other.name != name and (
-                    other.kind != "plain" or self._uses_controllers(other.name, seen)):
+                    other.kind not in BUILT_KINDS or self._uses_controllers(other.name, seen)):
                 return True
         return False
 
@@ -212,7 +246,7 @@ class Elaboration:
             comp = self.composites[name]
             if args:
                 raise self._err(atom, f"parameters of composite {name} are not supported")
-            if comp.kind != "plain":
+            if comp.kind not in BUILT_KINDS:
                 if resolve is None:
                     raise self._err(atom, f"{name} is a {comp.kind} composite: it needs "
                                           "synthesis first (pass resolve=)")

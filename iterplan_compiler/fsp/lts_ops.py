@@ -243,6 +243,13 @@ def tau_reaches_error(lts: LTS) -> bool:
     return False
 
 
+def fluent_lts(fluent) -> LTS:
+    """A fluent as a 2-state LTS over I and T (state 1 = true), as MTSA embeds it."""
+    alpha = fluent.initiating | fluent.terminating
+    row = {a: [1 if a in fluent.initiating else 0] for a in alpha}
+    return LTS(fluent.name, alpha, [dict(row), dict(row)], 1 if fluent.initially else 0)
+
+
 CONTROL_MARKER = "-1"
 
 

@@ -200,7 +200,7 @@ def solve_composite(spec, name: str, cache: dict | None = None) -> SynthesisResu
                 result.failing_goal = result.counterplay.failing = f"safety property {culprit}"
     elif kind == "checkCompatibility":
         result = check_compatibility(spec.synthesis_problem(name))
-    elif kind == "plain":
+    elif kind in ("plain", "starenv", "plant", "controlled_det"):
 
         def resolve(controller_name: str) -> LTS:
             sub = solve_composite(spec, controller_name, cache)

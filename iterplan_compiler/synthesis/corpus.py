@@ -23,7 +23,8 @@ from pathlib import Path
 
 # MTSA's verdict words, per composite prefix, mapped to the builtin's.
 _BUILTIN_WORDS = {"realizable": "realizable", "unrealizable": "unrealizable",
-                  "compatible": "realizable", "incompatible": "unrealizable"}
+                  "compatible": "realizable", "incompatible": "unrealizable",
+                  "process": "realizable"}   # starenv/plant/controlled_det: MTSA built it
 
 
 @dataclass
