@@ -226,7 +226,7 @@ def test_parameterised_assert_macro_with_nested_arguments():
                      "E = (h -> (y[0] -> E | y[1] -> E)).\n||Env = (E || P(1)).")
     assert spec._expander().inline_assert("G", None) == (
         "and", ("or", ("fluent", "Y.1"), ("fluent", "N.1")), ("fluent", "Y.1"))
-    with pytest.raises(FspError, match="actuals do not match formal parameters"):
+    with pytest.raises(FspError, match="Actual parameters do not match formals: Resp"):
         spec._expander().inline_assert("Resp", None, [0, 1])
     assert (0, "h", ERROR) in spec.compose("Env").edges()   # Y.1 is false right after h
 
@@ -392,3 +392,11 @@ def test_v11_nondeterministic_plant_with_nonblocking_is_refused():
 def test_v12_tau_plant_is_refused_not_approximated():
     with pytest.raises(FspError, match="tau"):
         solve_composite(load_spec_file(vector("v12")[0]), "C")
+
+
+def test_fluent_indexed_by_a_range_in_a_formula_is_a_disjunction():
+    # FormulaFactory.make(sym, range): BLUE[ID] is BLUE.1 || BLUE.2 (MTSA's slb-bounded).
+    spec = load_spec("range ID = 1..2\nfluent B[i:ID] = <in[i], out[i]>\n"
+                     "set S = {x[1]}\nfluent Q[p:S] = <x, y>\nassert A = B[ID]\nassert Z = Q['x[1]]")
+    assert spec._expander().inline_assert("A", None) == ("or", ("fluent", "B.1"), ("fluent", "B.2"))
+    assert spec._expander().inline_assert("Z", None) == ("fluent", "Q.x.1")

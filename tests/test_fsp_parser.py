@@ -72,8 +72,8 @@ def test_controller_keyword_order_is_fixed():
 
 
 def test_unsupported_prefix_is_named():
-    with pytest.raises(FspError, match="'plant' prefix is not supported"):
-        load_spec("E = (a -> E).\nplant ||C = (E).")
+    with pytest.raises(FspError, match="'rtc' prefix is not supported"):
+        load_spec("E = (a -> E).\nrtc ||C = (E).")
 
 
 def test_controller_on_a_process_needs_a_composite():

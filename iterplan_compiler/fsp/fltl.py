@@ -72,10 +72,29 @@ class FormulaExpander:
             return self.inline_assert(base, node, [self.scope.eval(a, env) for a in ch[1:]])
         raise self.scope.err(node, f"unsupported LTL construct: {kind}")
 
+    def _index_values(self, node: Tree, env: dict) -> list[str]:
+        if node.data == "quoted_index":
+            quoted, *indices = node.children
+            return [".".join([str(quoted)[1:]] + [str(self.scope.eval(i.children[0], env))
+                                                  for i in indices])]
+        return [seg for seg, _ in self.scope._segment(node.children[0], env)]
+
     def _name(self, node: Tree, env: dict):
         base = str(node.children[0])
-        idx = [str(self.scope.eval(i.children[0], env)) for i in node.children[1:]]
-        name = ".".join([base] + idx)
+        names = [base]
+        for part in node.children[1:]:
+            names = [f"{n}.{v}" for n in names for v in self._index_values(part, env)]
+        idx = node.children[1:]
+        if len(names) > 1:
+            # FormulaFactory.make(sym, range): F[R] is the disjunction of the F.v
+            missing = [n for n in names if n not in self.fluent_names]
+            if missing:
+                raise self.scope.err(node, f"LTL fluent or assertion not defined: {missing[0]}")
+            result = ("fluent", names[0])
+            for n in names[1:]:
+                result = ("or", result, ("fluent", n))
+            return result
+        name = names[0]
         if name in self.fluent_names:
             return ("fluent", name)
         if base in self.asserts and not idx:
@@ -105,6 +124,9 @@ def parameter_env(scope: Scope, tree: Tree, args, where) -> dict:
     """Bindings of a definition's ``(P=default, ...)`` list for actual ``args``."""
     params = [p for c in tree.children[1:] if isinstance(c, Tree) and c.data == "params"
               for p in c.children]
+    if args and tree.data == "assert_def" and len(args) != len(params):
+        raise scope.err(where, f"Actual parameters do not match formals: {tree.children[0]} "
+                               f"({len(params)} declared, {len(args)} given)")
     if len(args) > len(params):
         raise scope.err(where, f"{tree.children[0]}: actuals do not match formal parameters "
                                f"({len(params)} declared, {len(args)} given)")
