@@ -400,3 +400,20 @@ def test_fluent_indexed_by_a_range_in_a_formula_is_a_disjunction():
                      "set S = {x[1]}\nfluent Q[p:S] = <x, y>\nassert A = B[ID]\nassert Z = Q['x[1]]")
     assert spec._expander().inline_assert("A", None) == ("or", ("fluent", "B.1"), ("fluent", "B.2"))
     assert spec._expander().inline_assert("Z", None) == ("fluent", "Q.x.1")
+
+
+# ------------------------------------------------------- sequential composition
+def test_v16_parameters_guards_and_sequential_composition():
+    path, exp = vector("v16")
+    spec = load_spec_file(path)
+    result = solve_composite(spec, "Sys")
+    want = exp["composites"]["Sys"]
+    assert result.controller.n_states == want["states"]
+    assert bisimilar_to(result.controller, want["transitions"])
+    assert not any("ERROR" in w for w in spec.warnings)
+
+
+def test_sequential_element_must_reach_end():
+    spec = load_spec("A = (a -> A).\nP = A; P.")
+    with pytest.raises(FspError, match="process is not sequential - A"):
+        spec.process("P")

@@ -38,12 +38,21 @@ class Elaboration:
         for i, p in enumerate(plist):
             pname = str(p.children[0])
             env[pname] = args[i] if i < len(args) else self.scope.eval(p.children[1], env)
-        builder = ProcessBuilder(self.scope, tree, env, _instance_name(name, args))
+        builder = ProcessBuilder(self.scope, tree, env, _instance_name(name, args),
+                                 sequential=self._sequential_part)
         lts = builder.build()
         self.warnings += [w for w in builder.warnings if w not in self.warnings]
         lts = self._apply_prefixes(lts, prefixes, tree)
         self._process_cache[key] = lts
+        self._end_states[key] = builder.end_state if not prefixes else None
         return lts
+
+    def _sequential_part(self, name: str, args: tuple, where) -> tuple[LTS, int | None]:
+        """A top-level process instance and its END state, for ``A; B; Q``."""
+        if name not in self.processes:
+            raise self._err(where, f"process definition not found- {name}")
+        lts = self.process(name, args)
+        return lts, self._end_states.get((name, tuple(args)))
 
     def _apply_prefixes(self, lts: LTS, prefixes, where) -> LTS:
         if "property" in prefixes:

@@ -18,8 +18,13 @@ from .values import Scope
 class ProcessBuilder:
     """Compiles one ``process_def`` tree under given parameter values."""
 
-    def __init__(self, scope: Scope, tree: Tree, env: dict, name: str):
+    def __init__(self, scope: Scope, tree: Tree, env: dict, name: str, sequential=None):
         self.scope = scope
+        # sequential(name, args, where) -> (LTS, END state or None): another top-level
+        # process, for the elements of ``P = A; B; Q`` (Elaboration supplies it).
+        self.sequential = sequential
+        self.extra_alphabet: set[str] = set()
+        self.end_state: int | None = None
         self.tree = tree
         self.env = env
         self.name = name
@@ -51,7 +56,7 @@ class ProcessBuilder:
             for key in self._instances(d):
                 self.state_for(name, key, d)
         self._drain()
-        alphabet = {a for row in self.trans for a in row}
+        alphabet = {a for row in self.trans for a in row} | self.extra_alphabet
         alphabet.discard("tau")
         if initial == ERROR:
             # LTSA (StateMachine.check_for_ERROR): a process whose initial state is
@@ -70,7 +75,16 @@ class ProcessBuilder:
             elif c.data in ("hide", "expose"):
                 pats = self.scope.set_labels(c.children[0], self.env)
                 lts = lts_ops.hide(lts, pats, expose=c.data == "expose")
-        return lts_ops.reachable(lts)
+        end = self.keys.get(("<dead>", "END"))
+        if end is None:
+            return lts_ops.reachable(lts)
+        # Remember END through the renumbering (sequential composition glues on it).
+        lts.trans[end][END_MARK] = [end]
+        lts = lts_ops.reachable(lts)
+        for s, row in enumerate(lts.trans):
+            if row.pop(END_MARK, None) is not None:
+                self.end_state = s
+        return lts
 
     def _instances(self, d: Tree):
         envs = [((), dict(self.env))]
@@ -119,7 +133,7 @@ class ProcessBuilder:
                                        "a process body is not supported (only local processes "
                                        "can be referenced)")
         if kind == "seq_process":
-            raise self.scope.err(node, "sequential composition ';' is not supported")
+            return self._sequence(node, env)
         if kind == "if_process":
             cond = self.scope.int_of(node.children[0], env)
             if cond:
@@ -135,6 +149,48 @@ class ProcessBuilder:
                 self._add_prefix(sid, node, env)
             return sid
         raise self.scope.err(node, f"unsupported process term: {kind}")
+
+    def _sequence(self, node: Tree, env: dict) -> int:
+        """``A(x); B; Q``: copies of the top-level processes A, B, each one's END glued to
+        the start of the next, the last element a local state (LTSA SeqProcessRef,
+        CompactState.sequentialCompose). ``Q`` may name this process itself."""
+        *parts, last = node.children
+        machines = [self._sequence_part(part, env) for part in parts]
+        ids = [{s: self.new_state() for s in range(len(m.trans)) if s != end}
+               for m, end in machines]
+        starts = [ids[k].get(m.initial) for k, (m, _) in enumerate(machines)]
+        first = next((st for st in starts if st is not None), None)
+        if first is not None and (self.def_name, ()) not in self.keys:
+            self.keys[(self.def_name, ())] = first      # `P = A; B; P.` loops to the start
+        after = self.state_of(last, env)
+        for k in range(len(machines) - 1, -1, -1):
+            machine, end = machines[k]
+            mapping = {**ids[k], end: after, ERROR: ERROR}
+            for s, row in enumerate(machine.trans):
+                if s == end:
+                    continue
+                out = self.trans[mapping[s]]
+                for a, targets in row.items():
+                    out[a] = [mapping[t] for t in targets]
+            self.extra_alphabet |= machine.alphabet
+            after = mapping[machine.initial]
+        return after
+
+    def _sequence_part(self, part, env: dict):
+        if not (isinstance(part, Tree) and part.data in ("proc_ref", "proc_call")) or \
+                self.sequential is None:
+            raise self.scope.err(part, "a sequential composition element must name a process")
+        name = str(part.children[0])
+        args = [self.scope.eval(c.children[0], env) for c in part.children[1:]
+                if isinstance(c, Tree) and c.data == "index"]
+        for c in part.children[1:]:
+            if isinstance(c, Tree) and c.data == "args":
+                args += [self.scope.eval(a, env) for a in c.children]
+        machine, end = self.sequential(name, tuple(args), part)
+        if end is None:
+            raise self.scope.err(part, f"process is not sequential - {name} (it never "
+                                       "reaches END)")
+        return machine, end
 
     def _dead(self, kind: str) -> int:
         key = ("<dead>", kind)
@@ -210,6 +266,9 @@ class ProcessBuilder:
             lst = row.setdefault(label, [])
             if target not in lst:
                 lst.append(target)
+
+
+END_MARK = "\0END"   # a transient self-loop that marks the END state through renumbering
 
 
 def _env_key(env: dict) -> tuple:

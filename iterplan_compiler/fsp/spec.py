@@ -35,6 +35,7 @@ class Spec(Declarations, Elaboration, Problems):
         self._process_cache: dict[tuple, LTS] = {}
         self._monitor_cache: dict[tuple, LTS] = {}
         self._composite_cache: dict[str, LTS] = {}
+        self._end_states: dict[tuple, int | None] = {}
         self.maybe_label = find_maybe_label(text)   # an MTS maybe label, if any
         self._declare(parse(text, filename))
         self._check_goal_references()
