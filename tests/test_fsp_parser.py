@@ -161,9 +161,10 @@ def test_u_w_x_are_operators_in_formulas():
         load_spec("fluent W = <a, b>\nassert A = (W)")
 
 
-def test_sequential_composition_is_refused_clearly():
-    with pytest.raises(FspError, match="sequential composition"):
-        load_spec("Q = (a -> END).\nP = Q;P.").process("P")
+def test_sequential_composition_is_supported():
+    # Now elaborated as LTSA does (test_fsp_dialect.py has MTSA's v16 vector).
+    p = load_spec("Q = (a -> END).\nP = Q;P.").process("P")
+    assert p.trans == [{"a": [0]}]
 
 
 def test_process_call_with_arguments_in_a_body_is_refused_clearly():
