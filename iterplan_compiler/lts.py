@@ -95,3 +95,6 @@ class SynthesisProblem:
     # Plant-side marker actions (controlled determinisation's ``-1``) that MTSA closes
     # the controller under (TraceInclusionClosure): hidden in the shown controller.
     closure_actions: frozenset[str] = frozenset()
+    # controllerSpec ``permissive``: the controller also shows the winning but rank-worse
+    # controllable moves, relabelled ``#w#_a`` (same verdict).
+    permissive: bool = False

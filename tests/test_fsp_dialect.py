@@ -417,3 +417,14 @@ def test_sequential_element_must_reach_end():
     spec = load_spec("A = (a -> A).\nP = A; P.")
     with pytest.raises(FspError, match="process is not sequential - A"):
         spec.process("P")
+
+
+# ------------------------------------------------------------------ permissive
+@pytest.mark.parametrize("composite", ["C", "C0"])
+def test_v07_permissive_adds_relabelled_winning_moves(composite):
+    path, exp = vector("v07")
+    result = solve_composite(load_spec_file(path), composite)
+    want = exp["composites"][composite]
+    assert result.verdict == want["verdict"] == "realizable"
+    assert result.controller.n_states == want["states"]
+    assert traces_equal(result.controller, want["transitions"])

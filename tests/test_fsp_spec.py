@@ -206,10 +206,10 @@ def test_action_label_listed_in_liveness():
 
 
 def test_unsupported_controller_spec_keys_are_listed():
-    for key in ("permissive", "buchi = {G}", "lazyness = 2", "marking = {go}"):
+    for key in ("buchi = {G}", "lazyness = 2", "non_transient"):
         with pytest.raises(FspError, match="not supported") as info:
             problem("controllerSpec S = { liveness = {G} controllable = {Ctrl} " + key + " }")
-        assert "permissive" in str(info.value) and "marking" in str(info.value)
+        assert "buchi" in str(info.value) and "lazyness" in str(info.value)
 
 
 def test_nonblocking_is_accepted():
@@ -233,9 +233,11 @@ def test_inline_controllable_labels():
     assert prob.controllable == {"go", "back"}
 
 
-def test_nondeterministic_plant_is_refused():
+def test_nondeterministic_plant_with_nonblocking_is_refused():
+    # Without nonblocking MTSA's controlled determinisation applies (test_fsp_dialect.py);
+    # with it, NondetControlProblem, which iterplan does not implement.
     with pytest.raises(FspError, match="nondeterministic/partial-information algorithm"):
-        problem("controllerSpec S = { liveness = {G} controllable = {Ctrl} }",
+        problem("controllerSpec S = { liveness = {G} controllable = {Ctrl} nonblocking }",
                 base="set Ctrl = {c, r}\nENV = (y -> c -> r -> ENV | y -> r -> ENV).\n"
                      "fluent AtB = <c, r>\nassert G = AtB\n")
 

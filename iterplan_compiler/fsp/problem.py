@@ -134,7 +134,7 @@ class Problems:
         warnings = list(self.warnings)   # elaboration warnings (ERROR references) first
         return SynthesisProblem(name, plant, controllable, assumptions, guarantees, fluents,
                                 [n for n, _ in safety_names], warnings, failures, marking,
-                                closure_actions=closure)
+                                closure_actions=closure, permissive="permissive" in cspec.entries)
 
     def _legal_path(self, comp: Composite, cspec: ControllerSpec, plant: LTS) -> bool:
         """Does MTSA take its controlled-determinisation path for this plant?"""

@@ -19,6 +19,15 @@ from ..lts import LTS
 from .game import Game
 from .gr1 import INF, Ranks
 
+PERMISSIVE_PREFIX = "#w#_"
+
+
+def worse_successors(game: Game, ranks: Ranks, s: int, j: int, kept: set[int]) -> set[int]:
+    """``permissive``: winning controllable successors that do not respect the ranks
+    (GRGameSolver.addControllableSuccesors' worseRank pairs)."""
+    return {t for label, t in game.out[s]
+            if label in game.controllable and t not in kept and ranks.r[0][t] != INF}
+
 
 def kept_successors(game: Game, ranks: Ranks, s: int, j: int) -> set[int]:
     """Game successors of s that the strategy keeps while pursuing guarantee j."""
@@ -43,8 +52,11 @@ def kept_successors(game: Game, ranks: Ranks, s: int, j: int) -> set[int]:
     return kept
 
 
-def build_controller(game: Game, ranks: Ranks, name: str) -> tuple[LTS, list[tuple[int, int]]]:
-    """The controller LTS and, per controller state, its (game state, guarantee) pair."""
+def build_controller(game: Game, ranks: Ranks, name: str,
+                     permissive: bool = False) -> tuple[LTS, list[tuple[int, int]]]:
+    """The controller LTS and, per controller state, its (game state, guarantee) pair.
+    With ``permissive`` the winning but rank-worse controllable moves are added too,
+    relabelled ``#w#_a`` (GameStrategyToMTSBuilder.buildMTSFrom)."""
     n_g = len(game.guarantees)
     start = (game.init, 0)
     index = {start: 0}
@@ -56,8 +68,11 @@ def build_controller(game: Game, ranks: Ranks, name: str) -> tuple[LTS, list[tup
         src = index[(s, j)]
         nxt = (j + 1) % n_g if game.guarantees[j][s] else j
         kept = kept_successors(game, ranks, s, j)
+        worse = worse_successors(game, ranks, s, j, kept) if permissive else set()
         for label, t in game.out[s]:  # sorted by label: stable numbering
-            if t not in kept:
+            if t in worse:
+                label = PERMISSIVE_PREFIX + label
+            elif t not in kept:
                 continue
             key = (t, nxt)
             dst = index.get(key)
@@ -67,4 +82,5 @@ def build_controller(game: Game, ranks: Ranks, name: str) -> tuple[LTS, list[tup
                 trans.append({})
                 queue.append(key)
             trans[src][label] = [dst]
-    return LTS(name=name, alphabet=game.alphabet, trans=trans, initial=0), memory
+    alphabet = game.alphabet | {a for row in trans for a in row if a.startswith(PERMISSIVE_PREFIX)}
+    return LTS(name=name, alphabet=frozenset(alphabet), trans=trans, initial=0), memory
