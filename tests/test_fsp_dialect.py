@@ -428,3 +428,14 @@ def test_v07_permissive_adds_relabelled_winning_moves(composite):
     assert result.verdict == want["verdict"] == "realizable"
     assert result.controller.n_states == want["states"]
     assert traces_equal(result.controller, want["transitions"])
+
+
+# ---------------------------------------------------------------------- buchi
+@pytest.mark.parametrize("composite", ["C", "C2"])
+def test_v06_buchi_verdicts(composite):
+    path, exp = vector("v06")
+    spec = load_spec_file(path)
+    result = solve_composite(spec, composite)
+    assert result.verdict == exp["composites"][composite]["verdict"]
+    if result.controller is not None:   # another winning controller than BGR's: check it
+        assert check_controller(spec.synthesis_problem(composite), result.controller).ok

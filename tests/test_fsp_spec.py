@@ -206,10 +206,10 @@ def test_action_label_listed_in_liveness():
 
 
 def test_unsupported_controller_spec_keys_are_listed():
-    for key in ("buchi = {G}", "lazyness = 2", "non_transient"):
+    for key in ("reachability", "lazyness = 2", "non_transient"):
         with pytest.raises(FspError, match="not supported") as info:
             problem("controllerSpec S = { liveness = {G} controllable = {Ctrl} " + key + " }")
-        assert "buchi" in str(info.value) and "lazyness" in str(info.value)
+        assert "reachability" in str(info.value) and "lazyness" in str(info.value)
 
 
 def test_nonblocking_is_accepted():

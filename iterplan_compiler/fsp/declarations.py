@@ -24,8 +24,8 @@ CONTROLLER_KINDS = ("controller", "heuristic", "checkCompatibility", "monolithic
 TRANSFORM_KINDS = ("starenv", "plant", "controlled_det")
 BUILT_KINDS = ("plain",) + TRANSFORM_KINDS
 SUPPORTED_SPEC_KEYS = ("safety", "assumption", "liveness", "controllable", "nonblocking",
-                       "failure", "marking", "permissive")
-UNSUPPORTED_SPEC_KEYS = ("buchi", "lazyness",
+                       "failure", "marking", "permissive", "buchi")
+UNSUPPORTED_SPEC_KEYS = ("lazyness",
                          "non_transient", "reachability", "concurrencyFluents",
                          "activityFluents", "test_latency", "disturbances",
                          "exceptionHandling", "controlstack")

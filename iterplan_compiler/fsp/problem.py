@@ -116,6 +116,7 @@ class Problems:
         self._check_plant(comp, plant)
         assumptions = [self._goal(n, w, "assumption") for n, w in self._names(cspec, "assumption")]
         guarantees = [self._goal(n, w, "liveness") for n, w in self._names(cspec, "liveness")]
+        guarantees += self._buchi(comp, cspec, assumptions, guarantees, warnings)
         failures = self._failures(comp, cspec)
         marking = self._marking(comp, cspec, assumptions, guarantees, warnings)
         if comp.kind == "heuristic":
@@ -232,6 +233,29 @@ class Problems:
             raise self._err(comp.tree, "Assumptions and Guarantees cant include actions that "
                                        "are not permited by the plant (MTSA, heuristic "
                                        f"||{comp.name}): {', '.join(missing)}")
+
+    def _buchi(self, comp: Composite, cspec: ControllerSpec, assumptions, guarantees,
+               warnings: list[str]) -> list[Goal]:
+        """``buchi = {B}``: MTSA's BGR solver for []<>B (at most one entry). Alone, it is
+        the GR(1) game with the single guarantee B (same arena, same turn rules), so
+        the verdict is the same; BGR's strategy memory differs, so the controller may be
+        another winning one. With other goals, or other kinds, it is refused."""
+        names = self._names(cspec, "buchi")
+        if not names:
+            return []
+        line = cspec.entry_lines["buchi"]
+        if len(names) > 1:
+            raise FspError(f"buchi takes at most one assert (MTSA's BGRControlProblem), "
+                           f"controllerSpec {cspec.name} lists {len(names)}", line, None,
+                           self.filename)
+        if assumptions or guarantees or comp.kind != "controller" or cspec.entries.get("failure"):
+            raise FspError(f"buchi together with assumptions, liveness or failure, or on a "
+                           f"{comp.kind} composite, is not supported by iterplan (controllerSpec "
+                           f"{cspec.name})", line, None, self.filename)
+        warnings.append(f"buchi: solved as the GR(1) game with the single guarantee "
+                        f"{names[0][0]} (same verdict as MTSA's BGR solver; the controller may be "
+                        "another winning one)")
+        return [self._goal(n, w, "liveness") for n, w in names]
 
     def _failures(self, comp: Composite, cspec: ControllerSpec) -> list[Goal]:
         """``failure = {A, ...}``: assert names, propositional like assumptions."""
