@@ -439,3 +439,16 @@ def test_v06_buchi_verdicts(composite):
     assert result.verdict == exp["composites"][composite]["verdict"]
     if result.controller is not None:   # another winning controller than BGR's: check it
         assert check_controller(spec.synthesis_problem(composite), result.controller).ok
+
+
+def test_check_compatibility_with_failure_makes_failure_actions_controllable():
+    # v05's plant with MTSA's rule: `fail` (initiates Broken) becomes controllable. In
+    # Work the uncontrollable `finish` is enabled, so the environment moves (it wins
+    # races): the controller cannot force []<>Finished false, the assumption is compatible.
+    text = vector("v05")[0].read_text() + (
+        "\nassert Fin2 = Finished\ncontrollerSpec K = { failure = {Bro} assumption = {Fin2} "
+        "controllable = {start} }\ncheckCompatibility ||K1 = (Env)~{K}.\n")
+    spec = load_spec(text)
+    problem = spec.synthesis_problem("K1")
+    assert "fail" in problem.controllable and not problem.failures
+    assert solve_composite(spec, "K1").verdict == "compatible"

@@ -118,6 +118,13 @@ class Problems:
         guarantees = [self._goal(n, w, "liveness") for n, w in self._names(cspec, "liveness")]
         guarantees += self._buchi(comp, cspec, assumptions, guarantees, warnings)
         failures = self._failures(comp, cspec)
+        if comp.kind == "checkCompatibility" and failures:
+            # checkGRAssumptionsCompatibility: the failure-initiating actions become
+            # controllable and the failures are dropped (the guarantee is FALSE anyway).
+            for g in failures:
+                for fname in _formula_fluents(g.formula):
+                    controllable |= self.fluents[fname].initiating
+            failures = []
         marking = self._marking(comp, cspec, assumptions, guarantees, warnings)
         if comp.kind == "heuristic":
             self._heuristic_goal_actions(comp, assumptions + guarantees, plant)
@@ -268,10 +275,6 @@ class Problems:
             raise FspError("Failure tag is not supported for heuristic analysis. (MTSA; "
                            f"controllerSpec {cspec.name} used by heuristic ||{comp.name})",
                            line, None, self.filename)
-        if comp.kind == "checkCompatibility":
-            raise FspError(f"checkCompatibility ||{comp.name} with a failure list is not "
-                           "supported by iterplan (MTSA first removes faults and makes "
-                           "failure-initiating actions controllable)", line, None, self.filename)
         return [self._goal(n, w, "assumption") for n, w in names]
 
     def _check_spec_keys(self, cspec: ControllerSpec) -> None:
