@@ -452,3 +452,9 @@ def test_check_compatibility_with_failure_makes_failure_actions_controllable():
     problem = spec.synthesis_problem("K1")
     assert "fail" in problem.controllable and not problem.failures
     assert solve_composite(spec, "K1").verdict == "compatible"
+
+
+def test_labelled_instances_bind_their_index_for_the_arguments():
+    # MTSA's pertersonsintesis.lts: ||ENV = (n[i:1..N]:PROCESS(i)).
+    spec = load_spec("const N = 2\nP(K=1) = (go[K] -> P).\n||E = (n[i:1..N]:P(i)).")
+    assert spec.compose("E").alphabet == {"n.1.go.1", "n.2.go.2"}

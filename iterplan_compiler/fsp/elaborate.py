@@ -214,15 +214,22 @@ class Elaboration:
                 relabel = c
             else:
                 atom = c
-        machines = self._atom(atom, env, resolve)
-        if (relabel is not None or prefix is not None) and len(machines) > 1:
-            machines = [lts_ops.compose(machines, "(group)")]
-        if prefix is not None:
-            labels = self.scope.labels(prefix.children[0], env)
-            if prefix.data == "share_prefix":
+        if prefix is not None and prefix.data == "label_prefix":
+            # `n[i:1..N]:P(i)`: one instance per label, the bound index visible to P's
+            # arguments (LTSA's labelled process instances).
+            machines = []
+            for label, env2 in self.scope.labels_binding(prefix.children[0], env):
+                inner = self._atom(atom, env2, resolve)
+                if len(inner) > 1:
+                    inner = [lts_ops.compose(inner, "(group)")]
+                machines += [lts_ops.prefix_labels(m, label) for m in inner]
+        else:
+            machines = self._atom(atom, env, resolve)
+            if (relabel is not None or prefix is not None) and len(machines) > 1:
+                machines = [lts_ops.compose(machines, "(group)")]
+            if prefix is not None:
+                labels = self.scope.labels(prefix.children[0], env)
                 machines = [lts_ops.share_labels(m, labels) for m in machines]
-            else:
-                machines = [lts_ops.prefix_labels(m, p) for m in machines for p in labels]
         if relabel is not None:
             pairs = relabel_pairs(self.scope, relabel, env)
             machines = [lts_ops.relabel(m, pairs) for m in machines]
