@@ -58,16 +58,25 @@ class CorpusReport:
         return sum(1 for r in self.rows if r.outcome == outcome
                    and (prefix is None or r.prefix == prefix))
 
+    def same_game(self, prefix: str | None = None) -> tuple[int, int]:
+        """(same game size as MTSA, both sizes known) over the rows with the same verdict."""
+        rows = [r for r in self.rows if r.outcome == "same" and r.game_states is not None
+                and r.mtsa_game_states is not None and (prefix is None or r.prefix == prefix)]
+        return sum(1 for r in rows if r.game_states == r.mtsa_game_states), len(rows)
+
     def table(self) -> str:
         """A Markdown table: one line per prefix and a total line."""
         prefixes = sorted({r.prefix for r in self.rows})
-        lines = ["| prefix | listed | same | different | refused | timeout | crash |",
-                 "|---|---|---|---|---|---|---|"]
+        lines = ["| prefix | listed | same | different | refused | timeout | crash | "
+                 "same game size / both known |",
+                 "|---|---|---|---|---|---|---|---|"]
         for p in prefixes + [None]:
             listed = sum(1 for r in self.rows if p is None or r.prefix == p)
             cells = [self.count(o, p) for o in ("same", "different", "refused", "timeout", "crash")]
             name = p if p is not None else "**all**"
-            lines.append(f"| {name} | {listed} | " + " | ".join(map(str, cells)) + " |")
+            equal, known = self.same_game(p)
+            lines.append(f"| {name} | {listed} | " + " | ".join(map(str, cells))
+                         + f" | {equal} / {known} |")
         return "\n".join(lines)
 
 
