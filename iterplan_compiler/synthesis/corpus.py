@@ -102,8 +102,8 @@ def _solve_one(path: str, composite: str) -> dict:
     except Exception:  # noqa: BLE001 - a crash is an outcome to report, not to hide
         return {"builtin": "crash", "message": traceback.format_exc(limit=3)}
     verdict = _BUILTIN_WORDS.get(result.verdict, result.verdict)
-    return {"builtin": verdict, "seconds": time.perf_counter() - started,
-            "game_states": (result.stats or {}).get("game_states")}
+    game = (result.stats or {}).get("game_states") if result.verdict != "process" else None
+    return {"builtin": verdict, "seconds": time.perf_counter() - started, "game_states": game}
 
 
 def _child(conn, path, composite):
