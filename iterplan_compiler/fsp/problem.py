@@ -255,10 +255,13 @@ class Problems:
             raise FspError(f"buchi takes at most one assert (MTSA's BGRControlProblem), "
                            f"controllerSpec {cspec.name} lists {len(names)}", line, None,
                            self.filename)
-        if assumptions or guarantees or comp.kind != "controller" or cspec.entries.get("failure"):
-            raise FspError(f"buchi together with assumptions, liveness or failure, or on a "
-                           f"{comp.kind} composite, is not supported by iterplan (controllerSpec "
-                           f"{cspec.name})", line, None, self.filename)
+        if assumptions or guarantees or cspec.entries.get("failure"):
+            raise FspError(f"buchi together with assumptions, liveness or failure is not "
+                           f"supported by iterplan (controllerSpec {cspec.name}: MTSA's BGR "
+                           "solver combines them)", line, None, self.filename)
+        if comp.kind != "controller":
+            raise FspError(f"buchi on a {comp.kind} composite is not supported by iterplan "
+                           f"(controllerSpec {cspec.name})", line, None, self.filename)
         warnings.append(f"buchi: solved as the GR(1) game with the single guarantee "
                         f"{names[0][0]} (same verdict as MTSA's BGR solver; the controller may be "
                         "another winning one)")
