@@ -9,7 +9,7 @@ from click.testing import CliRunner
 
 from iterplan.commands.synth import synth
 from iterplan_compiler.fsp import FspError, load_spec, load_spec_file
-from iterplan_compiler.lts import ERROR
+from iterplan_compiler.lts import ERROR, LTS
 from iterplan_compiler.synthesis.api import solve_composite
 from iterplan_compiler.synthesis.check import check_controller
 
@@ -389,9 +389,30 @@ def test_v11_nondeterministic_plant_with_nonblocking_is_refused():
         solve_composite(load_spec_file(vector("v11")[0]), "C")
 
 
-def test_v12_tau_plant_is_refused_not_approximated():
-    with pytest.raises(FspError, match="tau"):
-        solve_composite(load_spec_file(vector("v12")[0]), "C")
+def test_v12_tau_plant_partial_observability():
+    path, exp = vector("v12")
+    result = solve_composite(load_spec_file(path), "C")
+    want = exp["composites"]["C"]
+    assert result.verdict == want["verdict"] == "realizable"
+    assert traces_equal(result.controller, want["transitions"])      # `internal` is gone
+
+
+def test_tau_removal_is_mtsas():
+    from iterplan_compiler.fsp import lts_ops
+    # 0 -tau-> 1 -a-> 2 -tau-> 3 -b-> 0 ; 2 also -c-> 0. The start gets -2 to 1.
+    lts = LTS("T", frozenset({"a", "b", "c"}),
+              [{"tau": [1]}, {"a": [2]}, {"tau": [3], "c": [0]}, {"b": [0]}], 0)
+    out = lts_ops.tau_removal(lts)
+    assert "tau" not in {a for _, a, _ in out.edges()}
+    # the start is conducing once it has -2: it also takes the moves of its tau successors
+    assert out.trans[out.initial].keys() == {"-2", "a"}
+    # from the conducing state after `a`: its own c and, through tau, b
+    one = out.trans[out.initial]["-2"][0]
+    after_a = out.trans[one]["a"]
+    assert len(after_a) == 2       # a leads to 2 and to 3 (tau-reachable): nondeterministic
+    # a tau cycle diverges to ERROR
+    loop = LTS("L", frozenset({"a"}), [{"a": [1]}, {"tau": [2]}, {"tau": [1]}], 0)
+    assert lts_ops.tau_removal(loop).trans[0]["a"] == [ERROR]
 
 
 def test_fluent_indexed_by_a_range_in_a_formula_is_a_disjunction():

@@ -242,9 +242,10 @@ def test_nondeterministic_plant_with_nonblocking_is_refused():
                      "fluent AtB = <c, r>\nassert G = AtB\n")
 
 
-def test_tau_plant_is_refused():
+def test_tau_plant_with_nonblocking_is_refused():
+    # Without nonblocking MTSA's tau removal + legal controllers apply (test_fsp_dialect.py).
     with pytest.raises(FspError, match="tau"):
-        problem("controllerSpec S = { liveness = {G} controllable = {Ctrl} }\n"
+        problem("controllerSpec S = { liveness = {G} controllable = {Ctrl} nonblocking }\n"
                 "||H = (ENV) \\ {tick}.", composite="controller ||C = (H)~{S}.")
 
 

@@ -229,20 +229,6 @@ def drop_tau(lts: LTS) -> LTS:
     return reachable(LTS(lts.name, lts.alphabet, trans, lts.initial))
 
 
-def tau_reaches_error(lts: LTS) -> bool:
-    """Can the initial state reach ERROR by tau steps alone?"""
-    seen, stack = {lts.initial}, [lts.initial]
-    while stack:
-        s = stack.pop()
-        for t in lts.trans[s].get(TAU, ()):
-            if t == ERROR:
-                return True
-            if t not in seen:
-                seen.add(t)
-                stack.append(t)
-    return False
-
-
 def fluent_lts(fluent) -> LTS:
     """A fluent as a 2-state LTS over I and T (state 1 = true), as MTSA embeds it."""
     alpha = fluent.initiating | fluent.terminating
@@ -251,6 +237,69 @@ def fluent_lts(fluent) -> LTS:
 
 
 CONTROL_MARKER = "-1"
+MU_MARKER = "-2"
+
+
+def tau_removal(lts: LTS) -> LTS:
+    """MTSA's partial-observability preprocessing (TauRemoval.muAddition with ``-2``,
+    then TauRemoval.apply): the initial state gets a ``-2`` step to each of its tau
+    successors; a state is *conducing* when it has no move or a non-tau one; taus(s) is
+    the set of conducing states tau-reachable from s (s included when conducing), or
+    {ERROR} when a tau path diverges (a tau cycle); every move is replaced, from each
+    conducing state s, by s -a-> d for every non-tau s' -a-> t with s' in {s} | taus(s)
+    and d in taus(t). Non-conducing states keep no moves. The result may be
+    nondeterministic and has no tau."""
+    trans = [{a: list(t) for a, t in row.items()} for row in lts.trans]
+    alphabet = set(lts.alphabet)
+    first = trans[lts.initial].get(TAU, [])
+    if first:
+        trans[lts.initial][MU_MARKER] = list(first)
+        alphabet.add(MU_MARKER)
+
+    def row(s):
+        return trans[s] if s != ERROR else {}
+
+    conducing = {s for s in [*range(len(trans)), ERROR]
+                 if not row(s) or any(a != TAU for a in row(s))}
+    taus: dict[int, frozenset | None] = {}
+    sink = frozenset([ERROR])
+
+    def reach(s: int) -> frozenset:
+        if s in taus:
+            return sink if taus[s] is None else taus[s]   # None: still open, a tau cycle
+        taus[s] = None
+        result: set[int] = set()
+        for t in row(s).get(TAU, ()):
+            sub = reach(t)
+            if sub is sink:
+                taus[s] = sink
+                return sink
+            result |= sub
+        if s in conducing:
+            result.add(s)
+        taus[s] = frozenset(result)
+        return taus[s]
+
+    def steps(s: int) -> dict[str, set[int]]:
+        out: dict[str, set[int]] = {}
+        for a, targets in row(s).items():
+            if a != TAU:
+                for t in targets:
+                    out.setdefault(a, set()).update(reach(t))
+        return out
+
+    new = [dict() for _ in trans]
+    for s in conducing:
+        if s == ERROR:
+            continue
+        walk: dict[str, set[int]] = {}
+        for r in {s} | set(reach(s)):
+            if r == ERROR:
+                continue
+            for a, ds in steps(r).items():
+                walk.setdefault(a, set()).update(ds)
+        new[s] = {a: sorted(ds) for a, ds in walk.items()}
+    return reachable(LTS(lts.name, frozenset(alphabet - {TAU}), new, lts.initial))
 
 
 def controlled_determinisation(lts: LTS, controllable) -> LTS:

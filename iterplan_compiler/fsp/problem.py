@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from lark import Tree
 
-from ..lts import ERROR, LTS, Goal, SynthesisProblem
+from ..lts import LTS, Goal, SynthesisProblem
 from . import lts_ops, mts
 from .declarations import (
     NONDET_MESSAGE,
@@ -18,9 +18,6 @@ from .declarations import (
 from .errors import FspError
 from .fltl import OPERATOR_TEXT, atoms, temporal_operator
 from .parser import maybe_label_error
-
-# The label shown for an unobservable step into ERROR (not an FSP label: never controllable).
-HIDDEN_STEP = "(tau)"
 
 
 class Problems:
@@ -94,16 +91,17 @@ class Problems:
             plant = self._apply_hiding(comp, plant, self._composite_env(comp))
         plant = self._apply_prefixes(plant, comp.prefixes - {"property"}, comp.tree)
         plant = LTS(name, plant.alphabet, plant.trans, plant.initial)
-        if lts_ops.has_tau(plant) and lts_ops.tau_reaches_error(plant):
-            # Whatever the partial-observability algorithm does, an unobservable,
-            # uncontrollable path from the start into ERROR loses (MTSA: v14 ||C).
-            warnings.append(f"the plant of {name} reaches ERROR by tau (hidden) steps from its "
-                            "initial state: no controller can prevent it (MTSA solves this on its "
-                            "partial-observability path, with the same verdict)")
-            plant = LTS(name, plant.alphabet | {HIDDEN_STEP}, [{HIDDEN_STEP: [ERROR]}], 0)
         controllable = self._controllable(cspec, plant, warnings) \
             if "controllable" in cspec.entries else frozenset()
         closure: frozenset[str] = frozenset()
+        if self._legal_path(comp, cspec, plant, tau=True):
+            # "Solving the partial observability control problem." (tau in the plant)
+            warnings.append(f"the plant of {name} has tau (hidden) moves: solved as MTSA does, "
+                            "after its tau removal (marker -2 at the start), on the legal "
+                            "controllers; the markers are hidden in the controller")
+            plant = lts_ops.tau_removal(plant)
+            plant = LTS(name, plant.alphabet, plant.trans, plant.initial)
+            closure = frozenset({lts_ops.MU_MARKER})
         if self._legal_path(comp, cspec, plant):
             # "Solving the nondeterministic control problem. Checking for Legal LTS
             # controllers." (TransitionSystemDispatcher.synthesise, no nonblocking)
@@ -112,7 +110,7 @@ class Problems:
                             "hidden in the controller")
             plant = lts_ops.controlled_determinisation(plant, controllable)
             plant = LTS(name, plant.alphabet, plant.trans, plant.initial)
-            closure = frozenset({lts_ops.CONTROL_MARKER})
+            closure = closure | {lts_ops.CONTROL_MARKER}
         self._check_plant(comp, plant)
         assumptions = [self._goal(n, w, "assumption") for n, w in self._names(cspec, "assumption")]
         guarantees = [self._goal(n, w, "liveness") for n, w in self._names(cspec, "liveness")]
@@ -144,9 +142,11 @@ class Problems:
                                 [n for n, _ in safety_names], warnings, failures, marking,
                                 closure_actions=closure, permissive="permissive" in cspec.entries)
 
-    def _legal_path(self, comp: Composite, cspec: ControllerSpec, plant: LTS) -> bool:
-        """Does MTSA take its controlled-determinisation path for this plant?"""
-        if lts_ops.has_tau(plant) or lts_ops.is_deterministic(plant):
+    def _legal_path(self, comp: Composite, cspec: ControllerSpec, plant: LTS,
+                    tau: bool = False) -> bool:
+        """Does MTSA take its controlled-determinisation path (``tau``: its tau removal
+        first) for this plant?"""
+        if tau != lts_ops.has_tau(plant) or (not tau and lts_ops.is_deterministic(plant)):
             return False
         if comp.kind != "controller" or "nonblocking" in cspec.entries or cspec.entries.get("failure"):
             return False      # NondetControlProblem / DCS / other paths: refused below
