@@ -479,3 +479,12 @@ def test_labelled_instances_bind_their_index_for_the_arguments():
     # MTSA's pertersonsintesis.lts: ||ENV = (n[i:1..N]:PROCESS(i)).
     spec = load_spec("const N = 2\nP(K=1) = (go[K] -> P).\n||E = (n[i:1..N]:P(i)).")
     assert spec.compose("E").alphabet == {"n.1.go.1", "n.2.go.2"}
+
+
+def test_marked_dead_end_loses_as_in_dcs():
+    # MTSA's test51DefensaTesis shape: the only way to the marked event ends in a state
+    # with no move; DCS says unrealizable, so a dead end loses even when marked.
+    spec = load_spec("Env = (go -> Done), Done = (done -> STOP).\nset Ctrl = {go, done}\n"
+                     "controllerSpec G = { controllable = {Ctrl} marking = {done} nonblocking }\n"
+                     "heuristic ||C = (Env)~{G}.")
+    assert solve_composite(spec, "C").verdict == "unrealizable"

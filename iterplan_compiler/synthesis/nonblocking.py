@@ -16,7 +16,8 @@ action, initially false; a state is marked when it was entered by a marked actio
 
     Z := every state but ERROR
     repeat  Y := the states of Z from which a marked state of Z is reachable inside Z
-            Z := the largest subset of Y closed under uncontrollable successors
+            Z := the largest subset of Y closed under uncontrollable successors in which
+                 every state keeps a move (a dead end loses, marked or not, as in DCS)
     until Z is stable;   realizable iff the initial state is in Z.
 
 The controller is the supremal (maximally permissive) one: every transition inside Z.
@@ -93,16 +94,21 @@ def winning_region(game: NonblockingGame) -> list[bool]:
                 if z[s] and not y[s]:
                     y[s] = True
                     queue.append(s)
-        # Largest subset of Y closed under uncontrollable successors.
-        bad = deque(s for s in range(n) if y[s] and any(
-            not y[t] for a, t in game.out[s] if a not in game.controllable))
+        # Largest subset of Y closed under uncontrollable successors and without dead
+        # ends: a state left with no move inside the set is a deadlock of the controlled
+        # plant, which loses even when marked (MTSA: test51DefensaTesis is unrealizable).
+        def losing(s: int) -> bool:
+            return not any(y[t] for _, t in game.out[s]) or any(
+                not y[t] for a, t in game.out[s] if a not in game.controllable)
+
+        bad = deque(s for s in range(n) if y[s] and losing(s))
         while bad:
             s = bad.popleft()
             if not y[s]:
                 continue
             y[s] = False
             for p in preds[s]:
-                if y[p] and any(t == s for a, t in game.out[p] if a not in game.controllable):
+                if y[p] and losing(p):
                     bad.append(p)
         if y == z:
             return z
@@ -145,13 +151,6 @@ def _supervisor(game: NonblockingGame, z: list[bool], problem: SynthesisProblem)
                 trans.append({})
                 queue.append(t)
             trans[index[s]][label] = [index[t]]
-    for i, row in enumerate(trans):
-        if not row:
-            # A marked dead end is nonblocking for Ramadge-Wonham; whether DCS accepts it
-            # is not pinned down, so refuse rather than guess.
-            raise SynthesisError(f"{problem.name}: the nonblocking controller would stop in a "
-                                 f"marked state with no move (plant state {game.key[order[i]][0]}); "
-                                 "iterplan does not decide this case")
     return LTS(problem.name, problem.plant.alphabet, trans, 0)
 
 
