@@ -488,3 +488,22 @@ def test_marked_dead_end_loses_as_in_dcs():
                      "controllerSpec G = { controllable = {Ctrl} marking = {done} nonblocking }\n"
                      "heuristic ||C = (Env)~{G}.")
     assert solve_composite(spec, "C").verdict == "unrealizable"
+
+
+# ------------------------------------------------------- animation, priorities
+def test_animation_blocks_are_read_and_ignored():
+    spec = load_spec('E = (a -> E).\nanimation M = "maze.xml" target E actions { forall[i:0..1] {[i]/[i]} }'
+                     '\n||S = (E).')
+    assert spec.compose("S").n_states == 1
+
+
+def test_priorities_as_ltsa():
+    spec = load_spec("E = (a -> E | b -> E | c -> E).\n||H = E<<{a}.\n||L = E>>{a}.")
+    assert set(spec.compose("H").trans[0]) == {"a"}
+    assert set(spec.compose("L").trans[0]) == {"b", "c"}
+
+
+def test_priority_on_a_controller_composite_shapes_the_plant():
+    spec = load_spec("E = (a -> E | b -> E).\nset Ctrl = {a}\ncontrollerSpec S = { controllable = {Ctrl} }\n"
+                     "controller ||C = E<<{a}~{S}.")
+    assert set(spec.synthesis_problem("C").plant.trans[0]) == {"a"}

@@ -6,7 +6,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from lark import Tree
+from lark import Token, Tree
 
 from ..lts import LTS, Fluent
 from .errors import FspError
@@ -111,6 +111,13 @@ class Declarations:
 
     def _decl_progress_def(self, item: Tree):
         self.warnings.append(f"line {item.meta.line}: progress {item.children[0]} ignored")
+
+    def _decl_animation_def(self, item: Tree):
+        compose = [t for t in item.children if isinstance(t, Token) and t.type == "PREFIX_KW"]
+        if compose and str(compose[0]) != "compose":
+            raise self._err(compose[0], f"unexpected '{compose[0]}' in animation "
+                                        f"{item.children[0]}: compose {{...}} expected")
+        # animations only drive the LTSA animator: nothing to elaborate
 
     def _decl_menu_def(self, item: Tree):
         pass  # menus only drive the LTSA animator

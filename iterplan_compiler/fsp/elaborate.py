@@ -106,6 +106,7 @@ class Elaboration:
         machines = self.body_machines(name, resolve)
         self.refuse_maybe(machines, f"the plain composite ||{name}")
         lts = lts_ops.compose(machines, name)
+        lts = self._apply_priority(comp, lts, env)
         lts = self._apply_hiding(comp, lts, env)
         lts = self._apply_prefixes(lts, comp.prefixes, comp.tree)
         if key is not None:
@@ -190,6 +191,13 @@ class Elaboration:
             return self._elements(body[0], env, resolve)
         finally:
             self._flatten = outer
+
+    def _apply_priority(self, comp: Composite, lts: LTS, env: dict) -> LTS:
+        for c in comp.tree.children:
+            if isinstance(c, Tree) and c.data in ("high_priority", "low_priority"):
+                labels = frozenset(self.scope.set_labels(c.children[0], env))
+                lts = lts_ops.prioritise(lts, labels, high=c.data == "high_priority")
+        return lts
 
     def _apply_hiding(self, comp: Composite, lts: LTS, env: dict) -> LTS:
         for c in comp.tree.children:

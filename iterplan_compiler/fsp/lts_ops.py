@@ -220,6 +220,17 @@ def remove_errors(lts: LTS) -> LTS:
     return reachable(LTS(lts.name, lts.alphabet, trans, lts.initial))
 
 
+def prioritise(lts: LTS, labels: frozenset[str], high: bool) -> LTS:
+    """LTSA priority: with ``high`` (``<<{S}``) a state that enables an action of S
+    loses its other moves; otherwise (``>>{S}``) a state that enables an action outside
+    S loses its moves on S (tau counts as outside S)."""
+    trans = []
+    for row in lts.trans:
+        preferred = {a for a in row if (a in labels) == high}
+        trans.append({a: t for a, t in row.items() if a in preferred} if preferred else dict(row))
+    return reachable(LTS(lts.name, lts.alphabet, trans, lts.initial))
+
+
 def drop_tau(lts: LTS) -> LTS:
     """The LTS without its tau transitions (the alphabet is kept): what MTSA's DCS
     sees of a component, since it never takes tau steps."""

@@ -85,6 +85,12 @@ class Problems:
             safety.append(lts)
         self.refuse_maybe(machines + safety, f"{comp.kind} ||{name} (its safety items)")
         plant = lts_ops.compose(machines + safety, name)
+        if any(isinstance(c, Tree) and c.data in ("high_priority", "low_priority")
+               for c in comp.tree.children):
+            if comp.kind in ("heuristic", "monolithicDirector"):
+                raise self._err(comp.tree, f"priorities on a {comp.kind} composite are not "
+                                           "supported by iterplan (DCS composes on the fly)")
+            plant = self._apply_priority(comp, plant, self._composite_env(comp))
         if comp.prefixes & {"deterministic", "minimal"}:
             # CompositeState.applyOperations hides *before* determinise/minimise, so the
             # plant those prefixes (and then synthesis) see has the hidden labels as tau.
