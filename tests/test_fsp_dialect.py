@@ -507,3 +507,9 @@ def test_priority_on_a_controller_composite_shapes_the_plant():
     spec = load_spec("E = (a -> E | b -> E).\nset Ctrl = {a}\ncontrollerSpec S = { controllable = {Ctrl} }\n"
                      "controller ||C = E<<{a}~{S}.")
     assert set(spec.synthesis_problem("C").plant.trans[0]) == {"a"}
+
+
+def test_label_constant_with_indices_inside_a_label():
+    # MTSA's ProductionCell-V15-mts.lts: put.['oven[1]][C]
+    spec = load_spec("P = (put.['oven[1]][2] -> P).")
+    assert spec.process("P").alphabet == {"put.oven.1.2"}

@@ -73,11 +73,8 @@ class FormulaExpander:
         raise self.scope.err(node, f"unsupported LTL construct: {kind}")
 
     def _index_values(self, node: Tree, env: dict) -> list[str]:
-        if node.data == "quoted_index":
-            quoted, *indices = node.children
-            return [".".join([str(quoted)[1:]] + [str(self.scope.eval(i.children[0], env))
-                                                  for i in indices])]
-        return [seg for seg, _ in self.scope._segment(node.children[0], env)]
+        part = node.children[0] if node.data == "ltl_index" else node
+        return [seg for seg, _ in self.scope._segment(part, env)]
 
     def _name(self, node: Tree, env: dict):
         base = str(node.children[0])
