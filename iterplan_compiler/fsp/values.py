@@ -48,6 +48,8 @@ class Scope:
             return self.constant(ch[0], env)
         if kind == "e_label":
             return str(ch[0])[1:]
+        if kind == "e_label_indexed":
+            return ".".join([str(ch[0])[1:]] + [str(self.eval(i.children[0], env)) for i in ch[1:]])
         if kind == "e_neg":
             return -self.int_of(ch[0], env)
         if kind == "e_not":
@@ -198,10 +200,6 @@ class Scope:
                     return [(str(v), env) for v in self.range_values(
                         Tree("range_spec", [expr.children[0]]), env)]
             return [(str(self.eval(expr, env)), env)]
-        if part.data == "quoted_index":
-            quoted, *indices = part.children
-            return [(".".join([str(quoted)[1:]] + [str(self.eval(i.children[0], env))
-                                                   for i in indices]), env)]
         if part.data == "index_range":
             lo, hi = self.int_of(part.children[0], env), self.int_of(part.children[1], env)
             return [(str(v), env) for v in range(lo, hi + 1)]
