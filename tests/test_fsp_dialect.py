@@ -513,3 +513,12 @@ def test_label_constant_with_indices_inside_a_label():
     # MTSA's ProductionCell-V15-mts.lts: put.['oven[1]][C]
     spec = load_spec("P = (put.['oven[1]][2] -> P).")
     assert spec.process("P").alphabet == {"put.oven.1.2"}
+
+
+def test_nondeterministic_plant_with_failure_takes_the_legal_path():
+    # MTSA's FSE-JOURNAL-Services-v7: controlled determinisation, then GR(1) with failures.
+    text = vector("v10")[0].read_text().replace(
+        "liveness = {D}", "failure = {R}\n  liveness = {D}") + "\nfluent Rt = <retry, go>\nassert R = Rt\n"
+    result = solve_composite(load_spec(text), "C")
+    assert result.verdict == "realizable"
+    assert any("controlled determinisation" in w for w in result.warnings)

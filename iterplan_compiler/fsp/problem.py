@@ -154,7 +154,7 @@ class Problems:
         first) for this plant?"""
         if tau != lts_ops.has_tau(plant) or (not tau and lts_ops.is_deterministic(plant)):
             return False
-        if comp.kind != "controller" or "nonblocking" in cspec.entries or cspec.entries.get("failure"):
+        if comp.kind != "controller" or "nonblocking" in cspec.entries:
             return False      # NondetControlProblem / DCS / other paths: refused below
         return True
 
