@@ -87,9 +87,9 @@ MTSA_JAR = os.environ.get("MTSA_JAR")
 
 @pytest.mark.skipif(not MTSA_JAR, reason="set MTSA_JAR=/path/to/mtsa.jar to run against real MTSA")
 def test_backend_mtsa_takes_the_file_as_it_is(tmp_path):
-    # A `?` (MTS maybe) label: the builtin refuses it, MTSA solves it. The file is
-    # handed to MTSA without going through the builtin front end first.
-    path, _ = vector("maybe_2014_syntax")
+    # An MTS plant under a `minimal controller`: the builtin refuses it, MTSA solves it.
+    # The file is handed to MTSA without the builtin front end deciding anything.
+    path, _ = vector("maybe_minimal_2014_syntax")
     runner = CliRunner()
     builtin = runner.invoke(synth, [str(path), "-o", str(tmp_path)])
     assert builtin.exit_code == 2
@@ -101,7 +101,7 @@ def test_backend_mtsa_takes_the_file_as_it_is(tmp_path):
 
 def test_backend_mtsa_without_a_jar_fails_cleanly_on_a_spec_the_builtin_refuses(tmp_path, monkeypatch):
     monkeypatch.delenv("MTSA_JAR", raising=False)
-    path, _ = vector("maybe_2014_syntax")
+    path, _ = vector("maybe_minimal_2014_syntax")
     res = CliRunner().invoke(synth, [str(path), "--backend", "mtsa", "--controller", "C",
                                      "-o", str(tmp_path)])
     assert res.exit_code == 2
@@ -522,3 +522,14 @@ def test_nondeterministic_plant_with_failure_takes_the_legal_path():
     result = solve_composite(load_spec(text), "C")
     assert result.verdict == "realizable"
     assert any("controlled determinisation" in w for w in result.warnings)
+
+
+@pytest.mark.skipif(not MTSA_JAR, reason="set MTSA_JAR=/path/to/mtsa.jar to run against real MTSA")
+def test_backend_mtsa_some_implementations_is_realizable_like_the_builtin(tmp_path):
+    path, _ = vector("maybe_some_2014_syntax")
+    builtin = solve_composite(load_spec_file(path), "C")
+    assert builtin.verdict == "realizable" and builtin.mts_answer == "some"
+    res = CliRunner().invoke(synth, [str(path), "--backend", "mtsa", "--mtsa-jar", MTSA_JAR,
+                                     "-o", str(tmp_path)])
+    assert res.exit_code == 0, res.output
+    assert "C: realizable" in res.output

@@ -402,10 +402,9 @@ def run_mtsa(spec_path, composite: str, jar=None, *, timeout: float = DEFAULT_TI
         return run("unrealizable", None)
     if status == "error":
         raise _error_from(raw, str(spec), messages)
-    if re.search(r"Some implementations of \S+ can be controlled", text):
-        raise MtsaBackendError("MTSA solved an MTS control problem (a label contains '?'): some "
-                               "implementations can be controlled, some cannot; iterplan handles LTS only",
-                               messages=messages, spec=str(spec))
+    # MTS control (a label contains '?'): "All" and "Some implementations ... can be
+    # controlled" both come with a controller, so both are realizable, as the builtin
+    # reports them (docs/mtsa-dialect.md); the messages keep MTSA's three-way answer.
     if kind == "compatibility":
         # checkCompatibility only reports; "NOT" marks assumptions the controller can violate.
         m = re.search(r"The assumptions are (NOT )?compatible", text)
