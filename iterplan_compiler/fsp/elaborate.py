@@ -286,9 +286,10 @@ class Elaboration:
         down here (docs/mtsa-dialect-extensions.md §11), so they are refused."""
         hidden = any(isinstance(c, Tree) and c.data in ("hide", "expose") for c in comp.tree.children)
         if hidden or comp.prefixes:
-            raise self._err(where, f"||{comp.name} is used in a heuristic composite, which MTSA "
-                                   "flattens into its machines; iterplan does not support hiding "
-                                   "or prefixes on such a nested composite")
+            raise self._err(where, f"||{comp.name} is nested in a heuristic composite (which MTSA "
+                                   "flattens into its machines) or in one over an MTS plant "
+                                   "(composed as MTSs); iterplan does not support hiding or "
+                                   "prefixes on such a nested composite")
         return self.body_machines(comp.name, resolve, flatten=True)
 
     # =================================================================== safety
