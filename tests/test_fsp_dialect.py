@@ -533,3 +533,15 @@ def test_backend_mtsa_some_implementations_is_realizable_like_the_builtin(tmp_pa
                                      "-o", str(tmp_path)])
     assert res.exit_code == 0, res.output
     assert "C: realizable" in res.output
+
+
+def test_mts_plant_with_an_ltl_property_in_safety():
+    # MTSA's 2011-MTSControl-Biscotti-V3: safety items join the MTS composition.
+    spec = load_spec("fluent Hot = <heat, go>\nltl_property NotHot = [](!Hot)\n"
+                     "fluent Done = <work, go>\nassert D = Done\n"
+                     "Env = (go -> W), W = (work -> Env | heat? -> W).\n"
+                     "controllerSpec G = { safety = {NotHot} liveness = {D} controllable = {go} }\n"
+                     "controller ||C = (Env)~{G}.")
+    result = solve_composite(spec, "C")
+    # heat? leads to ERROR: only the implementations without it can be controlled
+    assert result.verdict == "realizable" and result.mts_answer == "some"

@@ -166,12 +166,11 @@ class Problems:
         if comp.kind != "controller" or comp.prefixes:
             raise maybe_label_error(self.maybe_label, self.filename, f"{comp.kind} ||{name}"
                                     + (" with prefixes" if comp.prefixes else ""))
-        if self._names(cspec, "safety") or self._names(cspec, "failure") or \
-                "marking" in cspec.entries:
-            raise maybe_label_error(self.maybe_label, self.filename,
-                                    f"||{name} with safety, failure or marking (MTSA stops with "
-                                    "a NullPointerException on an MTS with ltl_properties)")
-        plant = mts.compose_mts(machines, name)
+        if "marking" in cspec.entries:
+            raise maybe_label_error(self.maybe_label, self.filename, f"||{name} with marking")
+        # Safety items join the MTS composition as ordinary (all-required) machines.
+        safety = [self.safety_machine(n, None, w, warnings)[1] for n, w in self._names(cspec, "safety")]
+        plant = mts.compose_mts(machines + safety, name)
         bad = mts.nondeterministic_state(plant)
         if bad is not None:
             raise self._err(comp.tree, f"The domain model [{name}] must be deterministic "
@@ -181,11 +180,13 @@ class Problems:
         controllable = self._controllable(cspec, plant, warnings) - stars
         assumptions = [self._goal(n, w, "assumption") for n, w in self._names(cspec, "assumption")]
         guarantees = [self._goal(n, w, "liveness") for n, w in self._names(cspec, "liveness")]
-        fluents = {f: self.fluents[f] for g in assumptions + guarantees
+        failures = self._failures(comp, cspec)
+        fluents = {f: self.fluents[f] for g in assumptions + guarantees + failures
                    for f in _formula_fluents(g.formula)}
         self.warnings += [w for w in warnings if w not in self.warnings]
         return SynthesisProblem(name, star_plant, controllable, assumptions, guarantees, fluents,
-                                [], list(self.warnings), star_actions=stars)
+                                [n for n, _ in self._names(cspec, "safety")], list(self.warnings),
+                                failures, star_actions=stars)
 
     def _marking(self, comp: Composite, cspec: ControllerSpec, assumptions, guarantees,
                  warnings: list[str]) -> frozenset[str] | None:
