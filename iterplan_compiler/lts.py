@@ -83,3 +83,18 @@ class SynthesisProblem:
     fluents: dict[str, Fluent]
     safety_names: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    # controllerSpec ``failure``: states where these hold excuse every guarantee, i.e.
+    # []<>G_j is read as []<>(G_j or F) (MTSA GRRankSystem / GRGameSolver.best).
+    failures: list[Goal] = field(default_factory=list)
+    # controllerSpec ``marking`` on a heuristic/monolithicDirector composite: the
+    # nonblocking objective of synthesis/nonblocking.py replaces the GR(1) goals.
+    marking: frozenset[str] | None = None
+    # MTS plants (labels with ``?``): the star steps of fsp/mts.py; the solver answers
+    # All / Some / No implementations (MTS control, FM 2012).
+    star_actions: frozenset[str] | None = None
+    # Plant-side marker actions (controlled determinisation's ``-1``) that MTSA closes
+    # the controller under (TraceInclusionClosure): hidden in the shown controller.
+    closure_actions: frozenset[str] = frozenset()
+    # controllerSpec ``permissive``: the controller also shows the winning but rank-worse
+    # controllable moves, relabelled ``#w#_a`` (same verdict).
+    permissive: bool = False

@@ -72,8 +72,8 @@ def test_controller_keyword_order_is_fixed():
 
 
 def test_unsupported_prefix_is_named():
-    with pytest.raises(FspError, match="'plant' prefix is not supported"):
-        load_spec("E = (a -> E).\nplant ||C = (E).")
+    with pytest.raises(FspError, match="'rtc' prefix is not supported"):
+        load_spec("E = (a -> E).\nrtc ||C = (E).")
 
 
 def test_controller_on_a_process_needs_a_composite():
@@ -119,9 +119,12 @@ def test_commas_between_controller_spec_entries():
         load_spec("controllerSpec S = { liveness = {G}, controllable = {C} }")
 
 
-def test_question_mark_labels_are_refused_with_the_reason():
+def test_question_mark_labels_are_refused_outside_mts_control_with_the_reason():
+    # `?` marks an MTS maybe transition; only controller composites solve MTS plants
+    # (test_fsp_dialect.py), an LTS composition would misread it.
+    spec = load_spec("ENV = (has.next? -> ENV).\nE2 = (has.next -> E2).\n||S = (ENV || E2).")
     with pytest.raises(FspError, match="MTS maybe transition") as info:
-        load_spec("ENV = (has.next? -> ENV).")
+        spec.compose("S")
     assert "has.next?" in str(info.value)
     assert str(info.value).startswith("<spec>:1:")
 
@@ -158,9 +161,10 @@ def test_u_w_x_are_operators_in_formulas():
         load_spec("fluent W = <a, b>\nassert A = (W)")
 
 
-def test_sequential_composition_is_refused_clearly():
-    with pytest.raises(FspError, match="sequential composition"):
-        load_spec("Q = (a -> END).\nP = Q;P.").process("P")
+def test_sequential_composition_is_supported():
+    # Now elaborated as LTSA does (test_fsp_dialect.py has MTSA's v16 vector).
+    p = load_spec("Q = (a -> END).\nP = Q;P.").process("P")
+    assert p.trans == [{"a": [0]}]
 
 
 def test_process_call_with_arguments_in_a_body_is_refused_clearly():
@@ -174,7 +178,8 @@ def test_unexpected_character():
 
 
 def test_duplicate_definitions():
-    with pytest.raises(FspError, match="P is defined twice"):
+    # MTSA's message; a name in two different tables is allowed (test_fsp_dialect.py).
+    with pytest.raises(FspError, match="duplicate process definition: P"):
         load_spec("P = (a -> P).\nP = (b -> P).")
 
 

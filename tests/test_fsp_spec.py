@@ -206,10 +206,10 @@ def test_action_label_listed_in_liveness():
 
 
 def test_unsupported_controller_spec_keys_are_listed():
-    for key in ("permissive", "buchi = {G}", "failure = {G}", "lazyness = 2", "marking = {go}"):
+    for key in ("reachability", "lazyness = 2", "non_transient"):
         with pytest.raises(FspError, match="not supported") as info:
             problem("controllerSpec S = { liveness = {G} controllable = {Ctrl} " + key + " }")
-        assert "permissive" in str(info.value) and "marking" in str(info.value)
+        assert "reachability" in str(info.value) and "lazyness" in str(info.value)
 
 
 def test_nonblocking_is_accepted():
@@ -233,16 +233,19 @@ def test_inline_controllable_labels():
     assert prob.controllable == {"go", "back"}
 
 
-def test_nondeterministic_plant_is_refused():
+def test_nondeterministic_plant_with_nonblocking_is_refused():
+    # Without nonblocking MTSA's controlled determinisation applies (test_fsp_dialect.py);
+    # with it, NondetControlProblem, which iterplan does not implement.
     with pytest.raises(FspError, match="nondeterministic/partial-information algorithm"):
-        problem("controllerSpec S = { liveness = {G} controllable = {Ctrl} }",
+        problem("controllerSpec S = { liveness = {G} controllable = {Ctrl} nonblocking }",
                 base="set Ctrl = {c, r}\nENV = (y -> c -> r -> ENV | y -> r -> ENV).\n"
                      "fluent AtB = <c, r>\nassert G = AtB\n")
 
 
-def test_tau_plant_is_refused():
+def test_tau_plant_with_nonblocking_is_refused():
+    # Without nonblocking MTSA's tau removal + legal controllers apply (test_fsp_dialect.py).
     with pytest.raises(FspError, match="tau"):
-        problem("controllerSpec S = { liveness = {G} controllable = {Ctrl} }\n"
+        problem("controllerSpec S = { liveness = {G} controllable = {Ctrl} nonblocking }\n"
                 "||H = (ENV) \\ {tick}.", composite="controller ||C = (H)~{S}.")
 
 
@@ -314,7 +317,7 @@ def test_fluent_sets_must_be_disjoint():
 
 @needs_vectors
 def test_on_the_fly_monitors_give_the_same_plant_language(monkeypatch):
-    import iterplan_compiler.fsp.spec as spec_module
+    import iterplan_compiler.fsp.elaborate as spec_module
 
     explicit = load_spec_file(CONFORMANCE / "firepatrol.lts").synthesis_problem("C").plant
     monkeypatch.setattr(spec_module, "MONITOR_EXPLICIT_CAP", 2)

@@ -64,12 +64,34 @@ class FormulaExpander:
             return ("action", frozenset(self.scope.labels(node, env)))
         if kind == "l_name":
             return self._name(node, env)
+        if kind == "l_call":
+            base = str(ch[0])
+            if base not in self.asserts:
+                raise self.scope.err(node, f"LTL assertion not defined: {base} (only asserts "
+                                           "take arguments in a formula)")
+            return self.inline_assert(base, node, [self.scope.eval(a, env) for a in ch[1:]])
         raise self.scope.err(node, f"unsupported LTL construct: {kind}")
+
+    def _index_values(self, node: Tree, env: dict) -> list[str]:
+        part = node.children[0] if node.data == "ltl_index" else node
+        return [seg for seg, _ in self.scope._segment(part, env)]
 
     def _name(self, node: Tree, env: dict):
         base = str(node.children[0])
-        idx = [str(self.scope.eval(i.children[0], env)) for i in node.children[1:]]
-        name = ".".join([base] + idx)
+        names = [base]
+        for part in node.children[1:]:
+            names = [f"{n}.{v}" for n in names for v in self._index_values(part, env)]
+        idx = node.children[1:]
+        if len(names) > 1:
+            # FormulaFactory.make(sym, range): F[R] is the disjunction of the F.v
+            missing = [n for n in names if n not in self.fluent_names]
+            if missing:
+                raise self.scope.err(node, f"LTL fluent or assertion not defined: {missing[0]}")
+            result = ("fluent", names[0])
+            for n in names[1:]:
+                result = ("or", result, ("fluent", n))
+            return result
+        name = names[0]
         if name in self.fluent_names:
             return ("fluent", name)
         if base in self.asserts and not idx:
@@ -80,22 +102,35 @@ class FormulaExpander:
                                        "an assert such as (F || !F))")
         raise self.scope.err(node, f"LTL fluent or assertion not defined: {name}")
 
-    def inline_assert(self, name: str, where):
-        """The expanded formula of ``assert name``, with its parameters' defaults."""
+    def inline_assert(self, name: str, where, args=()):
+        """The expanded formula of ``assert name``: a macro, its parameters bound to
+        ``args`` and the rest to their defaults (``FormulaSyntax.expand``)."""
         if name in self._active:
             raise self.scope.err(where, f"assert {name} is defined in terms of itself")
         tree = self.asserts[name]
-        env = {}
         body = tree.children[-1]
-        for c in tree.children[1:-1]:
-            if isinstance(c, Tree) and c.data == "params":
-                for p in c.children:
-                    env[str(p.children[0])] = self.scope.eval(p.children[1], env)
+        env = parameter_env(self.scope, tree, args, where)
         self._active.append(name)
         try:
             return self.expand(body, env)
         finally:
             self._active.pop()
+
+
+def parameter_env(scope: Scope, tree: Tree, args, where) -> dict:
+    """Bindings of a definition's ``(P=default, ...)`` list for actual ``args``."""
+    params = [p for c in tree.children[1:] if isinstance(c, Tree) and c.data == "params"
+              for p in c.children]
+    if args and tree.data == "assert_def" and len(args) != len(params):
+        raise scope.err(where, f"Actual parameters do not match formals: {tree.children[0]} "
+                               f"({len(params)} declared, {len(args)} given)")
+    if len(args) > len(params):
+        raise scope.err(where, f"{tree.children[0]}: actuals do not match formal parameters "
+                               f"({len(params)} declared, {len(args)} given)")
+    env: dict = {}
+    for i, p in enumerate(params):
+        env[str(p.children[0])] = args[i] if i < len(args) else scope.eval(p.children[1], env)
+    return env
 
 
 def atoms(formula):

@@ -220,6 +220,148 @@ def remove_errors(lts: LTS) -> LTS:
     return reachable(LTS(lts.name, lts.alphabet, trans, lts.initial))
 
 
+def prioritise(lts: LTS, labels: frozenset[str], high: bool) -> LTS:
+    """LTSA priority: with ``high`` (``<<{S}``) a state that enables an action of S
+    loses its other moves; otherwise (``>>{S}``) a state that enables an action outside
+    S loses its moves on S (tau counts as outside S)."""
+    trans = []
+    for row in lts.trans:
+        preferred = {a for a in row if (a in labels) == high}
+        trans.append({a: t for a, t in row.items() if a in preferred} if preferred else dict(row))
+    return reachable(LTS(lts.name, lts.alphabet, trans, lts.initial))
+
+
+def drop_tau(lts: LTS) -> LTS:
+    """The LTS without its tau transitions (the alphabet is kept): what MTSA's DCS
+    sees of a component, since it never takes tau steps."""
+    if not has_tau(lts):
+        return lts
+    trans = [{a: t for a, t in row.items() if a != TAU} for row in lts.trans]
+    return reachable(LTS(lts.name, lts.alphabet, trans, lts.initial))
+
+
+def fluent_lts(fluent) -> LTS:
+    """A fluent as a 2-state LTS over I and T (state 1 = true), as MTSA embeds it."""
+    alpha = fluent.initiating | fluent.terminating
+    row = {a: [1 if a in fluent.initiating else 0] for a in alpha}
+    return LTS(fluent.name, alpha, [dict(row), dict(row)], 1 if fluent.initially else 0)
+
+
+CONTROL_MARKER = "-1"
+MU_MARKER = "-2"
+
+
+def tau_removal(lts: LTS) -> LTS:
+    """MTSA's partial-observability preprocessing (TauRemoval.muAddition with ``-2``,
+    then TauRemoval.apply): the initial state gets a ``-2`` step to each of its tau
+    successors; a state is *conducing* when it has no move or a non-tau one; taus(s) is
+    the set of conducing states tau-reachable from s (s included when conducing), or
+    {ERROR} when a tau path diverges (a tau cycle); every move is replaced, from each
+    conducing state s, by s -a-> d for every non-tau s' -a-> t with s' in {s} | taus(s)
+    and d in taus(t). Non-conducing states keep no moves. The result may be
+    nondeterministic and has no tau."""
+    trans = [{a: list(t) for a, t in row.items()} for row in lts.trans]
+    alphabet = set(lts.alphabet)
+    first = trans[lts.initial].get(TAU, [])
+    if first:
+        trans[lts.initial][MU_MARKER] = list(first)
+        alphabet.add(MU_MARKER)
+
+    def row(s):
+        return trans[s] if s != ERROR else {}
+
+    conducing = {s for s in [*range(len(trans)), ERROR]
+                 if not row(s) or any(a != TAU for a in row(s))}
+    taus: dict[int, frozenset | None] = {}
+    sink = frozenset([ERROR])
+
+    def reach(s: int) -> frozenset:
+        if s in taus:
+            return sink if taus[s] is None else taus[s]   # None: still open, a tau cycle
+        taus[s] = None
+        result: set[int] = set()
+        for t in row(s).get(TAU, ()):
+            sub = reach(t)
+            if sub is sink:
+                taus[s] = sink
+                return sink
+            result |= sub
+        if s in conducing:
+            result.add(s)
+        taus[s] = frozenset(result)
+        return taus[s]
+
+    def steps(s: int) -> dict[str, set[int]]:
+        out: dict[str, set[int]] = {}
+        for a, targets in row(s).items():
+            if a != TAU:
+                for t in targets:
+                    out.setdefault(a, set()).update(reach(t))
+        return out
+
+    new = [dict() for _ in trans]
+    for s in conducing:
+        if s == ERROR:
+            continue
+        walk: dict[str, set[int]] = {}
+        for r in {s} | set(reach(s)):
+            if r == ERROR:
+                continue
+            for a, ds in steps(r).items():
+                walk.setdefault(a, set()).update(ds)
+        new[s] = {a: sorted(ds) for a, ds in walk.items()}
+    return reachable(LTS(lts.name, frozenset(alphabet - {TAU}), new, lts.initial))
+
+
+def controlled_determinisation(lts: LTS, controllable) -> LTS:
+    """MTSA's controlled determinisation of a tau-free nondeterministic plant
+    (``ControllerUtils.getControllableDeterminisationFor``): a subset construction in
+    which, from a set Q, an uncontrollable action leads to the union of its successors
+    from the states of Q that enable some uncontrollable action; when not every state of
+    Q does, an (uncontrollable) marker step ``-1`` leads to a copy of Q where the
+    controller may act; a controllable action is enabled only if every state of Q enables
+    it and leads to the union. ERROR, an element like any other, enables nothing."""
+    controllable = frozenset(controllable)
+
+    def row(s):
+        return lts.trans[s] if s != ERROR else {}
+
+    start = (frozenset([lts.initial]), False)
+    index = {start: 0}
+    order = [start]
+    trans: list[dict[str, list[int]]] = []
+
+    def target(key) -> int:
+        t = index.get(key)
+        if t is None:
+            t = index[key] = len(order)
+            order.append(key)
+        return t
+
+    k = 0
+    while k < len(order):
+        states, marked = order[k]
+        k += 1
+        out: dict[str, list[int]] = {}
+        trans.append(out)
+        if marked:            # the copy after -1: only the controllable moves
+            acting = sorted({a for s in states for a in row(s) if a in controllable})
+            for a in acting:
+                if all(a in row(s) for s in states):
+                    out[a] = [target((frozenset(t for s in states for t in row(s)[a]), False))]
+            continue
+        mixed = [s for s in states if any(a not in controllable for a in row(s))]
+        for a in sorted({a for s in mixed for a in row(s) if a not in controllable}):
+            out[a] = [target((frozenset(t for s in mixed for t in row(s).get(a, ())), False))]
+        if len(mixed) != len(states):
+            out[CONTROL_MARKER] = [target((states, True))]
+        else:
+            for a in sorted({a for s in states for a in row(s) if a in controllable}):
+                if all(a in row(s) for s in states):
+                    out[a] = [target((frozenset(t for s in states for t in row(s)[a]), False))]
+    return LTS(lts.name, lts.alphabet | {CONTROL_MARKER}, trans, 0)
+
+
 def has_tau(lts: LTS) -> bool:
     return any(TAU in row for row in lts.trans)
 

@@ -13,12 +13,14 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 
+from ..fsp.lts_ops import determinise, hide, renamed
 from ..lts import LTS, SynthesisProblem
 from .counterplay import CounterPlay, explain
 from .errors import SynthesisError
 from .game import Game, build_game
 from .gr1 import INF, solve_ranks
 from .minimise import minimise
+from .nonblocking import solve_nonblocking
 from .strategy import build_controller
 
 
@@ -39,6 +41,7 @@ class SynthesisResult:
     counterplay: CounterPlay | None = None
     warnings: list[str] = field(default_factory=list)
     backend: str = "builtin"
+    mts_answer: str | None = None   # "all" / "some" / "no" for an MTS plant
 
     @property
     def realizable(self) -> bool:
@@ -75,16 +78,16 @@ def solve(problem: SynthesisProblem, explain_failure: bool = True) -> SynthesisR
 def _solve(problem: SynthesisProblem, explain_failure: bool) -> SynthesisResult:
     started = time.perf_counter()
     game = build_game(problem)
-    ranks = solve_ranks(game)
+    ranks = solve_ranks(game.rank_game())
     warnings = list(problem.warnings) + _game_warnings(problem, game)
     if ranks.winning(game.init):
-        controller, _ = build_controller(game, ranks, problem.name)
+        controller, _ = build_controller(game, ranks, problem.name, problem.permissive)
         return SynthesisResult(
             problem.name, "realizable", controller, frozenset(problem.controllable),
             _stats(problem, game, started), warnings=warnings,
         )
     stats = _stats(problem, game, started)
-    play = explain(game, ranks, list(problem.safety_names)) if explain_failure else None
+    play = explain(game.rank_game(), ranks, list(problem.safety_names)) if explain_failure else None
     return SynthesisResult(
         problem.name, "unrealizable", None, frozenset(problem.controllable), stats,
         failing_goal=play.failing if play else None, counterplay=play, warnings=warnings,
@@ -102,6 +105,22 @@ def _game_warnings(problem: SynthesisProblem, game: Game) -> list[str]:
     if missing:
         out.append("controllable actions not in the plant: " + ", ".join(missing))
     return out
+
+
+def solve_mts(problem: SynthesisProblem) -> SynthesisResult:
+    """MTS control (fsp/mts.py): All implementations when the star steps are the
+    environment's, else Some when they are the controller's, else No. "All" and "Some"
+    both give a controller (realizable); the answer is the first warning line."""
+    result = solve(problem)
+    if result.realizable:
+        answer = f"All implementations of {problem.name} can be controlled"
+    else:
+        result = solve(replace(problem, controllable=problem.controllable | problem.star_actions))
+        answer = (f"Some implementations of {problem.name} can be controlled and some cannot."
+                  if result.realizable else f"No implementation of {problem.name} can be controlled")
+    result.warnings = [f"MTS plant: {answer} (MTSA's MTS control problem)"] + result.warnings
+    result.mts_answer = answer.split()[0].lower()
+    return result
 
 
 def check_compatibility(problem: SynthesisProblem) -> SynthesisResult:
@@ -161,16 +180,27 @@ def solve_composite(spec, name: str, cache: dict | None = None) -> SynthesisResu
     composite = spec.composites[name]
     kind = composite.kind
     prefixes = set(getattr(composite, "prefixes", ()) or ())
-    if kind in ("controller", "heuristic"):
+    if kind == "updatingController":
+        spec.synthesis_problem(name)  # refuses, located at the block
+        raise SynthesisError(f"{name}: updatingController is not supported")
+    if kind in ("controller", "heuristic", "monolithicDirector"):
         problem = spec.synthesis_problem(name)
-        result = solve(problem)
+        if problem.marking is not None:
+            result = solve_nonblocking(problem)
+        elif problem.star_actions is not None:
+            result = solve_mts(problem)
+        else:
+            result = solve(problem)
+        if problem.closure_actions and result.controller is not None:
+            hidden = hide(result.controller, sorted(problem.closure_actions))
+            result.controller = renamed(determinise(hidden), name)
         if result.counterplay is not None and result.counterplay.kind == "safety":
             culprit = _violated_safety(spec, problem.safety_names, result.counterplay.labels())
             if culprit:
                 result.failing_goal = result.counterplay.failing = f"safety property {culprit}"
     elif kind == "checkCompatibility":
         result = check_compatibility(spec.synthesis_problem(name))
-    elif kind == "plain":
+    elif kind in ("plain", "starenv", "plant", "controlled_det"):
 
         def resolve(controller_name: str) -> LTS:
             sub = solve_composite(spec, controller_name, cache)
