@@ -33,8 +33,6 @@ TOO_LONG_FOR_NOW = {
     # the whole plan contract: thirteen frozen dataclasses, each with its reader and writer, read
     # best side by side (its JSON reader and enums already live in checked_json and plan_enums)
     "runtime/plan.py",
-    # declarations, elaboration and controllerSpec -> problem: being split along those seams
-    "iterplan_compiler/fsp/spec.py",
 }
 
 

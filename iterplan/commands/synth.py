@@ -186,12 +186,12 @@ def _load_for_mtsa(path_str: str) -> _Loaded:
     The builtin's reading is kept when it has one, to pick the controller by default."""
     path = Path(path_str)
     if not path.is_file():
-        raise BadInput(f"{path}: no such file")
+        raise InputError(f"{path}: no such file")
     try:
         data = path.read_bytes()
         text = data.decode()
     except (OSError, UnicodeDecodeError) as exc:
-        raise BadInput(f"{path}: {exc}") from exc
+        raise InputError(f"{path}: {exc}") from exc
     FspError, load_spec, _ = _fsp()
     try:
         spec = _load_text(load_spec, text, str(path))
@@ -209,10 +209,10 @@ def _pick_for_mtsa(loaded: _Loaded, requested: str | None, jar) -> str:
 
         names = list_composites(str(loaded.path), jar=jar)
     except Exception as exc:  # MtsaBackendError carries a user-facing message
-        raise BadInput(str(exc)) from exc
+        raise InputError(str(exc)) from exc
     if len(names) == 1:
         return names[0]
-    raise BadInput(f"{loaded.path}: choose the composite with --controller NAME "
+    raise InputError(f"{loaded.path}: choose the composite with --controller NAME "
                    f"(MTSA lists: {', '.join(names) or 'none'})")
 
 
