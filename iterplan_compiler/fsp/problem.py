@@ -69,20 +69,7 @@ class Problems:
             machines = self.body_machines(name, resolve)
         env_alpha = frozenset().union(*(m.alphabet for m in machines))
         safety_names = self._names(cspec, "safety")
-        safety = []
-        for sname, where in safety_names:
-            kind, lts = self.safety_machine(sname, resolve, where, warnings)
-            if kind == "constraint":
-                warnings.append(f"constraint {sname} in safety blocks both players (current MTSA "
-                                "source; the 2014 binary treats it as a property): use "
-                                "ltl_property for requirements")
-            if kind in ("ltl_property", "constraint", "property"):
-                foreign = sorted(lts.alphabet - env_alpha)
-                if foreign:
-                    warnings.append(f"{kind} {sname}: actions {', '.join(foreign)} are not in the "
-                                    "environment alphabet; they become free moves of the "
-                                    "safety automaton")
-            safety.append(lts)
+        safety = self._safety_items(safety_names, resolve, env_alpha, warnings)
         self.refuse_maybe(machines + safety, f"{comp.kind} ||{name} (its safety items)")
         plant = lts_ops.compose(machines + safety, name)
         if any(isinstance(c, Tree) and c.data in ("high_priority", "low_priority")
@@ -99,6 +86,50 @@ class Problems:
         plant = LTS(name, plant.alphabet, plant.trans, plant.initial)
         controllable = self._controllable(cspec, plant, warnings) \
             if "controllable" in cspec.entries else frozenset()
+        plant, closure = self._legal_plant(comp, cspec, plant, controllable, warnings)
+        self._check_plant(comp, plant)
+        assumptions = [self._goal(n, w, "assumption") for n, w in self._names(cspec, "assumption")]
+        guarantees = [self._goal(n, w, "liveness") for n, w in self._names(cspec, "liveness")]
+        guarantees += self._buchi(comp, cspec, assumptions, guarantees, warnings)
+        failures = self._failures(comp, cspec)
+        if comp.kind == "checkCompatibility" and failures:
+            # checkGRAssumptionsCompatibility: the failure-initiating actions become
+            # controllable and the failures are dropped (the guarantee is FALSE anyway).
+            for g in failures:
+                for fname in _formula_fluents(g.formula):
+                    controllable |= self.fluents[fname].initiating
+            failures = []
+        marking = self._marking(comp, cspec, assumptions, guarantees, warnings)
+        if comp.kind == "heuristic":
+            self._heuristic_goal_actions(comp, assumptions + guarantees, plant)
+        fluents = self._goal_fluents(assumptions + guarantees + failures, plant, warnings)
+        self.warnings += [w for w in warnings if w not in self.warnings]
+        warnings = list(self.warnings)   # elaboration warnings (ERROR references) first
+        return SynthesisProblem(name, plant, controllable, assumptions, guarantees, fluents,
+                                [n for n, _ in safety_names], warnings, failures, marking,
+                                closure_actions=closure, permissive="permissive" in cspec.entries)
+
+    def _safety_items(self, safety_names, resolve, env_alpha, warnings: list[str]) -> list[LTS]:
+        """The automata of the controllerSpec's ``safety`` items, with MTSA's warnings."""
+        safety = []
+        for sname, where in safety_names:
+            kind, lts = self.safety_machine(sname, resolve, where, warnings)
+            if kind == "constraint":
+                warnings.append(f"constraint {sname} in safety blocks both players (current MTSA "
+                                "source; the 2014 binary treats it as a property): use "
+                                "ltl_property for requirements")
+            if kind in ("ltl_property", "constraint", "property"):
+                foreign = sorted(lts.alphabet - env_alpha)
+                if foreign:
+                    warnings.append(f"{kind} {sname}: actions {', '.join(foreign)} are not in the "
+                                    "environment alphabet; they become free moves of the "
+                                    "safety automaton")
+            safety.append(lts)
+        return safety
+
+    def _legal_plant(self, comp, cspec, plant: LTS, controllable, warnings: list[str]):
+        """(plant, closure markers): MTSA's legal-controller paths for tau and nondeterministic plants."""
+        name = plant.name
         closure: frozenset[str] = frozenset()
         if self._legal_path(comp, cspec, plant, tau=True):
             # "Solving the partial observability control problem." (tau in the plant)
@@ -117,23 +148,12 @@ class Problems:
             plant = lts_ops.controlled_determinisation(plant, controllable)
             plant = LTS(name, plant.alphabet, plant.trans, plant.initial)
             closure = closure | {lts_ops.CONTROL_MARKER}
-        self._check_plant(comp, plant)
-        assumptions = [self._goal(n, w, "assumption") for n, w in self._names(cspec, "assumption")]
-        guarantees = [self._goal(n, w, "liveness") for n, w in self._names(cspec, "liveness")]
-        guarantees += self._buchi(comp, cspec, assumptions, guarantees, warnings)
-        failures = self._failures(comp, cspec)
-        if comp.kind == "checkCompatibility" and failures:
-            # checkGRAssumptionsCompatibility: the failure-initiating actions become
-            # controllable and the failures are dropped (the guarantee is FALSE anyway).
-            for g in failures:
-                for fname in _formula_fluents(g.formula):
-                    controllable |= self.fluents[fname].initiating
-            failures = []
-        marking = self._marking(comp, cspec, assumptions, guarantees, warnings)
-        if comp.kind == "heuristic":
-            self._heuristic_goal_actions(comp, assumptions + guarantees, plant)
+        return plant, closure
+
+    def _goal_fluents(self, goals, plant: LTS, warnings: list[str]) -> dict:
+        """The fluents the goals name, warning about actions outside the plant's alphabet."""
         fluents = {}
-        for g in assumptions + guarantees + failures:
+        for g in goals:
             for fname in _formula_fluents(g.formula):
                 fluents[fname] = self.fluents[fname]
         for fl in fluents.values():
@@ -142,11 +162,7 @@ class Problems:
                 warnings.append(f"fluent {fl.name}: actions {', '.join(foreign)} are not in the "
                                 "plant alphabet; the fluent automaton performs them alone, as a "
                                 "free (uncontrollable unless listed) move in every state")
-        self.warnings += [w for w in warnings if w not in self.warnings]
-        warnings = list(self.warnings)   # elaboration warnings (ERROR references) first
-        return SynthesisProblem(name, plant, controllable, assumptions, guarantees, fluents,
-                                [n for n, _ in safety_names], warnings, failures, marking,
-                                closure_actions=closure, permissive="permissive" in cspec.entries)
+        return fluents
 
     def _legal_path(self, comp: Composite, cspec: ControllerSpec, plant: LTS,
                     tau: bool = False) -> bool:

@@ -100,7 +100,60 @@ def build_game(problem: SynthesisProblem) -> Game:
     for fl in fluents:
         if fl.initiating & fl.terminating:
             raise SynthesisError(f"fluent {fl.name}: initiating and terminating sets intersect")
+    alphabet, free, keep_mask, set_mask, init_val = _fluent_masks(plant, fluents)
+    controllable = frozenset(problem.controllable)
+    moves = []
+    free_sorted = sorted(free)
+    for p, outs in enumerate(plant.trans):
+        row = [(label, t) for label, (t,) in outs.items()] + [(label, p) for label in free_sorted]
+        row.sort()
+        moves.append([(label, t, keep_mask[label], set_mask[label], label not in controllable)
+                      for label, t in row])
+    plant_state, valuation, out, succ, is_env, error_id = _explore(plant.initial, init_val, len(fluents), moves)
+    n = len(out)
+    pred: list[list[int]] = [[] for _ in range(n)]
+    for g in range(n):
+        for t in succ[g]:
+            pred[t].append(g)
 
+    def membership(goals, default_name) -> tuple[list[list[bool]], list[str]]:
+        if not goals:
+            return [[True] * n], [default_name]
+        return [_evaluate(goal.formula, names, valuation) for goal in goals], [goal.name for goal in goals]
+
+    a_sets, a_names = membership(problem.assumptions, "TRUE")
+    g_sets, g_names = membership(problem.guarantees, "TRUE")
+    failures = None
+    if problem.failures:
+        f_sets = [_evaluate(goal.formula, names, valuation) for goal in problem.failures]
+        failures = [any(col) for col in zip(*f_sets)]
+    return Game(
+        init=0,
+        plant_state=plant_state,
+        valuation=valuation,
+        out=out,
+        succ=succ,
+        pred=pred,
+        is_env=is_env,
+        assumptions=a_sets,
+        guarantees=g_sets,
+        assumption_names=a_names,
+        guarantee_names=g_names,
+        alphabet=alphabet,
+        controllable=controllable,
+        fluent_names=names,
+        error=error_id,
+        free_actions=free,
+        failures=failures,
+    )
+
+
+def _fluent_masks(plant, fluents):
+    """(alphabet, free actions, keep and set bit masks per action, initial valuation).
+
+    Fluent k is bit k of a valuation; an action clears the bits of the fluents it
+    terminates and sets those it initiates. Fluent actions outside the plant are
+    free moves: self-loops in every plant state."""
     fluent_actions = frozenset().union(*(fl.initiating | fl.terminating for fl in fluents))
     free = frozenset(fluent_actions - plant.alphabet)
     alphabet = frozenset(plant.alphabet | free)
@@ -113,25 +166,22 @@ def build_game(problem: SynthesisProblem) -> Game:
             clr_mask[a] |= 1 << k
     keep_mask = {a: ~clr_mask[a] for a in alphabet}
     init_val = sum(1 << k for k, fl in enumerate(fluents) if fl.initially)
-    free_sorted = sorted(free)
+    return alphabet, free, keep_mask, set_mask, init_val
 
+
+def _explore(initial: int, init_val: int, width: int, moves):
+    """Breadth-first product of the plant with the fluent valuations.
+
+    Returns (plant_state, valuation, out, succ, is_env, error id) per game state,
+    numbered in BFS order from 0, the initial state."""
     # Game state key: plant state and valuation packed in one int (fast dict lookups).
-    controllable = frozenset(problem.controllable)
-    width = len(fluents)
-    moves = []
-    for p, outs in enumerate(plant.trans):
-        row = [(label, t) for label, (t,) in outs.items()] + [(label, p) for label in free_sorted]
-        row.sort()
-        moves.append([(label, t, keep_mask[label], set_mask[label], label not in controllable)
-                      for label, t in row])
-    ids: dict[int, int] = {(plant.initial << width) | init_val: 0}
-    plant_state: list[int] = [plant.initial]
+    ids: dict[int, int] = {(initial << width) | init_val: 0}
+    plant_state: list[int] = [initial]
     valuation: list[int] = [init_val]
     out: list[list[tuple[str, int]]] = []
     succ: list[list[int]] = []
     is_env: list[bool] = []
     error_id = None
-    init = 0
     g = 0
     while g < len(plant_state):  # states are numbered in BFS order, so the list is the queue
         p, v = plant_state[g], valuation[g]
@@ -166,46 +216,7 @@ def build_game(problem: SynthesisProblem) -> Game:
         chosen = unc or ctrl
         succ.append(sorted(set(chosen)) if len(chosen) > 1 else chosen)
         is_env.append(bool(unc))
-
-    n = len(out)
-    pred: list[list[int]] = [[] for _ in range(n)]
-    for g in range(n):
-        for t in succ[g]:
-            pred[t].append(g)
-
-    def membership(goals, default_name) -> tuple[list[list[bool]], list[str]]:
-        if not goals:
-            return [[True] * n], [default_name]
-        sets = []
-        for goal in goals:
-            sets.append(_evaluate(goal.formula, names, valuation))
-        return sets, [goal.name for goal in goals]
-
-    a_sets, a_names = membership(problem.assumptions, "TRUE")
-    g_sets, g_names = membership(problem.guarantees, "TRUE")
-    failures = None
-    if problem.failures:
-        f_sets = [_evaluate(goal.formula, names, valuation) for goal in problem.failures]
-        failures = [any(col) for col in zip(*f_sets)]
-    return Game(
-        init=init,
-        plant_state=plant_state,
-        valuation=valuation,
-        out=out,
-        succ=succ,
-        pred=pred,
-        is_env=is_env,
-        assumptions=a_sets,
-        guarantees=g_sets,
-        assumption_names=a_names,
-        guarantee_names=g_names,
-        alphabet=alphabet,
-        controllable=controllable,
-        fluent_names=names,
-        error=error_id,
-        free_actions=free,
-        failures=failures,
-    )
+    return plant_state, valuation, out, succ, is_env, error_id
 
 
 def _evaluate(formula: Formula, names: list[str], valuation: list[int]) -> list[bool]:
