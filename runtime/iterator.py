@@ -22,6 +22,14 @@ sorter's numpy arrays. No Python object per location: D is a bool mask (1 byte
 per location) and R a uint64 key array (8 bytes per remaining location), so 10^7
 locations fit in ~90 MB plus the positions.
 
+With a *metric* sorter (``distance``, ``euclidean``: the rank is a length of a
+path from the pose) R is a ``runtime.spatial.SpatialOrder`` instead: buckets
+around the pose, searched outwards until the bounds d <= length <= d + C rho
+prove the best, so a resort costs what the neighbourhood costs, not |R|, and
+the offers are exactly those of a full sort. A sorter whose order does not
+depend on the pose (``last``, ``given``, ``id``) is not re-ranked at all by a
+resort: the remaining keys are already in that order.
+
 ``skip_run(mask)`` is the vectorised "skip fast" of the runtime: it removes the
 maximal run of upcoming locations (n first, then R in offer order) for which a
 boolean mask is true, exactly as calling remove_next() while has_next() and
@@ -35,6 +43,7 @@ from __future__ import annotations
 import numpy as np
 
 from runtime.sorters import MAX_LOCATIONS, IdSorter, LazyOrder, pack_keys
+from runtime.spatial import BucketGrid, SpatialOrder
 
 
 class Iterator:
@@ -43,10 +52,13 @@ class Iterator:
     ``sorter``: object with ``rank(ids, pose) -> uint32`` (default: by id).
     ``pose``: (x, y, heading) used for the initial order. ``lazy``: sort R only
     as far as it is consumed (same order as a full sort); ``chunk``: first lazy
-    chunk size.
+    chunk size. ``spatial``: order R with a bucket grid (``runtime.spatial``);
+    None (the default) does so for a metric sorter with a pose when ``lazy``.
+    ``lazy=False`` is the reference: every key, fully sorted, at every sort.
     """
 
-    def __init__(self, n_locations: int, sorter=None, pose=None, *, lazy: bool = True, chunk: int = 4096):
+    def __init__(self, n_locations: int, sorter=None, pose=None, *, lazy: bool = True, chunk: int = 4096,
+                 spatial: bool | None = None):
         if not 0 < n_locations <= MAX_LOCATIONS:
             raise ValueError(f"need 1..{MAX_LOCATIONS} locations")
         self.n_locations = int(n_locations)
@@ -56,6 +68,12 @@ class Iterator:
         self.done = np.zeros(self.n_locations, dtype=bool)
         self._next: int | None = None
         self._order = LazyOrder(np.empty(0, dtype=np.uint64))
+        if spatial is None:
+            spatial = lazy and pose is not None and getattr(self.sorter, "metric", False)
+        self._spatial = None
+        if spatial:
+            s = self.sorter
+            self._spatial = SpatialOrder(BucketGrid(s.x, s.y), s.x, s.y, s, getattr(s, "slack", 0.0))
         self.reset(pose)
 
     # ------------------------------------------------------------ the paper's ops
@@ -82,6 +100,11 @@ class Iterator:
             self.pose = pose
         self.done[:] = False
         self._next = None
+        if self._spatial is not None:
+            self._order = self._spatial
+            self._spatial.reset(self.pose)
+            self._next = self._order.pop()
+            return
         self._order = LazyOrder(np.empty(0, dtype=np.uint64))  # free the old keys first
         ids = np.arange(self.n_locations, dtype=np.int64)
         self._order = LazyOrder(pack_keys(self.sorter.rank(ids, self.pose), ids), self.chunk)
@@ -93,9 +116,17 @@ class Iterator:
         """Re-order R for ``pose`` (the pose on arrival at n); n is kept.
 
         Computes every key and sorts the first chunk (lazy) or everything (full),
-        so the following remove_next() costs no sorting.
+        so the following remove_next() costs no sorting; a spatial order finds
+        the best remaining location instead, and a pose-free sorter keeps R.
         """
         self.pose = pose
+        if self._spatial is not None:
+            self._spatial.repose(pose)
+            self._spatial.prepare()
+            return
+        if getattr(self.sorter, "pose_free", False) and self.chunk is not None:
+            self._order.prepare()  # R is already in this sorter's order, whatever the pose
+            return
         ids = self.remaining_ids()
         self._order = LazyOrder(np.empty(0, dtype=np.uint64))
         self._order = LazyOrder(pack_keys(self.sorter.rank(ids, pose), ids), self.chunk)
@@ -107,6 +138,13 @@ class Iterator:
         self._next = None if nxt is None else int(nxt)
         if self._next is not None:
             self.done[self._next] = False
+        if self._spatial is not None:
+            self._spatial.set_remaining(self.remaining_ids(), pose)
+            self._order = self._spatial
+        elif getattr(self.sorter, "pose_free", False):
+            self._order = LazyOrder(np.empty(0, dtype=np.uint64))  # rebuilt below, whatever the sorter
+            ids = self.remaining_ids()
+            self._order = LazyOrder(pack_keys(self.sorter.rank(ids, pose), ids), self.chunk)
         self.resort(pose)
 
     def skip_run(self, mask: np.ndarray) -> tuple[int, int, int]:
@@ -148,5 +186,9 @@ class Iterator:
 
     @property
     def nbytes(self) -> int:
-        """Bytes held by the iterator's arrays (done mask + order keys)."""
-        return self.done.nbytes + self._order.keys.nbytes
+        """Bytes held by the iterator's arrays (done mask + order keys + spatial index)."""
+        extra = 0
+        if self._spatial is not None:
+            sp = self._spatial
+            extra = sp.grid.nbytes + sp.alive.nbytes + sp.live.nbytes
+        return self.done.nbytes + self._order.keys.nbytes + extra

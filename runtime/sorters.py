@@ -84,10 +84,16 @@ class DistanceSorter:
     ``words``: ``"csc"`` or ``"all"`` (see ``runtime.dubins.dubins_lengths``).
     """
 
+    #: The rank is the float32 length of a path from the pose: ``runtime.spatial`` applies.
+    metric = True
+
     def __init__(self, x, y, rho, arrival_heading=0.0, *, bidirectional=False, words="csc"):
         self.x, self.y, self.rho = x, y, float(rho)
         self.arrival_heading = arrival_heading
         self.bidirectional, self.words = bidirectional, words
+        # how far below a real path's length the kernel may come: tangent circles within
+        # EPS (runtime.dubins) count as touching, which moves the end by ~sqrt(EPS) * 2 rho
+        self.slack = 1e-4 * self.rho
 
     def lengths(self, ids: np.ndarray, pose) -> np.ndarray:
         """float32 Dubins lengths from ``pose`` to the locations ``ids``."""
@@ -109,6 +115,9 @@ class DistanceSorter:
 
 class EuclideanSorter:
     """Offer the location closest (straight line) to the arrival position first."""
+
+    metric = True
+    slack = 0.0
 
     def __init__(self, x, y):
         self.x, self.y = x, y
@@ -133,6 +142,9 @@ class RandomSorter:
 class GivenSorter:
     """Offer the locations in an explicit order; ids not listed come after, by id."""
 
+    #: The order does not depend on the pose: a resort keeps it.
+    pose_free = True
+
     def __init__(self, order, n_locations: int):
         order = np.asarray(order, dtype=np.int64)
         if len(np.unique(order)) != len(order):
@@ -154,6 +166,7 @@ class LastSorter:
     def __init__(self, yes_mask, base=None):
         self.yes_mask = np.asarray(yes_mask, dtype=bool)
         self.base = base
+        self.pose_free = base is None or getattr(base, "pose_free", False)
 
     def rank(self, ids: np.ndarray, pose) -> np.ndarray:
         if self.base is None:
@@ -166,6 +179,8 @@ class LastSorter:
 
 class IdSorter:
     """Offer the locations by id (the order of the grid: row-major cells)."""
+
+    pose_free = True
 
     def rank(self, ids: np.ndarray, pose) -> np.ndarray:
         return np.zeros(len(ids), dtype=np.uint32)

@@ -216,6 +216,12 @@ def test_memory_per_location_is_small():
     positions = x.nbytes + y.nbytes
     per_location = (it.nbytes + positions) / n
     assert per_location <= 100
-    assert it.nbytes / n <= 9  # 1 byte of Done mask + 8 bytes of key
+    # spatial order: Done and alive masks, an int32 id in bucket order, ~1/4 bucket of int64 start
+    # and two int32 counts; no key per location until a search materialises
+    assert it._spatial is not None and it.nbytes / n <= 12
     it.skip_run(np.ones(n, dtype=bool))
     assert not it.has_next()
+    keys = Iterator(n, DistanceSorter(x, y, 60.0), (0.0, 0.0, 0.0), spatial=False)
+    assert keys.nbytes / n <= 9  # 1 byte of Done mask + 8 bytes of key
+    keys.skip_run(np.ones(n, dtype=bool))
+    assert not keys.has_next()
