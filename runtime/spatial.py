@@ -315,7 +315,9 @@ class SpatialOrder:
         else:
             i = int(self.pool[self.head] & ID_MASK)
             self.head += 1
-        self._remove(np.array([i], dtype=np.int64))
+        self.alive[i] = False  # _remove for one id, without numpy calls on 1-element arrays
+        self.count -= 1
+        self.live[self.grid.bucket_of(self.x[i:i + 1], self.y[i:i + 1])[0]] -= 1
         return i
 
     def take_while(self, mask: np.ndarray):
