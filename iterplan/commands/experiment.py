@@ -26,7 +26,10 @@ from iterplan.experiments.runner import PAPER_CPU_SCALE, Settings, default_worke
 @click.option("-o", "--output", "outdir", type=click.Path(file_okay=False, path_type=Path),
               default=Path("experiments"), show_default=True, help="Directory for the CSV, PNG and Markdown files.")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def experiment(name, quick, tiny, workers, cpu_scale, as_is_cpu_scale, outdir, quiet) -> None:
+@click.option("--dask", "dask_address", metavar="ADDRESS", default=None,
+              help="Run the missions on the Dask cluster whose scheduler is at ADDRESS (tcp://host:8786); "
+                   "needs pip install 'iterplan[dask]'. Default: local worker processes.")
+def experiment(name, quick, tiny, workers, cpu_scale, as_is_cpu_scale, outdir, quiet, dask_address) -> None:
     """Run experiment NAME (or all) and write NAME.csv, NAME.png and NAME.md into -o DIR."""
     from iterplan.experiments import get
 
@@ -35,7 +38,8 @@ def experiment(name, quick, tiny, workers, cpu_scale, as_is_cpu_scale, outdir, q
     names = list(EXPERIMENTS) if name == "all" else [name]
     for n in names:
         settings = Settings(n, outdir, quick=quick or tiny, tiny=tiny, workers=workers or default_workers(),
-                            cpu_scale=cpu_scale, as_is_cpu_scale=as_is_cpu_scale, progress=not quiet)
+                            cpu_scale=cpu_scale, as_is_cpu_scale=as_is_cpu_scale, progress=not quiet,
+                            dask=dask_address)
         t0 = time.perf_counter()
         out = get(n).run(settings)
         click.echo(f"{n}: {time.perf_counter() - t0:.0f} s; wrote "

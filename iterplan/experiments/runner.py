@@ -49,6 +49,7 @@ class Settings:
     cpu_scale: float = PAPER_CPU_SCALE      # the paper mode's factor
     as_is_cpu_scale: float = 1.0            # iterplan as is: its real CPU time is charged
     progress: bool = True
+    dask: str | None = None                 # a Dask scheduler's address: run the missions there
     notes: list = field(default_factory=list)
 
     @property
@@ -98,8 +99,13 @@ class Bar:
 
 
 def run_jobs(fn, jobs: list, settings: Settings, label: str) -> list:
-    """fn(job) for every job, in a pool of ``settings.workers`` processes; results in job order."""
+    """fn(job) for every job, in a pool of ``settings.workers`` processes (or on the Dask
+    cluster at ``settings.dask``, see ``dask_jobs``); results in job order."""
     bar = Bar(len(jobs), f"{settings.name} {label}", settings.progress)
+    if settings.dask:
+        from .dask_jobs import run_on_dask
+
+        return run_on_dask(fn, jobs, settings.dask, bar.step)
     out = []
     if settings.workers <= 1 or len(jobs) <= 1:
         for job in jobs:
@@ -171,20 +177,28 @@ SUMMARY_FIELDS = ["outcome", "mission_time", "measured_time", "ideal_time", "ove
 
 
 def sim_job(job: dict) -> dict:
-    """Run one mission: job = {plan, controller, sorter, seed, cpu_scale, skip_fast, row: {...}}."""
+    """Run one mission: job = {plan, controller, sorter, seed, cpu_scale, skip_fast, row: {...}}.
+
+    ``plan`` and ``controller`` are file paths, or ``plan_text`` and ``controller_text`` the
+    files' contents (a job sent to another machine, see ``dask_jobs.portable``).
+    """
     from runtime.controller import Controller
     from runtime.mission import run_mission
     from iterplan.simulators.kinematic import KinematicVehicle
     from runtime.vehicle import Pose
     from runtime.workspace import home_pose
 
-    plan = json.loads(Path(job["plan"]).read_text())
+    plan = json.loads(job["plan_text"] if "plan_text" in job else Path(job["plan"]).read_text())
     plan["iterator"]["sorter"] = job["sorter"]
     plan["iterator"]["seed"] = job["seed"]
     v = plan["vehicle"]
     vehicle = KinematicVehicle(Pose(*home_pose(plan)), float(v["speed"]), float(v["min_turn_radius"]), float(v["altitude"]))
     with tempfile.TemporaryDirectory(prefix="iterplan-exp-") as tmp:
-        res = run_mission(plan, Controller.load(Path(job["controller"])), vehicle, tmp, seed=job["seed"],
+        ctrl_path = Path(job.get("controller", ""))
+        if "controller_text" in job:
+            ctrl_path = Path(tmp) / "controller.json"
+            ctrl_path.write_text(job["controller_text"], encoding="utf-8")
+        res = run_mission(plan, Controller.load(ctrl_path), vehicle, Path(tmp) / "run", seed=job["seed"],
                           cpu_scale=job["cpu_scale"], skip_fast=job["skip_fast"])
     s = res.summary
     row = dict(job["row"])
