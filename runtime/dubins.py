@@ -231,8 +231,8 @@ _KERNELS = {"LSL": _lsl, "RSR": _rsr, "LSR": _lsr, "RSL": _rsl, "LRL": _lrl, "RL
 # ------------------------------------------------------------ free arrival heading
 
 
-def _tangent(X, Y, left: bool, rho: float):
-    """Turn on one start circle, then the tangent straight to the point: LS or RS."""
+def _tangent_parts(X, Y, left: bool, rho: float):
+    """LS (left=True) or RS: ``(length, arc, straight)``, length inf inside the start circle."""
     cy = rho if left else -rho
     vx, vy = X, Y - cy
     straight = _sqrt_tangent(vx * vx + vy * vy - rho * rho, rho * rho)  # nan: inside circle
@@ -245,32 +245,46 @@ def _tangent(X, Y, left: bool, rho: float):
         arc = _wrap(-psi)
     length = straight + rho * arc
     length[np.isnan(length)] = np.inf
-    return length
+    return length, arc, straight
 
 
-def _two_arcs(X, Y, left_first: bool, rho: float):
-    """Shortest C C path (first arc on a start circle, then the opposite turn) or inf.
+def _tangent(X, Y, left: bool, rho: float):
+    """Turn on one start circle, then the tangent straight to the point: LS or RS."""
+    return _tangent_parts(X, Y, left, rho)[0]
+
+
+def _two_arcs_parts(X, Y, left_first: bool, rho: float):
+    """Both C C paths (first arc on a start circle, then the opposite turn): ``[(length, t, q)] * 2``.
 
     The second circle's centre C2 is 2 rho from the start circle centre Cs and
-    rho from the point: the intersection of two circles, two solutions.
+    rho from the point: the intersection of two circles, two solutions (nan
+    where the circles do not meet).
     """
     cy = rho if left_first else -rho
     vx, vy = X, Y - cy
     dist = np.sqrt(vx * vx + vy * vy)
     theta = np.arctan2(vy, vx)
-    with np.errstate(divide="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):
         g = _arccos_tangent((3.0 * rho * rho + dist * dist) / (4.0 * rho * dist))
-    best = np.full(X.shape, np.inf)
+    out = []
     for w in (theta + g, theta - g):  # direction Cs -> C2
         c2x, c2y = 2.0 * rho * np.cos(w), cy + 2.0 * rho * np.sin(w)
         wp = np.arctan2(Y - c2y, X - c2x)  # direction C2 -> point
         if left_first:  # L arc to heading w + pi/2, then R arc to heading wp - pi/2
             h1 = w + 0.5 * math.pi
-            arcs = _wrap(h1.copy()) + _wrap(h1 - (wp - 0.5 * math.pi))
+            t, q = _wrap(h1.copy()), _wrap(h1 - (wp - 0.5 * math.pi))
         else:
             h1 = w - 0.5 * math.pi
-            arcs = _wrap(-h1) + _wrap((wp + 0.5 * math.pi) - h1)
-        np.fmin(best, rho * arcs, out=best)  # fmin skips the nan (no intersection)
+            t, q = _wrap(-h1), _wrap((wp + 0.5 * math.pi) - h1)
+        out.append((rho * (t + q), t, q))
+    return out
+
+
+def _two_arcs(X, Y, left_first: bool, rho: float):
+    """Shortest C C path (first arc on a start circle, then the opposite turn) or inf."""
+    best = np.full(X.shape, np.inf)
+    for length, _, _ in _two_arcs_parts(X, Y, left_first, rho):
+        np.fmin(best, length, out=best)  # fmin skips the nan (no intersection)
     return best
 
 
@@ -357,6 +371,33 @@ def dubins_lengths(
             np.fmin(length, _block_lengths(X, Y, b, rho, WORD_SETS[words]), out=length)
         out[lo:hi] = length
     return out
+
+
+def free_arrival_path(start, target, rho: float):
+    """``(length, word, (t, p, q))`` of the shortest path to one point, arrival heading free.
+
+    The motion planner's counterpart of ``point_lengths`` (the same kernels, on
+    one target): LS, RS, then the two-arc paths LR and RL, the first of equal
+    lengths winning. ``word`` is the three-letter word the parameters belong
+    to (``"LSL"`` with q = 0 for LS, ``"LSR"`` with p = 0 for LR, ...), ready
+    for ``dubins_reference.sample_word``; ``p`` is in units of rho.
+    """
+    X, Y = _start_frame(start, np.array([float(target[0])]), np.array([float(target[1])]))
+    rho = float(rho)
+    candidates = []
+    for left, word in ((True, "LSL"), (False, "RSR")):
+        length, arc, straight = (float(v[0]) for v in _tangent_parts(X, Y, left, rho))
+        if math.isfinite(length):
+            candidates.append((length, word, (arc, straight / rho, 0.0)))
+    for left_first, word in ((True, "LSR"), (False, "RSL")):
+        best = None
+        for length, t, q in _two_arcs_parts(X, Y, left_first, rho):
+            length = float(length[0])
+            if math.isfinite(length) and (best is None or length < best[0]):
+                best = (length, word, (float(t[0]), 0.0, float(q[0])))
+        if best is not None:
+            candidates.append(best)
+    return min(candidates, key=lambda cand: cand[0])
 
 
 def point_lengths(start, x, y, rho: float, dtype=np.float32) -> np.ndarray:

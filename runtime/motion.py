@@ -29,7 +29,7 @@ arc of a CSC path dropped: a turn on one start circle then the tangent line
 to the point (LS or RS). A point inside a start circle has no tangent from it;
 then the candidates are the tangent from the other circle and two arcs (a turn
 on the start circle, then the opposite turn on a circle through the point),
-exactly as ``runtime.dubins.point_lengths`` computes them for the Sorter.
+computed by the Sorter's own kernel (``runtime.dubins.free_arrival_path``).
 Every such path is a CSC word with one segment of length 0, so it is sampled
 with the same code as the fixed-heading words.
 
@@ -47,6 +47,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from runtime import dubins
 from runtime import dubins_reference as ref
 from runtime.vehicle import Pose
 
@@ -83,76 +84,8 @@ class Path:
 
 
 # --------------------------------------------------------------- free arrival
-
-
-def _tangent(X: float, Y: float, left: bool, rho: float):
-    """Start-frame turn + tangent to the point (X, Y): ``(t, p)`` or None if inside the circle."""
-    cy = rho if left else -rho
-    vx, vy = X, Y - cy
-    sq = vx * vx + vy * vy - rho * rho
-    if sq < -ref.EPS * rho * rho:
-        return None
-    straight = math.sqrt(max(sq, 0.0))
-    # in the frame of the departure heading psi the vector centre -> point is (straight, -/+ rho)
-    if left:
-        psi = math.atan2(vy * straight + vx * rho, vx * straight - vy * rho)
-        return ref.mod2pi(psi), straight / rho
-    psi = math.atan2(vy * straight - vx * rho, vx * straight + vy * rho)
-    return ref.mod2pi(-psi), straight / rho
-
-
-def _two_arcs(X: float, Y: float, left_first: bool, rho: float):
-    """Start-frame arcs ``(t, q)`` of the shortest C C path to (X, Y), or None.
-
-    The second circle's centre is 2 rho from the start circle's centre Cs
-    and rho from the point (law of cosines in the triangle Cs, C2, point).
-    """
-    cy = rho if left_first else -rho
-    vx, vy = X, Y - cy
-    dist = math.hypot(vx, vy)
-    if dist == 0.0:
-        return None
-    cos_g = (3.0 * rho * rho + dist * dist) / (4.0 * rho * dist)
-    if cos_g > 1.0 + ref.EPS:
-        return None
-    g = math.acos(min(1.0, cos_g))
-    theta = math.atan2(vy, vx)
-    best = None
-    for w in (theta + g, theta - g):  # direction Cs -> C2
-        c2x, c2y = 2.0 * rho * math.cos(w), cy + 2.0 * rho * math.sin(w)
-        wp = math.atan2(Y - c2y, X - c2x)  # direction C2 -> point
-        if left_first:  # L to heading w + pi/2, then R to heading wp - pi/2
-            h1 = w + 0.5 * math.pi
-            arcs = (ref.mod2pi(h1), ref.mod2pi(h1 - (wp - 0.5 * math.pi)))
-        else:
-            h1 = w - 0.5 * math.pi
-            arcs = (ref.mod2pi(-h1), ref.mod2pi((wp + 0.5 * math.pi) - h1))
-        if best is None or sum(arcs) < sum(best):
-            best = arcs
-    return best
-
-
-def free_arrival_path(start, target, rho: float):
-    """``(length, word, (t, p, q))`` of the shortest path to a point, arrival heading free.
-
-    ``word`` is the three-letter word the parameters belong to (``"LSL"`` with
-    q = 0 for LS, ``"LSR"`` with p = 0 for LR, ...), ready for
-    ``dubins_reference.sample_word``.
-    """
-    x, y, h = start
-    dx, dy = target[0] - x, target[1] - y
-    c, s = math.cos(h), math.sin(h)
-    X, Y = c * dx + s * dy, -s * dx + c * dy  # the target in the start frame
-    candidates = []
-    for left, word in ((True, "LSL"), (False, "RSR")):
-        ts = _tangent(X, Y, left, rho)
-        if ts is not None:
-            candidates.append((rho * (ts[0] + ts[1]), word, (ts[0], ts[1], 0.0)))
-    for left_first, word in ((True, "LSR"), (False, "RSL")):
-        tq = _two_arcs(X, Y, left_first, rho)
-        if tq is not None:
-            candidates.append((rho * (tq[0] + tq[1]), word, (tq[0], 0.0, tq[1])))
-    return min(candidates, key=lambda cand: cand[0])  # first wins ties: LS, RS, LR, RL
+# One kernel for the free arrival: runtime.dubins (the sorter's), on one target.
+free_arrival_path = dubins.free_arrival_path
 
 
 def _end_heading(start_heading: float, word: str, params) -> float:
