@@ -59,7 +59,7 @@ def per_visit(n: int, mode: str, spatial: bool, visits: int) -> tuple[float, int
     s = sorter_for(mode, x, y)
     it = Iterator(len(x), s, (-100.0, 0.0, math.pi / 2), spatial=spatial)
     heading = math.pi / 2
-    t0 = time.perf_counter()
+    t0 = time.process_time()  # CPU time: the machine is shared, waiting for a core is not the sorter's
     for _ in range(visits):
         n_ = it.next
         it.resort((float(x[n_]), float(y[n_]), heading))
@@ -70,19 +70,21 @@ def per_visit(n: int, mode: str, spatial: bool, visits: int) -> tuple[float, int
             heading = math.pi / 2 if y[it.next] >= y[n_] else -math.pi / 2
         else:
             heading = math.atan2(float(y[it.next] - y[n_]), float(x[it.next] - x[n_]))
-    dt = (time.perf_counter() - t0) / visits
-    return dt, (it._spatial.evaluated if it._spatial is not None else len(x))
+    dt = (time.process_time() - t0) / visits
+    return dt, (it.lengths_evaluated if it._spatial is not None else len(x))
 
 
 def visits_table(sizes, repeat: int) -> None:
-    print("| locations | arrival | spatial ms/visit | full sort ms/visit | speed-up |")
-    print("|---|---|---|---|---|")
+    print("| locations | arrival | spatial ms/visit | lengths/visit | full sort ms/visit | speed-up |")
+    print("|---|---|---|---|---|---|")
+    visits = 2000
     for n in sizes:
         for mode in ("rows", "six", "free", "euclidean"):
-            sp = min(per_visit(n, mode, True, 2000)[0] for _ in range(repeat))
+            sp, evaluated = min(per_visit(n, mode, True, visits) for _ in range(repeat))
             full_visits = max(3, min(300, int(3e7 / n ** 1.3)))
             fu = min(per_visit(n, mode, False, full_visits)[0] for _ in range(repeat))
-            print(f"| {n:,} | {mode} | {sp * 1e3:.3f} | {fu * 1e3:.2f} | {fu / sp:.0f}x |", flush=True)
+            print(f"| {n:,} | {mode} | {sp * 1e3:.3f} | {evaluated / visits:.1f} | {fu * 1e3:.2f} | {fu / sp:.0f}x |",
+                  flush=True)
 
 
 def cover_task(side: int, cell: float) -> dict:

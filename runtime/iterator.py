@@ -176,6 +176,11 @@ class Iterator:
         return np.flatnonzero(todo)
 
     @property
+    def lengths_evaluated(self) -> int:
+        """Keys the spatial order computed since it was built (all of them for the other orders: None)."""
+        return None if self._spatial is None else self._spatial.total_evaluated
+
+    @property
     def done_count(self) -> int:
         return int(np.count_nonzero(self.done))
 

@@ -176,6 +176,7 @@ class SpatialOrder:
         self.alive = np.zeros(n, dtype=bool)
         self.live = np.zeros_like(grid.counts)
         self.count = 0
+        self.total_evaluated = 0  # keys computed over the order's life (a measure of its work)
         self.pose = None
         self._fallback: LazyOrder | None = None
         self._clear_pool()
@@ -246,6 +247,7 @@ class SpatialOrder:
         if len(ids) == 0:
             return
         self.evaluated += len(ids)
+        self.total_evaluated += len(ids)
         keys = pack_keys(self.sorter.rank(ids, self.pose), ids)
         rest = self.pool[self.head:]
         self.pool = np.sort(np.concatenate([rest, keys])) if len(rest) else np.sort(keys)
@@ -279,6 +281,7 @@ class SpatialOrder:
     def _materialise(self) -> None:
         """Every remaining key into a LazyOrder (the cost of one full sort), handed on from here."""
         ids = np.flatnonzero(self.alive)
+        self.total_evaluated += len(ids)
         self._fallback = LazyOrder(pack_keys(self.sorter.rank(ids, self.pose), ids), 4096)
 
     def _settle(self) -> bool:
