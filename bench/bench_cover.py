@@ -118,18 +118,19 @@ def run_cover(side: int, cell: float, keep: Path | None) -> dict:
             raise SystemExit(f"iterplan sim failed: {out}{proc.stderr.read().decode()}")
         summary = yaml.safe_load((rundir / "summary.json").read_text())
         sizes = {name: (rundir / name).stat().st_size for name in ("events.jsonl", "track.geojson", "track.png")}
-        return {"side": side, "cell": cell, "wall": wall, "rss_mb": usage.ru_maxrss / 1024, "summary": summary,
+        return {"side": side, "cell": cell, "wall": wall, "cpu": usage.ru_utime + usage.ru_stime,
+                "rss_mb": usage.ru_maxrss / 1024, "summary": summary,
                 "sizes": sizes}
 
 
 def covers_table(sides, cell: float, keep: Path | None) -> None:
-    print("| cover | cells | wall s | peak RSS MB | runtime CPU s | longest sort ms | mission h | events.jsonl MB "
+    print("| cover | cells | wall s | process CPU s | peak RSS MB | runtime CPU s | longest sort ms | mission h | events.jsonl MB "
           "| track.geojson MB | track.png kB |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
     for side in sides:
         r = run_cover(side, cell, keep)
         s, z = r["summary"], r["sizes"]
-        print(f"| {side}x{side}, {cell:g} m | {side * side:,} | {r['wall']:.1f} | {r['rss_mb']:.0f} | "
+        print(f"| {side}x{side}, {cell:g} m | {side * side:,} | {r['wall']:.1f} | {r['cpu']:.1f} | {r['rss_mb']:.0f} | "
               f"{s['runtime_cpu_seconds']:.1f} | {s['longest_sort_seconds'] * 1e3:.1f} | {s['mission_time'] / 3600:.1f} | "
               f"{z['events.jsonl'] / 1e6:.0f} | {z['track.geojson'] / 1e6:.1f} | {z['track.png'] / 1e3:.0f} |",
               flush=True)
