@@ -108,6 +108,12 @@ class BucketGrid:
         np.clip(iy, 0, self.ny - 1, out=iy)
         return iy * self.nx + ix
 
+    def bucket_of_one(self, x: float, y: float) -> int:
+        """``bucket_of`` for one position, in plain floats (the same IEEE operations)."""
+        ix = min(max(math.floor((float(x) - self.x0) / self.side), 0), self.nx - 1)
+        iy = min(max(math.floor((float(y) - self.y0) / self.side), 0), self.ny - 1)
+        return iy * self.nx + ix
+
     def distance_to_box(self, px: float, py: float) -> float:
         """Distance from a point to the rectangle the buckets cover (0 inside)."""
         x1, y1 = self.x0 + self.nx * self.side, self.y0 + self.ny * self.side
@@ -320,7 +326,7 @@ class SpatialOrder:
             self.head += 1
         self.alive[i] = False  # _remove for one id, without numpy calls on 1-element arrays
         self.count -= 1
-        self.live[self.grid.bucket_of(self.x[i:i + 1], self.y[i:i + 1])[0]] -= 1
+        self.live[self.grid.bucket_of_one(self.x[i], self.y[i])] -= 1
         return i
 
     def take_while(self, mask: np.ndarray):

@@ -174,3 +174,11 @@ def test_buckets_hold_every_location_once():
     ids = g.ids_in(np.arange(g.nx * g.ny))
     assert sorted(ids) == list(range(5000))
     assert np.all(g.bucket_of(x[ids], y[ids])[:-1] <= g.bucket_of(x[ids], y[ids])[1:])
+
+
+def test_bucket_of_one_agrees_with_bucket_of():
+    rng = np.random.default_rng(4)
+    x, y = rng.uniform(-1000, 3000, (2, 20000)).astype(np.float32)
+    g = BucketGrid(x, y)
+    many = g.bucket_of(x, y)
+    assert all(g.bucket_of_one(x[i], y[i]) == many[i] for i in range(0, 20000, 7))
