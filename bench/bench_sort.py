@@ -60,7 +60,7 @@ def sort_rows(n, repeat):
         lengths = best_time(lambda: sorter.lengths(np.arange(n), pose), repeat)
         row = [f"{n:,}", label, f"{lengths:.3f}"]
         for lazy in (False, True):
-            it = Iterator(n, sorter, pose, lazy=lazy)
+            it = Iterator(n, sorter, pose, lazy=lazy, spatial=False)  # the key orders (bench_cover: spatial)
             t = best_time(lambda: it.resort(pose), repeat)  # keys + sort (first chunk)
             row += [f"{t:.3f}", f"{n / t / 1e6:.1f}"]
         rows.append(row)
@@ -76,8 +76,8 @@ def skip_rows(n, repeat):
     mask = np.ones(n, dtype=bool)
     mask[far] = False
     rows = []
-    for lazy in (False, True):
-        it = Iterator(n, sorter, pose, lazy=lazy)
+    for lazy, spatial in ((False, False), (True, False), (True, True)):
+        it = Iterator(n, sorter, pose, lazy=lazy, spatial=spatial)
         best = math.inf
         for _ in range(repeat):
             it.reset()  # sorts (the first chunk): not part of the skipping time
@@ -85,9 +85,10 @@ def skip_rows(n, repeat):
             count, _, _ = it.skip_run(mask)
             best = min(best, time.perf_counter() - t0)
             assert it.next == far and count == n - 1
-        rows.append([f"{n:,}", "lazy" if lazy else "full", f"{best:.3f}", f"{(n - 1) / best / 1e6:.1f}"])
+        name = "spatial" if spatial else ("lazy" if lazy else "full")
+        rows.append([f"{n:,}", name, f"{best:.3f}", f"{(n - 1) / best / 1e6:.1f}"])
     # for scale: the plain loop the runtime would otherwise run
-    it = Iterator(n, sorter, pose)
+    it = Iterator(n, sorter, pose, spatial=False)
     k = min(n - 1, 100_000)
     t0 = time.perf_counter()
     for _ in range(k):
@@ -102,7 +103,7 @@ def memory_row(n):
     pose = pose_for(x, y)
     sorter = DistanceSorter(x, y, RHO, 0.0)
     tracemalloc.start()  # numpy reports its buffers to tracemalloc
-    it = Iterator(n, sorter, pose)
+    it = Iterator(n, sorter, pose, spatial=False)
     tracemalloc.reset_peak()
     it.remove_next()
     it.resort(pose)

@@ -45,9 +45,10 @@ subset of the ids: elementwise, so the same bits), and the pool hands them out
 in key order, ties by id, so the sequence of offers is exactly that of a full
 sort of all remaining keys. ``take_while`` (skipping fast) removes the
 remaining locations below the smallest key whose mask is false, the same
-threshold rule as ``LazyOrder.take_while``. When a search has evaluated more
+threshold rule as ``LazyOrder.take_while``. When a search would evaluate more
 than a quarter of the remaining locations at one pose (a sweep that skips
-most of a large universe, say) it *materialises*: every remaining key into a
+most of a large universe, say; the next step's count is known beforehand from
+the buckets' counts) it *materialises* instead: every remaining key into a
 ``LazyOrder``, which is what a full sort costs today, and goes on from there.
 
 Memory: an int32 id per location in bucket order and an ``alive`` byte per
@@ -242,6 +243,9 @@ class SpatialOrder:
         if self.radius == 0.0:
             radius = max(radius, self.grid.distance_to_box(px, py) + self.grid.side)
         buckets = self.grid.annulus_buckets(px, py, self.radius, radius, self.live)
+        if self.evaluated + int(self.live[buckets].sum()) > self._budget():
+            self._materialise()  # this step alone would cost about what a full sort costs
+            return
         ids = self.grid.ids_in(buckets)
         ids = ids[self.alive[ids]]
         dx = self.x[ids].astype(np.float64) - px
@@ -281,8 +285,10 @@ class SpatialOrder:
             if radius <= self.radius:
                 radius = 2.0 * self.radius
         self._grow(max(radius, self.grid.side))
-        if self.evaluated > max(4096, MATERIALISE_FRACTION * self.count) and self._fallback is None:
-            self._materialise()
+
+    def _budget(self) -> float:
+        """Keys one pose may compute before a full sort is the cheaper way on."""
+        return max(4096.0, MATERIALISE_FRACTION * self.count)
 
     def _materialise(self) -> None:
         """Every remaining key into a LazyOrder (the cost of one full sort), handed on from here."""
