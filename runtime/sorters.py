@@ -26,6 +26,13 @@ sort: that is what makes ``LazyOrder`` exact.
 ``np.partition`` of the keys in chunks that double in size, then a sort of each
 chunk; a plan that goes to a nearby location after a few offers costs one
 length pass and one partition instead of a full n log n sort.
+
+The two metric sorters (``distance``, ``euclidean``: ``metric = True``, the rank
+is a path length from the pose, at least the straight-line distance) are not
+ranked in full by the Iterator at all: ``runtime.spatial`` finds their next
+location from a grid of buckets, with the same keys and so the same offers.
+Sorters whose order ignores the pose (``pose_free``: ``given``, ``id``, ``last``
+without a base) are not re-ranked by a resort.
 """
 
 from __future__ import annotations
