@@ -3,10 +3,9 @@
 from __future__ import annotations
 
 import pytest
+from test_experiments import read_csv, run
 
 from iterplan.experiments.runner import MACHINE_DEPENDENT
-
-from test_experiments import read_csv, run
 
 distributed = pytest.importorskip("dask.distributed", reason="dask.distributed is not installed "
                                   "(pip install '.[dask]')")

@@ -182,9 +182,9 @@ def sim_job(job: dict) -> dict:
     ``plan`` and ``controller`` are file paths, or ``plan_text`` and ``controller_text`` the
     files' contents (a job sent to another machine, see ``dask_jobs.portable``).
     """
+    from iterplan.simulators.kinematic import KinematicVehicle
     from runtime.controller import Controller
     from runtime.mission import run_mission
-    from iterplan.simulators.kinematic import KinematicVehicle
     from runtime.vehicle import Pose
     from runtime.workspace import home_pose
 
