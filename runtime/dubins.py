@@ -377,7 +377,8 @@ def free_arrival_path(start, target, rho: float):
     """``(length, word, (t, p, q))`` of the shortest path to one point, arrival heading free.
 
     The motion planner's counterpart of ``point_lengths`` (the same kernels, on
-    one target): LS, RS, then the two-arc paths LR and RL, the first of equal
+    one target, the same candidates): LS, RS, then the two-arc paths LR and RL
+    for a point inside the right or left start circle, the first of equal
     lengths winning. ``word`` is the three-letter word the parameters belong
     to (``"LSL"`` with q = 0 for LS, ``"LSR"`` with p = 0 for LR, ...), ready
     for ``dubins_reference.sample_word``; ``p`` is in units of rho.
@@ -389,7 +390,13 @@ def free_arrival_path(start, target, rho: float):
         length, arc, straight = (float(v[0]) for v in _tangent_parts(X, Y, left, rho))
         if math.isfinite(length):
             candidates.append((length, word, (arc, straight / rho, 0.0)))
+    # as _point_block: the two-arc paths only for a point inside the other start circle (elsewhere
+    # they are never shorter, and a near miss the EPS clamp lets through would be a false short cut)
+    inside = {True: bool(X[0] * X[0] + (Y[0] + rho) ** 2 < rho * rho),    # right circle: LR
+              False: bool(X[0] * X[0] + (Y[0] - rho) ** 2 < rho * rho)}   # left circle: RL
     for left_first, word in ((True, "LSR"), (False, "RSL")):
+        if not inside[left_first]:
+            continue
         best = None
         for length, t, q in _two_arcs_parts(X, Y, left_first, rho):
             length = float(length[0])
