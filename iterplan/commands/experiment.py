@@ -36,12 +36,22 @@ def experiment(name, quick, tiny, workers, cpu_scale, as_is_cpu_scale, outdir, q
     if os.environ.get("ITERPLAN_EXPERIMENT_TINY") == "1":
         tiny = True
     names = list(EXPERIMENTS) if name == "all" else [name]
+    if dask_address:
+        try:
+            import dask.distributed  # noqa: F401
+        except ImportError:
+            raise click.UsageError("--dask needs dask.distributed: pip install 'iterplan[dask]'") from None
     for n in names:
         settings = Settings(n, outdir, quick=quick or tiny, tiny=tiny, workers=workers or default_workers(),
                             cpu_scale=cpu_scale, as_is_cpu_scale=as_is_cpu_scale, progress=not quiet,
                             dask=dask_address)
         t0 = time.perf_counter()
-        out = get(n).run(settings)
+        from iterplan.experiments.dask_jobs import DaskUnavailable
+
+        try:
+            out = get(n).run(settings)
+        except DaskUnavailable as err:
+            raise click.ClickException(str(err)) from None
         click.echo(f"{n}: {time.perf_counter() - t0:.0f} s; wrote "
                    + " ".join(str(out[k]) for k in ("csv", "png", "md")))
 

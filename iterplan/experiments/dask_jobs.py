@@ -19,7 +19,7 @@ from pathlib import Path
 
 
 class DaskUnavailable(RuntimeError):
-    """dask.distributed is not installed."""
+    """dask.distributed is not installed, or the scheduler cannot be reached."""
 
 
 def portable(jobs: list[dict]) -> list[dict]:
@@ -50,7 +50,11 @@ def run_on_dask(fn, jobs: list, address: str, step=None) -> list:
         from dask.distributed import Client, as_completed
     except ImportError:  # pragma: no cover - depends on the environment
         raise DaskUnavailable("--dask needs dask.distributed: pip install 'iterplan[dask]'") from None
-    with Client(address) as client:
+    try:
+        client = Client(address, timeout="30s")
+    except (OSError, TimeoutError) as err:
+        raise DaskUnavailable(f"cannot reach the Dask scheduler at {address}: {err}") from None
+    with client:
         futures = client.map(fn, portable(jobs), pure=False)
         for _ in as_completed(futures):
             if step is not None:
