@@ -26,6 +26,13 @@ sort: that is what makes ``LazyOrder`` exact.
 ``np.partition`` of the keys in chunks that double in size, then a sort of each
 chunk; a plan that goes to a nearby location after a few offers costs one
 length pass and one partition instead of a full n log n sort.
+
+The two metric sorters (``distance``, ``euclidean``: ``metric = True``, the rank
+is a path length from the pose, at least the straight-line distance) are not
+ranked in full by the Iterator at all: ``runtime.spatial`` finds their next
+location from a grid of buckets, with the same keys and so the same offers.
+Sorters whose order ignores the pose (``pose_free``: ``given``, ``id``, ``last``
+without a base) are not re-ranked by a resort.
 """
 
 from __future__ import annotations
@@ -84,10 +91,16 @@ class DistanceSorter:
     ``words``: ``"csc"`` or ``"all"`` (see ``runtime.dubins.dubins_lengths``).
     """
 
+    #: The rank is the float32 length of a path from the pose: ``runtime.spatial`` applies.
+    metric = True
+
     def __init__(self, x, y, rho, arrival_heading=0.0, *, bidirectional=False, words="csc"):
         self.x, self.y, self.rho = x, y, float(rho)
         self.arrival_heading = arrival_heading
         self.bidirectional, self.words = bidirectional, words
+        # how far below a real path's length the kernel may come: tangent circles within
+        # EPS (runtime.dubins) count as touching, which moves the end by ~sqrt(EPS) * 2 rho
+        self.slack = 1e-4 * self.rho
 
     def lengths(self, ids: np.ndarray, pose) -> np.ndarray:
         """float32 Dubins lengths from ``pose`` to the locations ``ids``."""
@@ -109,6 +122,9 @@ class DistanceSorter:
 
 class EuclideanSorter:
     """Offer the location closest (straight line) to the arrival position first."""
+
+    metric = True
+    slack = 0.0
 
     def __init__(self, x, y):
         self.x, self.y = x, y
@@ -133,6 +149,9 @@ class RandomSorter:
 class GivenSorter:
     """Offer the locations in an explicit order; ids not listed come after, by id."""
 
+    #: The order does not depend on the pose: a resort keeps it.
+    pose_free = True
+
     def __init__(self, order, n_locations: int):
         order = np.asarray(order, dtype=np.int64)
         if len(np.unique(order)) != len(order):
@@ -154,6 +173,7 @@ class LastSorter:
     def __init__(self, yes_mask, base=None):
         self.yes_mask = np.asarray(yes_mask, dtype=bool)
         self.base = base
+        self.pose_free = base is None or getattr(base, "pose_free", False)
 
     def rank(self, ids: np.ndarray, pose) -> np.ndarray:
         if self.base is None:
@@ -166,6 +186,8 @@ class LastSorter:
 
 class IdSorter:
     """Offer the locations by id (the order of the grid: row-major cells)."""
+
+    pose_free = True
 
     def rank(self, ids: np.ndarray, pose) -> np.ndarray:
         return np.zeros(len(ids), dtype=np.uint32)
