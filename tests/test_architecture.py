@@ -124,3 +124,12 @@ def test_no_module_is_too_long():
     assert too_long == [], f"modules over {MAX_LINES} lines (split them along their seams):\n" + "\n".join(too_long)
     stale = sorted(f for f in TOO_LONG_FOR_NOW if lengths.get(f, 0) <= MAX_LINES)
     assert stale == [], f"no longer over {MAX_LINES} lines (or gone): remove from TOO_LONG_FOR_NOW: {stale}"
+
+
+def test_every_package_ships_in_the_wheel():
+    """A package missing from pyproject's list works in an editable install and breaks a real one."""
+    import tomllib
+
+    listed = set(tomllib.loads((REPO / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    on_disk = {".".join(p.parent.relative_to(REPO).parts) for pkg in PACKAGES for p in (REPO / pkg).rglob("__init__.py")}
+    assert sorted(on_disk - listed) == []
