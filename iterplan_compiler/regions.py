@@ -15,10 +15,14 @@ from pathlib import Path
 
 import numpy as np
 
+from runtime.errors import InputError
 from runtime.geometry import Grid, bounding_grid, count_cells_in_ring, ring_grid_mask, ring_window
 from runtime.plan import Region, RegionKind, Workspace
 
+from runtime.safe_files import read_text
+
 from .errors import TaskError
+from .limits import max_cells, max_geojson_bytes, max_vertices
 from .yamlsource import Located
 
 
@@ -26,6 +30,7 @@ def workspace_of(src: Located, spec: dict, base: Path) -> Workspace:
     """The task's ``workspace``: a grid, or the cells of a GeoJSON polygon's bounding grid."""
     if "grid" in spec:
         g = spec["grid"]
+        _check_cell_count(src, int(g["rows"]), int(g["cols"]), ("workspace", "grid"))
         grid = Grid(g["origin"]["lat"], g["origin"]["lon"], float(g["cell_size"]),
                     int(g["rows"]), int(g["cols"]), float(g.get("heading", 90.0)))
         return Workspace(grid, grid.n_cells)
@@ -35,10 +40,28 @@ def workspace_of(src: Located, spec: dict, base: Path) -> Workspace:
     ring = _geojson_ring(src, spec["geojson"], base, path)
     grid = bounding_grid([p[0] for p in ring], [p[1] for p in ring], float(spec["cell_size"]),
                          float(spec.get("heading", 90.0)))
+    _check_cell_count(src, grid.rows, grid.cols, ("workspace", "cell_size"), bounding=True)
     count = count_cells_in_ring(grid, ring)
     if count == 0:
         raise src.error("the polygon covers no cell centre: expected a larger polygon or smaller cells", path)
     return Workspace(grid, count, tuple(ring))
+
+
+def _check_cell_count(src: Located, rows: int, cols: int, path: tuple, bounding: bool = False) -> None:
+    """A workspace may have at most ``limits.max_cells()`` cells (its polygon's bounding grid, if any)."""
+    cap = max_cells()
+    if rows * cols > cap:
+        what = "the polygon's bounding grid" if bounding else "the grid"
+        hint = "larger cells or a smaller polygon" if bounding else "fewer rows or columns"
+        raise src.error(f"{what} has {rows} x {cols} = {rows * cols:.3g} cells, more than the cap of "
+                        f"{cap:.3g}: expected {hint} (set ITERPLAN_MAX_CELLS to raise the cap)", path)
+
+
+def _check_vertex_count(count: int, error) -> None:
+    cap = max_vertices()
+    if count > cap:
+        raise error(f"the polygon has {count} points, more than the cap of {cap} "
+                    "(set ITERPLAN_MAX_VERTICES to raise the cap)")
 
 
 def regions_of(src: Located, specs: dict, workspace: Workspace, base: Path) -> dict[str, Region]:
@@ -141,6 +164,9 @@ def _bbox(g: Grid, p: Region) -> tuple[int, int, int, int]:
 
 def check_cells_inside(src: Located, cells, ws: Workspace, path: tuple) -> None:
     """Every [row, col] of ``cells`` must be a location of the workspace."""
+    for i, (r, c) in enumerate(cells):
+        if r > 10**8 or c > 10**8:  # far outside any workspace, and not to overflow int64 below
+            raise src.error(f"cell [{r}, {c}] is outside the workspace", path + (i,))
     arr = np.asarray(cells, dtype=np.int64).reshape(-1, 2)
     ok = ws.contains_cells(arr[:, 0], arr[:, 1])
     if not ok.all():
@@ -153,6 +179,7 @@ def check_cells_inside(src: Located, cells, ws: Workspace, path: tuple) -> None:
 
 
 def _check_ring(src: Located, ring, path: tuple) -> None:
+    _check_vertex_count(len(ring), lambda m: src.error(m, path))
     if len(ring) < 4:
         raise src.error(f"expected a closed ring of at least 4 points (3 corners and the first again), "
                         f"got {len(ring)}", path)
@@ -164,28 +191,44 @@ def _check_ring(src: Located, ring, path: tuple) -> None:
 def _geojson_ring(src: Located, rel: str, base: Path, path: tuple) -> list[tuple[float, float]]:
     file = (base / rel) if not Path(rel).is_absolute() else Path(rel)
     try:
-        text = file.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as err:
-        reason = getattr(err, "strerror", None) or "not UTF-8 text"
+        text = read_text(file, max_geojson_bytes(), "GeoJSON file", "ITERPLAN_MAX_GEOJSON_BYTES")
+    except InputError as err:
+        reason = err.message.removeprefix("cannot read the GeoJSON file: ")
         raise src.error(f"cannot read GeoJSON file '{rel}': {reason}", path) from None
     try:
-        gj = json.loads(text)
+        gj = json.loads(text, parse_constant=_no_constant)
     except json.JSONDecodeError as err:
         raise TaskError(f"malformed GeoJSON: {err.msg}", str(file), err.lineno, err.colno) from None
+    except RecursionError:
+        raise TaskError("malformed GeoJSON: nested too deeply", str(file), 1, 1) from None
+    except ValueError as err:
+        raise TaskError(f"malformed GeoJSON: {err}", str(file), 1, 1) from None
     geom = _single_polygon(gj)
     if geom is None:
         raise TaskError("expected GeoJSON holding exactly one Polygon (a Polygon geometry, a Feature, "
                         "or a FeatureCollection of one Feature)", str(file), 1, 1)
     try:
         outer = geom["coordinates"][0]
-        ring = [(float(p[1]), float(p[0])) for p in outer]  # GeoJSON is [lon, lat]
+        _check_vertex_count(len(outer), lambda m: TaskError(m, str(file), 1, 1))
+        ring = [(_coord(p[1], 90), _coord(p[0], 180)) for p in outer]  # GeoJSON is [lon, lat]
     except (KeyError, IndexError, TypeError, ValueError):
-        raise TaskError("malformed GeoJSON Polygon: expected coordinates [[[lon, lat], ...]]",
-                        str(file), 1, 1) from None
+        raise TaskError("malformed GeoJSON Polygon: expected coordinates [[[lon, lat], ...]] with "
+                        "longitudes in -180..180 and latitudes in -90..90", str(file), 1, 1) from None
     if len(ring) < 4 or ring[0] != ring[-1]:
         raise TaskError("open polygon: a GeoJSON ring must have at least 4 positions and end where "
                         "it starts", str(file), 1, 1)
     return ring
+
+
+def _no_constant(name: str):
+    raise ValueError(f"{name} is not a number GeoJSON allows")
+
+
+def _coord(value, bound: float) -> float:
+    """A GeoJSON coordinate: a JSON number (not a string, not a boolean) within +-``bound``."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not -bound <= value <= bound:
+        raise ValueError(value)
+    return float(value)
 
 
 def _single_polygon(gj):

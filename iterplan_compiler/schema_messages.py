@@ -27,11 +27,57 @@ def check_schema(src: Located, schema: dict, instance, prefix: tuple) -> None:
     """Validate ``instance`` (found at ``prefix`` in the document) against ``schema``; raise the
     located TaskError of its most specific problem."""
     validator = jsonschema.Draft202012Validator(schema)
+    if prefix == () and schema.get("title") == "iterplan task":
+        instance = compact_bulk_lists(instance)
     errors = list(validator.iter_errors(instance))
     if not errors:
         return
     err = min(errors, key=_error_rank)
     raise _schema_error(src, err, prefix)
+
+
+# Where a task holds long lists of cells or points: jsonschema costs tens of microseconds an item,
+# so a list whose every item is well formed is checked here in one pass and shown to jsonschema as
+# its first item only (these lists have no length bounds in the schema).
+_CELL_LISTS = (("regions", "*", "cells"), ("sensors", "*", "scenario", "cells"), ("iterator", "order"))
+_POINT_LISTS = (("regions", "*", "polygon"),)
+_BULK = 64
+MAX_INDEX = 10**8
+
+
+def compact_bulk_lists(doc):
+    """``doc`` with each long, well-formed list of cells or points cut to its first item."""
+    if not isinstance(doc, dict):
+        return doc
+    doc = dict(doc)
+    for pattern in _CELL_LISTS:
+        _compact(doc, pattern, _is_cell)
+    for pattern in _POINT_LISTS:
+        _compact(doc, pattern, _is_point)
+    return doc
+
+
+def _compact(node: dict, pattern: tuple, ok) -> None:
+    head, rest = pattern[0], pattern[1:]
+    keys = list(node) if head == "*" else [head]
+    for key in keys:
+        value = node.get(key)
+        if not rest:
+            if isinstance(value, list) and len(value) > _BULK and all(ok(v) for v in value):
+                node[key] = value[:1]
+        elif isinstance(value, dict):
+            node[key] = dict(value)
+            _compact(node[key], rest, ok)
+
+
+def _is_cell(v) -> bool:
+    return (type(v) is list and len(v) == 2 and type(v[0]) is int and type(v[1]) is int
+            and 0 <= v[0] <= MAX_INDEX and 0 <= v[1] <= MAX_INDEX)
+
+
+def _is_point(v) -> bool:
+    return (type(v) is list and len(v) == 2 and type(v[0]) in (int, float) and type(v[1]) in (int, float)
+            and -90 <= v[0] <= 90 and -180 <= v[1] <= 180)
 
 
 def _error_rank(err: jsonschema.ValidationError):

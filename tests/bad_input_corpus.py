@@ -1,0 +1,143 @@
+"""The bad-input corpus: each case is files to write, a command, its exit code and a message fragment.
+
+``test_bad_input_corpus.py`` runs every case through the real command line (in
+process) and checks the exit code, the fragment and that no traceback escaped.
+Cases are grouped by what they harden: numbers and ranges, sizes and shapes of
+files, labels, plans, controllers and journals, outputs, hooks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+TASKS = Path(__file__).resolve().parents[1] / "tasks"
+FIRE = (TASKS / "fire_patrol.yaml").read_text()
+COVER = (TASKS / "cover.yaml").read_text()
+SEARCH = (TASKS / "search_and_map.yaml").read_text()
+
+
+@dataclass
+class Case:
+    """One bad input and what the command line must answer."""
+
+    name: str
+    files: dict            # relative path -> text (str) or bytes; "FIFO" makes a named pipe
+    args: tuple            # the command line after `iterplan`
+    code: int              # the expected exit code
+    fragment: str          # a piece of the expected message
+    env: dict = field(default_factory=dict)
+
+
+def fire(old: str, new: str, text: str = FIRE) -> str:
+    """``text`` (default the fire patrol task) with the one line starting with ``old`` replaced by ``new``."""
+    lines = text.splitlines()
+    hits = [i for i, line in enumerate(lines) if line.strip().startswith(old)]
+    assert len(hits) == 1, old
+    lines[hits[0]] = new
+    return "\n".join(lines) + "\n"
+
+
+def task(text: str, fragment: str, code: int = 2, command: str = "validate", env=None, extra=None) -> tuple:
+    """A case on one task file ``t.yaml`` (plus ``extra`` files)."""
+    return ({"t.yaml": text, **(extra or {})}, (command, "t.yaml"), code, fragment, env or {})
+
+
+ALIAS_BOMB = "".join(
+    f"{a}: &{a} [{', '.join([f'*{p}'] * 9 if p else ['lol'] * 9)}]\n"
+    for p, a in zip([None, "a", "b", "c", "d", "e", "f", "g", "h"], "abcdefghi"))
+
+SQUARE = ("[[149.1630, -35.3650], [149.1670, -35.3650], [149.1670, -35.3585], [149.1630, -35.3585], "
+          "[149.1630, -35.3650]]")
+GEO_TASK = fire("cells: [[2, 2]", "    geojson: area.geojson")
+
+_NUMBERS = {
+    "nan_altitude": task(fire("altitude:", "  altitude: .nan"), "expected a finite number, got .nan (at vehicle.altitude)"),
+    "inf_speed": task(fire("speed:", "  speed: .inf"), "expected a finite number, got .inf (at vehicle.speed)"),
+    "minus_inf_lat": task(fire("home:", "  home: {lat: -.inf, lon: 149.1630, heading: 90}"),
+                          "expected a finite number, got -.inf (at vehicle.home.lat)"),
+    "nan_origin": task(fire("origin:", "    origin: {lat: .NaN, lon: 149.1630}"),
+                       "expected a finite number, got .NaN (at workspace.grid.origin.lat)"),
+    "nan_cell_size": task(fire("cell_size:", "    cell_size: .nan"), "finite number"),
+    "nan_heading": task(fire("heading: 90 ", "    heading: .nan"), "finite number"),
+    "nan_rate": task(fire("scenario:", "    scenario: {cells: [[5, 1]], appear_rate: .nan}"), "finite number"),
+    "nan_period": task(fire("about: current", "    about: current\n    period: .nan"), "finite number"),
+    "nan_polygon_point": task(fire("cells: [[2, 2]", "    polygon: [[.nan, 149.1632], [-35.364, 149.1632], "
+                                   "[-35.364, 149.164], [.nan, 149.1632]]"), "finite number"),
+    "rows_1e23": task(fire("rows: 7 ", "    rows: 1e23"), "expected a number <= 100000000, got 1e+23 (at workspace.grid.rows)"),
+    "rows_huge_int": task(fire("rows: 7 ", "    rows: 100000000000000000000000"),
+                          "expected a number <= 100000000"),
+    "cells_over_cap": task(fire("rows: 7 ", "    rows: 100000").replace("cols: 7 ", "cols: 100000 "),
+                           "more than the cap of 1e+08"),
+    "cells_over_lowered_cap": task(FIRE, "7 x 7 = 49 cells, more than the cap of 40", env={"ITERPLAN_MAX_CELLS": "40"}),
+    "cap_env_not_a_number": task(FIRE, "ITERPLAN_MAX_CELLS='many': expected a positive integer",
+                                 env={"ITERPLAN_MAX_CELLS": "many"}),
+    "speed_too_fast": task(fire("speed:", "  speed: 1.0e300"), "expected a number <= 200, got 1e+300 (at vehicle.speed)"),
+    "altitude_too_high": task(fire("altitude:", "  altitude: 50000"), "expected a number <= 10000"),
+    "turn_radius_huge": task(fire("min_turn_radius:", "  min_turn_radius: 1e9"), "expected a number <= 100000"),
+    "cell_size_huge": task(fire("cell_size:", "    cell_size: 1e9"), "expected a number <= 100000"),
+    "acceptance_zero": task(fire("altitude:", "  altitude: 100\n  acceptance_radius: 0"), "expected a number > 0"),
+    "lat_out_of_range": task(fire("home:", "  home: {lat: 95, lon: 149.1630, heading: 90}"), "expected a number <= 90"),
+    "heading_out_of_range": task(fire("heading: 90 ", "    heading: 720"), "expected a number <= 360"),
+    "polygon_lat_out_of_range": task(fire("cells: [[2, 2]", "    polygon: [[-135.3648, 149.1632], [-35.3640, 149.1632], "
+                                          "[-35.3640, 149.1640], [-135.3648, 149.1632]]"), "expected a number >= -90"),
+    "cell_index_huge": task(fire("scenario:", "    scenario: {cells: [[5, 100000000000000000000000]]}"),
+                            "expected a number <= 100000000"),
+    "negative_seed": task(fire("sorter:", "  sorter: random\n  seed: -1"), "expected a number >= 0, got -1 (at iterator.seed)"),
+    "rate_too_high": task(fire("scenario:", "    scenario: {cells: [[5, 1]], disappear_rate: 1e6}"),
+                          "expected a number <= 1000"),
+    "period_too_long": task(fire("about: current", "    about: current\n    period: 1e7"), "expected a number <= 86400"),
+    "rows_float_fraction": task(fire("rows: 7 ", "    rows: 7.5"), "expected an integer, got 7.5"),
+    "polygon_vertices_over_cap": task(fire("cells: [[2, 2]", "    polygon: [[-35.3648, 149.1632], [-35.3640, 149.1632], "
+                                           "[-35.3640, 149.1640], [-35.3648, 149.1632]]"),
+                                      "the polygon has 4 points, more than the cap of 3", env={"ITERPLAN_MAX_VERTICES": "3"}),
+    "geojson_vertices_over_cap": task(GEO_TASK, "more than the cap of 4", env={"ITERPLAN_MAX_VERTICES": "4"},
+                                      extra={"area.geojson": '{"type": "Polygon", "coordinates": [' + SQUARE + "]}"}),
+    "geojson_nan": task(GEO_TASK, "malformed GeoJSON", extra={
+        "area.geojson": '{"type": "Polygon", "coordinates": [[[NaN, -35.3650], [149.1670, -35.3650], '
+                        '[149.1670, -35.3585], [NaN, -35.3650]]]}'}),
+    "geojson_infinity": task(GEO_TASK, "malformed GeoJSON", extra={
+        "area.geojson": '{"type": "Polygon", "coordinates": [[[Infinity, -35.3650], [149.1670, -35.3650], '
+                        '[149.1670, -35.3585], [Infinity, -35.3650]]]}'}),
+    "geojson_string_coordinate": task(GEO_TASK, "malformed GeoJSON Polygon", extra={
+        "area.geojson": '{"type": "Polygon", "coordinates": [[["149.1630", -35.3650], [149.1670, -35.3650], '
+                        '[149.1670, -35.3585], ["149.1630", -35.3650]]]}'}),
+    "geojson_lon_out_of_range": task(GEO_TASK, "longitudes in -180..180", extra={
+        "area.geojson": '{"type": "Polygon", "coordinates": [[[349.1630, -35.3650], [149.1670, -35.3650], '
+                        '[149.1670, -35.3585], [349.1630, -35.3650]]]}'}),
+    "geojson_workspace_tiny_cells": task(
+        FIRE.replace("""  grid:
+    origin: {lat: -35.3650, lon: 149.1630}   # south-west corner, near ArduPilot SITL's home
+    cell_size: 50                             # metres
+    rows: 7                                   # row 0 = "7" ... row 6 = "1" (north is up)
+    cols: 7                                   # col 0 = "A" ... col 6 = "G"
+    heading: 90                               # columns run east, rows run north
+""", "  geojson: area.geojson\n  cell_size: 0.01\n"),
+        "the polygon's bounding grid has", extra={"area.geojson": '{"type": "Polygon", "coordinates": [' + SQUARE + "]}"}),
+}
+
+_SIZES = {
+    "alias_bomb": task(ALIAS_BOMB, "alias bomb"),
+    "recursive_alias": task("a: &a [*a]\n", "an alias contains itself"),
+    "deep_nesting": task("a: " + "[" * 200 + "]" * 200 + "\n", "levels deep"),
+    "fifo_task": ({"t.yaml": "FIFO"}, ("validate", "t.yaml"), 2, "it is a FIFO (named pipe), expected a regular file", {}),
+    "device_task": ({}, ("validate", "/dev/zero"), 2, "/dev/zero: cannot read the file: it is a device", {}),
+    "directory_task": ({"d/x": ""}, ("compile", "d/.", "-o", "out"), 2, "is a directory", {}),
+    "task_over_size_limit": task(FIRE, "larger than the limit of 100 bytes (set ITERPLAN_MAX_TASK_BYTES to raise it)",
+                                 env={"ITERPLAN_MAX_TASK_BYTES": "100"}),
+    "task_not_utf8": ({"t.yaml": b"pattern: fire_patrol\nname: \xff\xfe\n"}, ("validate", "t.yaml"), 2,
+                      "not UTF-8 text", {}),
+    "geojson_fifo": task(GEO_TASK, "cannot read GeoJSON file 'area.geojson': it is a FIFO", extra={"area.geojson": "FIFO"}),
+    "geojson_device": task(fire("cells: [[2, 2]", "    geojson: /dev/zero"),
+                           "cannot read GeoJSON file '/dev/zero': it is a device"),
+    "geojson_over_size_limit": task(GEO_TASK, "larger than the limit of 10 bytes", env={"ITERPLAN_MAX_GEOJSON_BYTES": "10"},
+                                    extra={"area.geojson": '{"type": "Polygon", "coordinates": [' + SQUARE + "]}"}),
+    "geojson_deep": task(GEO_TASK, "malformed GeoJSON", extra={"area.geojson": "[" * 100000 + "]" * 100000}),
+    "yaml_python_tag": task("pattern: !!python/object:os.system {}\n", "malformed YAML"),
+    "yaml_bad_timestamp_tag": task(fire("name:", "name: !!timestamp notatime"), "malformed YAML"),
+    "yaml_two_documents": task(FIRE + "---\n" + FIRE, "malformed YAML"),
+    "yaml_not_a_mapping": task("- a\n- b\n", "expected a mapping of task keys"),
+    "empty_task": task("", "the file is empty"),
+}
+
+CASES: dict[str, tuple] = {**_NUMBERS, **_SIZES}
