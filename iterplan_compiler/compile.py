@@ -20,6 +20,7 @@ from runtime.plan import PLAN_FORMAT, Plan
 
 from . import __version__
 from .errors import TaskError
+from .labels import sensor_label_names
 from .patterns import template_text
 from .task import Task, load_task_file
 
@@ -49,17 +50,17 @@ class SensorLabels:
     @property
     def query(self) -> str:
         """The query label (controllable)."""
-        return f"is_next_{self.stem}" if self.about == "next" else self.stem
+        return sensor_label_names(self.about, self.stem)[0]
 
     @property
     def yes(self) -> str:
         """The positive answer (uncontrollable)."""
-        return f"yes_next_{self.stem}" if self.about == "next" else f"yes_{self.stem}"
+        return sensor_label_names(self.about, self.stem)[1]
 
     @property
     def no(self) -> str:
         """The negative answer (uncontrollable)."""
-        return f"no_next_{self.stem}" if self.about == "next" else f"no_{self.stem}"
+        return sensor_label_names(self.about, self.stem)[2]
 
     def query_fsp(self, i: str) -> str:
         """The indexed query label, as FSP text."""

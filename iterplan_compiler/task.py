@@ -19,6 +19,7 @@ import jinja2
 
 from runtime.plan import Region, Workspace
 
+from .labels import reserved_labels, sensor_label_names
 from .mtsa_words import KEYWORDS
 from .patterns import Pattern, load_pattern, pattern_names
 from .regions import check_cells_inside, regions_of, workspace_of
@@ -67,6 +68,7 @@ def validate(src: Located, base: Path) -> Task:
     regions = regions_of(src, doc.get("regions") or {}, workspace, base)
     task = Task(src.file, doc, pattern, workspace, regions)
     _check_references(src, task)
+    _check_labels(src, task)
     _check_pattern_rules(src, task)
     return task
 
@@ -113,6 +115,27 @@ def _check_references(src: Located, task: Task) -> None:
         raise src.error("the given sorter needs an 'order': a list of [row, col] cells", ("iterator",))
     if it.get("order"):
         check_cells_inside(src, it["order"], task.workspace, ("iterator", "order"))
+
+
+def _check_labels(src: Located, task: Task) -> None:
+    """No sensor label may be a label the plan reserves, nor one another sensor makes."""
+    reserved = reserved_labels(task.pattern)
+    given = task.doc.get("sensors") or {}
+    made: dict[str, tuple[str, str]] = {}  # label -> (role, stem) of the sensor making it
+    roles = sorted(task.pattern.sensors, key=lambda r: "label" in (given.get(r) or {}))
+    for role in roles:  # sensors keeping the pattern's labels first: a clash is the user's label
+        need = task.pattern.sensors[role]
+        stem = (given.get(role) or {}).get("label", need.label)
+        path = ("sensors", role, "label") if "label" in (given.get(role) or {}) else ("sensors", role)
+        for label in sensor_label_names(need.about, stem):
+            if label in reserved:
+                raise src.error(f"sensor '{role}' with label '{stem}' makes the label '{label}', which the "
+                                f"plan reserves ({reserved[label]}): expected another label stem", path)
+            if label in made:
+                other, other_stem = made[label]
+                raise src.error(f"sensor '{role}' with label '{stem}' makes the label '{label}', which sensor "
+                                f"'{other}' (label '{other_stem}') also makes: expected another label stem", path)
+            made[label] = (role, stem)
 
 
 def _check_sensor(src: Located, task: Task, role: str, spec: dict, need) -> None:

@@ -141,3 +141,30 @@ _SIZES = {
 }
 
 CASES: dict[str, tuple] = {**_NUMBERS, **_SIZES}
+
+NEMO = (TASKS / "find_nemo.yaml").read_text()
+_LABELS = {
+    f"label_{stem}": task(fire("fire:", f"  fire:\n    label: {stem}"), f"makes the label '{label}', which the plan reserves")
+    for stem, label in (("arrived", "arrived"), ("takeoff", "takeoff"), ("land", "land"), ("landed", "landed"),
+                        ("go_next", "go_next"), ("has_next", "has_next"), ("next", "yes_next"),
+                        ("end_mission", "end_mission"), ("airborne", "airborne"), ("loiter", "loiter"),
+                        ("remove_next", "remove_next"), ("take_photo", "take_photo"))
+}
+_LABELS.update({
+    "label_iterator_answer_via_next_sensor": task(
+        fire("patrol: {about: next", "  patrol: {about: next, region: patrol_area, label: p}").replace(
+            "  fire:\n", "  fire:\n    label: next_p\n"),
+        "makes the label 'yes_next_p', which sensor 'patrol' (label 'p') also makes"),
+    "label_current_sensor_spelling_a_next_one": task(
+        SEARCH.replace("  target:\n", "  target:\n    label: next_adj\n").replace(
+            "adjacent: {about: next, adjacent_to: target}", "adjacent: {about: next, adjacent_to: target, label: adj}"),
+        "which sensor"),
+    "label_map_mode_extra": task(SEARCH.replace("  target:\n", "  target:\n    label: map_mode\n"),
+                                 "makes the label 'map_mode', which the plan reserves (pattern search_and_map's label)"),
+    "label_nemo_arrived": task(NEMO.replace("  nemo:\n", "  nemo:\n    label: arrived\n"), "which the plan reserves"),
+    "label_nemo_same_as_interest": task(
+        NEMO.replace("  nemo:\n", "  nemo:\n    label: next_x\n").replace(
+            "interest: {about: next, region: islands}", "interest: {about: next, region: islands, label: x}"),
+        "also makes"),
+})
+CASES.update(_LABELS)
