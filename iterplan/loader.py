@@ -9,72 +9,168 @@ the compiler, then synthesis, and hands their files to the runtime.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import sys
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from iterplan_compiler.errors import TaskError
 from runtime.errors import InputError, IterplanError
+from runtime.safe_files import MIB, read_text
+
+MAX_SPEC_BYTES = 64 * MIB
+MAX_CONTROLLER_BYTES = 256 * MIB
 
 
 class PrepareError(InputError):
     """The target cannot be turned into a plan and a controller (exit code 2)."""
 
 
-def prepare(target: Path, workdir: Path) -> tuple[Path, Path, list[str]]:
-    """Return (plan.json, controller.json, messages) for a task file or a compiled directory."""
-    notes: list[str] = []
+@dataclass
+class Prepared:
+    """What a mission runs: the plan and controller files, the spec they come from, and notes."""
+
+    plan_path: Path
+    ctrl_path: Path
+    spec_text: str
+    spec_file: str
+    notes: list[str] = field(default_factory=list)
+    spec: object = None  # the parsed spec, once parsed
+
+    def __iter__(self):
+        """Unpacks as (plan_path, ctrl_path, notes), as callers of ``prepare`` always did."""
+        return iter((self.plan_path, self.ctrl_path, self.notes))
+
+
+def prepare(target: Path, workdir: Path, controller_file: Path | None = None) -> Prepared:
+    """The plan, controller and spec for a task file or a compiled directory.
+
+    A directory must hold ``NAME.plan.json`` and the spec it was compiled with,
+    ``NAME.lts``. Its controller is ``controller_file`` when given, else
+    ``NAME.controller.json`` (what ``synth TASK.yaml`` writes) or
+    ``COMPOSITE.controller.json`` (what ``synth NAME.lts`` writes), whichever was
+    synthesised from this spec; one synthesised from another spec (a task edited
+    and recompiled into the same folder) is stale: it is left alone, said so,
+    and the controller is synthesised again into ``workdir``.
+    """
+    from runtime.plan import Plan
+
     if target.is_dir():
         plans = sorted(target.glob("*.plan.json"))
         if len(plans) != 1:
             raise PrepareError(f"{target}: expected exactly one NAME.plan.json, found {len(plans)}")
         plan_path = plans[0]
         name = plan_path.name[: -len(".plan.json")]
-        ctrl_path = target / f"{name}.controller.json"
-        if not ctrl_path.exists():
-            spec_path = target / f"{name}.lts"
-            if not spec_path.exists():
-                raise PrepareError(f"{target}: no {name}.controller.json and no {name}.lts to synthesise it from")
-            from runtime.plan import Plan
-
-            plan = Plan.load(plan_path)
-            ctrl_path = workdir / f"{name}.controller.json"
-            _synthesise(spec_path.read_text(), str(spec_path), plan.controller_composite, ctrl_path)
-            notes.append(f"synthesised {ctrl_path} (builtin)")
-        return plan_path, ctrl_path, notes
+        plan = Plan.load(plan_path)
+        spec_path = target / f"{name}.lts"
+        if not spec_path.is_file():
+            raise PrepareError(f"{target}: no {name}.lts, the spec to check the controller against: "
+                               "compile the task into this folder again")
+        spec_text = read_text(spec_path, MAX_SPEC_BYTES, "spec", error=PrepareError)
+        spec = _parse(spec_text, str(spec_path))  # a hand-edited spec: its located error first
+        if plan.spec_sha256 and _sha(spec_text) != plan.spec_sha256:
+            raise PrepareError(f"{target}: {spec_path.name} and {plan_path.name} come from different "
+                               "compilations: compile the task into this folder again")
+        prepared = Prepared(plan_path, Path(), spec_text, str(spec_path), spec=spec)
+        if controller_file is not None:
+            prepared.ctrl_path = controller_file
+        else:
+            prepared.ctrl_path = _controller_in(target, name, plan.controller_composite, spec_text, prepared.notes)
+        if prepared.ctrl_path is None:
+            prepared.ctrl_path = workdir / f"{name}.controller.json"
+            _synthesise(spec_text, str(spec_path), plan.controller_composite, prepared.ctrl_path)
+            prepared.notes.append(f"synthesised {prepared.ctrl_path} (builtin)")
+        return prepared
     if not target.exists():
         raise PrepareError(f"{target}: no such task file or directory")
     from iterplan_compiler.compile import compile_task_file
 
     compiled = compile_task_file(target)
-    notes.extend(compiled.warnings)
     spec_path, plan_path = compiled.write(workdir)
-    ctrl_path = workdir / f"{compiled.name}.controller.json"
-    _synthesise(compiled.spec_text, str(spec_path), compiled.controller_name, ctrl_path)
-    notes.append(f"compiled and synthesised {compiled.name} (builtin) into {workdir}")
-    return plan_path, ctrl_path, notes
+    prepared = Prepared(plan_path, Path(), compiled.spec_text, str(spec_path), list(compiled.warnings))
+    if controller_file is not None:
+        prepared.ctrl_path = controller_file
+        prepared.notes.append(f"compiled {compiled.name} into {workdir}")
+    else:
+        prepared.ctrl_path = workdir / f"{compiled.name}.controller.json"
+        _synthesise(compiled.spec_text, str(spec_path), compiled.controller_name, prepared.ctrl_path)
+        prepared.notes.append(f"compiled and synthesised {compiled.name} (builtin) into {workdir}")
+    return prepared
 
 
-def load_mission(target: Path, workdir: Path):
+def _controller_in(folder: Path, name: str, composite: str, spec_text: str, notes: list[str]) -> Path | None:
+    """The controller file of ``folder`` synthesised from ``spec_text``, or None (stale ones noted)."""
+    sha = _sha(spec_text)
+    for candidate in (folder / f"{name}.controller.json", folder / f"{composite}.controller.json"):
+        if not candidate.is_file():
+            continue
+        try:
+            made_from = json.loads(read_text(candidate, MAX_CONTROLLER_BYTES, "controller")).get("spec_sha256")
+        except (InputError, ValueError, AttributeError, RecursionError):
+            made_from = None  # unreadable: the controller reader says why, if it is the one used
+        if made_from in (sha, None):
+            return candidate
+        notes.append(f"ignoring {candidate}: it was synthesised from another spec than {name}.lts (stale)")
+    return None
+
+
+def verify_controller(prepared: Prepared, composite: str) -> None:
+    """Check the controller against its spec with the independent checker
+    (``iterplan_compiler.synthesis.check``): it must never reach ERROR, never
+    deadlock, never block what the environment may do, and meet the goals.
+    A controller that fails is refused (PrepareError, exit 2, with the reason)."""
+    from iterplan_compiler.synthesis.check import check_controller
+    from iterplan_compiler.synthesis.output import read_controller
+
+    spec = prepared.spec or _parse(prepared.spec_text, prepared.spec_file)
+    problem = spec.synthesis_problem(composite)
+    lts, _controllable, doc = read_controller(prepared.ctrl_path)
+    made_from = doc.get("spec_sha256")
+    if made_from and made_from != _sha(prepared.spec_text):
+        raise PrepareError(f"{prepared.ctrl_path}: the controller was synthesised from another spec than "
+                           f"{prepared.spec_file}: synthesise it again (`iterplan synth {prepared.spec_file}`)")
+    report = check_controller(problem, lts)
+    if not report.ok:
+        first = report.failures[0]
+        raise PrepareError(f"{prepared.ctrl_path}: the controller fails its check against {prepared.spec_file} "
+                           f"(`iterplan check` says why): {first.prop}: {first.message}; trace: "
+                           f"{' '.join(first.trace[:12]) or '(initial state)'}"
+                           + (" ..." if len(first.trace) > 12 else ""))
+
+
+def load_mission(target: Path, workdir: Path, controller_file: Path | None = None):
     """(Plan, runtime Controller, notes) for a task file or a compiled directory.
 
-    Every input problem (a bad task, a bad spec, a bad plan, an unreadable
-    controller: any ``IterplanError``) is a PrepareError whose message is the
-    located one. Sensor and camera hooks ("module:function") may live beside
-    the task, so its directory joins the import path (once: loading many
-    missions from one place does not grow ``sys.path``).
+    The controller (the folder's, the one synthesised, or ``controller_file``)
+    is checked against the spec before anything runs (``verify_controller``),
+    and the notes say which file runs. Every input problem (a bad task, a bad
+    spec, a bad plan, an unreadable or failing controller: any
+    ``IterplanError``) is a PrepareError whose message is the located one.
     """
     from runtime.controller import Controller
     from runtime.plan import Plan
 
     try:
-        plan_path, ctrl_path, notes = prepare(target, workdir)
-        plan = Plan.load(plan_path)
-        controller = Controller.load(ctrl_path)
+        prepared = prepare(target, workdir, controller_file)
+        plan = Plan.load(prepared.plan_path)
+        verify_controller(prepared, plan.controller_composite)
+        controller = Controller.load(prepared.ctrl_path)
     except (IterplanError, OSError) as err:
         raise PrepareError(str(err)) from None
     add_hook_path(target if target.is_dir() else target.parent)
+    notes = prepared.notes + [f"running controller {prepared.ctrl_path} (checked against {prepared.spec_file})"]
     return plan, controller, notes
+
+
+def _parse(text: str, filename: str):
+    from iterplan_compiler.fsp import load_spec
+
+    return load_spec(text, filename)
+
+
+def _sha(text: str) -> str:
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def add_hook_path(folder: Path) -> None:
@@ -85,8 +181,6 @@ def add_hook_path(folder: Path) -> None:
 
 
 def _synthesise(spec_text: str, filename: str, composite: str, out: Path) -> None:
-    import hashlib
-
     from iterplan_compiler.fsp import load_spec
     from iterplan_compiler.synthesis.api import solve
     from iterplan_compiler.synthesis.output import result_document
@@ -101,4 +195,4 @@ def _synthesise(spec_text: str, filename: str, composite: str, out: Path) -> Non
     out.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
 
 
-__all__ = ["prepare", "load_mission", "PrepareError", "TaskError"]
+__all__ = ["prepare", "load_mission", "verify_controller", "Prepared", "PrepareError", "TaskError"]

@@ -169,29 +169,103 @@ def _json_default(o):
     raise TypeError(f"{type(o).__name__} is not JSON serialisable")
 
 
+_JOURNAL_KEYS = ("format", "plan", "spec_sha256", "written", "final", "state", "events", "counts", "cpu_seconds",
+                 "next", "iterator_pose", "done_count", "target", "layer_events", "vehicle_events", "takeoff_time",
+                 "stats", "photos", "arrivals", "vehicle", "arrays", "log_bytes")
+_STATS_KEYS = ("go_next", "sorts", "longest_sort", "sort_seconds", "skipped", "skip_runs")
+
+
 def load(rundir: str | Path, plan: dict | None = None) -> Snapshot:
-    """Read RUNDIR's journal (and check it belongs to ``plan``)."""
+    """Read RUNDIR's journal (and check it belongs to ``plan``): a typed, checked reader.
+
+    Every key ``Journal.save`` writes must be there with its type and bound
+    (a state, a count, a location of the plan's workspace); any problem is a
+    JournalError naming the file and the key. The file must be a regular file
+    of bounded size, and the arrays file must lie in RUNDIR.
+    """
+    from .checked_json import Node
+    from .errors import InputError
+    from .safe_files import MIB, read_text
+
     rundir = Path(rundir)
     path = rundir / "journal.json"
+    if not path.exists():
+        raise JournalError(f"{rundir}: no journal.json to resume from")
     try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise JournalError(f"{rundir}: no journal.json to resume from") from None
-    except (OSError, json.JSONDecodeError) as err:
+        doc = json.loads(read_text(path, 256 * MIB, "journal"))
+        node = Node(str(path), doc, (), InputError)
+        _check_journal(node, plan)
+    except (ValueError, RecursionError) as err:
         raise JournalError(f"{path}: cannot read the journal: {err}") from None
-    if doc.get("format") != JOURNAL_FORMAT:
-        raise JournalError(f"{path}: not an {JOURNAL_FORMAT} file")
-    if plan is not None and doc.get("spec_sha256") and plan.spec_sha256 \
-            and doc["spec_sha256"] != plan.spec_sha256:
+    except InputError as err:
+        raise JournalError(str(err)) from None
+    if plan is not None and doc["spec_sha256"] and plan.spec_sha256 and doc["spec_sha256"] != plan.spec_sha256:
         raise JournalError(f"{path}: the journal is from another plan (spec {doc['spec_sha256'][:12]}, "
                            f"plan spec {plan.spec_sha256[:12]})")
     try:
-        with np.load(rundir / doc["arrays"]) as z:
+        with np.load(rundir / doc["arrays"], allow_pickle=False) as z:
             done = np.asarray(z["done"], dtype=bool)
             seen = {k[len("seen__"):]: np.asarray(z[k], dtype=bool) for k in z.files if k.startswith("seen__")}
-    except (OSError, KeyError, ValueError, TypeError) as err:
+    except (OSError, KeyError, ValueError, TypeError, EOFError) as err:
         raise JournalError(f"{rundir}: cannot read the journal's arrays {doc.get('arrays')}: {err}") from None
+    n = plan.workspace.locations if plan is not None else None
+    if n is not None and (done.shape != (n,) or any(m.shape != (n,) for m in seen.values())):
+        raise JournalError(f"{rundir / doc['arrays']}: the journal's masks have {done.size} locations, "
+                           f"the plan {n}")
     return Snapshot(doc, done, seen)
+
+
+def _check_journal(node, plan) -> None:
+    """Every key of a journal document, typed and bounded (InputError at the first bad key)."""
+    if not isinstance(node.value, dict) or node.value.get("format") != JOURNAL_FORMAT:
+        raise node.fail(f"not an {JOURNAL_FORMAT} file")
+    o = node.obj(_JOURNAL_KEYS)
+    n = plan.workspace.locations if plan is not None else None
+    for key in ("state", "events", "done_count", "log_bytes"):
+        _count(o.at(key))
+    for key in ("next", "target"):
+        if o.value[key] is not None:
+            _count(o.at(key), n)
+    for key in ("written", "cpu_seconds"):
+        _number(o.at(key))
+    if o.value["takeoff_time"] is not None:
+        _number(o.at("takeoff_time"))
+    for key in ("plan", "spec_sha256"):
+        o.at(key).expect(str)
+    if o.value["final"] is not None:
+        o.at("final").expect(str)
+    if o.value["iterator_pose"] is not None:
+        pose = o.at("iterator_pose").items()
+        if len(pose) != 3:
+            raise o.at("iterator_pose").fail(f"expected a pose [x, y, heading], got {len(pose)} items")
+        for p in pose:
+            p.expect(float)
+    for label, count in o.at("counts").entries():
+        _count(count)
+    for key in ("layer_events", "vehicle_events", "photos", "arrivals"):
+        o.at(key).expect(list)
+    o.at("vehicle").expect(dict)
+    stats = o.at("stats").obj(_STATS_KEYS)
+    for key in _STATS_KEYS:
+        _number(stats.at(key))
+    arrays = o.at("arrays").expect(str)
+    if Path(arrays).name != arrays or not arrays.endswith(".npz"):
+        raise o.at("arrays").fail(f"expected the name of a .npz file in the run folder, got {arrays!r}")
+
+
+def _count(node, below: int | None = None) -> int:
+    v = node.expect(int)
+    if v < 0 or (below is not None and v >= below):
+        bound = f"0..{below - 1}" if below is not None else ">= 0"
+        raise node.fail(f"expected an integer {bound}, got {v}")
+    return v
+
+
+def _number(node) -> float:
+    v = node.expect(float)
+    if v < 0:
+        raise node.fail(f"expected a number >= 0, got {v}")
+    return v
 
 
 def restore_iterator(it, done: np.ndarray, nxt, pose) -> None:

@@ -68,8 +68,11 @@ def run_mission(plan: Plan, controller: Controller, vehicle, rundir: str | Path,
                 hooks: Hooks | None = None) -> RunResult:
     """Run the plan on ``vehicle`` and write the run's outputs into ``rundir``."""
     rundir = Path(rundir)
-    rundir.mkdir(parents=True, exist_ok=True)
     check_match(plan, controller)
+    if state is not None and not 0 <= state < len(controller.out):
+        raise PlanError(f"the journal's controller state {state} is not a state of the controller "
+                        f"(0..{len(controller.out) - 1}): it is from another controller")
+    rundir.mkdir(parents=True, exist_ok=True)
     hooks = hooks or Hooks()
     locations = locations or Locations.from_plan(plan)
     layer = HybridLayer(plan, vehicle, seed=seed, locations=locations, geofence=geofence, on_photo=on_photo)

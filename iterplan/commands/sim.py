@@ -65,7 +65,9 @@ class Progress:
 @click.option("-o", "--output", "rundir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Run directory (default: runs/NAME).")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet) -> None:
+@click.option("--controller", "controller_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Run this controller file (minimised, MTSA-made, ...); it is checked against the spec first.")
+def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet, controller_file=None) -> None:
     """Simulate a mission of TASK.yaml (or a compiled DIR) in accelerated time."""
     from iterplan.cli import InputError
     from iterplan.loader import PrepareError, load_mission
@@ -74,11 +76,12 @@ def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet) -> None:
     name = target.stem if target.is_file() else target.name
     rundir = rundir or Path("runs") / name
     try:
-        plan, controller, notes = load_mission(target, rundir)
+        plan, controller, notes = load_mission(target, rundir, controller_file)
     except PrepareError as err:
         raise InputError(str(err)) from None
     for n in notes:
         click.echo(n, err=True)
+    from runtime.errors import IterplanError
     from runtime.mission import run_mission
     from iterplan.simulators.kinematic import KinematicError, KinematicVehicle
     from runtime.vehicle import Pose
@@ -93,6 +96,11 @@ def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet) -> None:
                              progress=progress, skip_fast=not no_skip, locations=locations)
     except KinematicError as err:
         progress.close()
+        raise RunFailed(str(err)) from None
+    except IterplanError as err:  # a located problem the run found: its own exit code, no traceback
+        progress.close()
+        if err.exit_code == 2:
+            raise InputError(str(err)) from None
         raise RunFailed(str(err)) from None
     progress.close()
     s = result.summary
