@@ -68,7 +68,10 @@ def compile_cmd(task: Path, outdir: Path, explicit: bool = False) -> None:
         click.echo(f"compiled {compiled.name} ({compiled.plan.pattern}, explicit-location encoding, "
                    f"{compiled.plan.workspace.locations} locations, controller C): {path}")
         return
-    spec, plan = compiled.write(outdir)
+    try:
+        spec, plan = compiled.write(outdir)
+    except TaskError as err:
+        raise fail(err) from None
     click.echo(f"compiled {compiled.name} ({compiled.plan.pattern}, "
                f"{compiled.plan.workspace.locations} locations): {spec} {plan}")
 

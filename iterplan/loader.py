@@ -17,6 +17,7 @@ from pathlib import Path
 
 from iterplan_compiler.errors import TaskError
 from runtime.errors import InputError, IterplanError
+from runtime.atomic import write_text_atomic
 from runtime.safe_files import MIB, read_text
 
 MAX_SPEC_BYTES = 64 * MIB
@@ -191,8 +192,7 @@ def _synthesise(spec_text: str, filename: str, composite: str, out: Path) -> Non
         raise PrepareError(f"{filename}: the spec is unrealizable ({getattr(result, 'failing_goal', '')}): "
                            "run `iterplan synth` on it for the environment's winning play")
     doc = result_document(result, hashlib.sha256(spec_text.encode("utf-8")).hexdigest(), "builtin")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+    write_text_atomic(out, json.dumps(doc, indent=1) + "\n")
 
 
 __all__ = ["prepare", "load_mission", "verify_controller", "Prepared", "PrepareError", "TaskError"]

@@ -16,6 +16,7 @@ from pathlib import Path
 import jinja2
 
 from runtime import plan as p
+from runtime.atomic import OutputError, ensure_dir, write_text_atomic
 from runtime.plan import PLAN_FORMAT, Plan
 
 from . import __version__
@@ -134,11 +135,15 @@ class CompiledTask:
 
     def write(self, outdir: str | Path) -> tuple[Path, Path]:
         """Write NAME.lts and NAME.plan.json into ``outdir``; return their paths."""
+        """Each file is written to a temporary file and renamed; a failure is a TaskError naming the path."""
         out = Path(outdir)
-        out.mkdir(parents=True, exist_ok=True)
         spec_path, plan_path = out / f"{self.name}.lts", out / f"{self.name}.plan.json"
-        spec_path.write_text(self.spec_text, encoding="utf-8")
-        self.plan.dump(plan_path)
+        try:
+            ensure_dir(out)
+            write_text_atomic(spec_path, self.spec_text)
+            self.plan.dump(plan_path)
+        except OutputError as err:
+            raise TaskError(err.message) from None
         return spec_path, plan_path
 
 

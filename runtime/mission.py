@@ -12,6 +12,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from .atomic import ensure_dir, output_error
 from .controller import Controller
 from .ideal import ideal_distance
 from .interpreter import Interpreter, Outcome
@@ -72,13 +73,16 @@ def run_mission(plan: Plan, controller: Controller, vehicle, rundir: str | Path,
     if state is not None and not 0 <= state < len(controller.out):
         raise PlanError(f"the journal's controller state {state} is not a state of the controller "
                         f"(0..{len(controller.out) - 1}): it is from another controller")
-    rundir.mkdir(parents=True, exist_ok=True)
+    ensure_dir(rundir)
     hooks = hooks or Hooks()
     locations = locations or Locations.from_plan(plan)
     layer = HybridLayer(plan, vehicle, seed=seed, locations=locations, geofence=geofence, on_photo=on_photo)
-    log = EventLog(rundir / "events.jsonl",
-                   lambda: pose_record(locations.latlon, vehicle.pose().x, vehicle.pose().y,
-                                       vehicle.altitude, vehicle.pose().heading))
+    try:
+        log = EventLog(rundir / "events.jsonl",
+                       lambda: pose_record(locations.latlon, vehicle.pose().x, vehicle.pose().y,
+                                           vehicle.altitude, vehicle.pose().heading))
+    except OSError as err:
+        raise output_error(err, rundir / "events.jsonl") from None
     start_pose = vehicle.pose()
     start = type(start_pose)(start_pose.x, start_pose.y, start_pose.heading)
     interp = Interpreter(controller, layer, log, cpu_scale=cpu_scale, skip_fast=skip_fast,
@@ -95,6 +99,9 @@ def run_mission(plan: Plan, controller: Controller, vehicle, rundir: str | Path,
     wall0 = time.perf_counter()
     try:
         outcome = interp.run(until=until, progress=step)
+    except OSError as err:  # the log cannot be written (a full disk): stop safely, say where
+        vehicle.safe_state(f"cannot write the mission log: {err}")
+        raise output_error(err, rundir / "events.jsonl") from None
     except (LayerError, PlanError) as err:
         vehicle.safe_state(str(err))
         log.error(vehicle.now(), str(err), interp.monitor.state)

@@ -12,12 +12,12 @@ from pathlib import Path
 
 import numpy as np
 
+from .atomic import save_figure_atomic, write_text_atomic
+
 
 def write_json(path: Path, data) -> None:
-    """Write JSON atomically (a reader never sees half a file)."""
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=1) + "\n", encoding="utf-8")
-    tmp.replace(path)
+    """Write JSON atomically (a reader never sees half a file); failures name the path (OutputError)."""
+    write_text_atomic(path, json.dumps(data, indent=1) + "\n")
 
 
 def track_geojson(track, latlon, photos, arrivals, start) -> dict:
@@ -73,8 +73,10 @@ def track_png(path: Path, locations, masks: dict, track, photos, start, title: s
     ax.set_title(title)
     ax.legend(loc="upper right", fontsize=8)
     fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
+    try:
+        save_figure_atomic(fig, path)
+    finally:
+        plt.close(fig)
 
 
 def _grid_to_xy(g, cols, rows):

@@ -602,9 +602,9 @@ class Plan:
 
     def dump(self, path: str | Path) -> Path:
         """Write ``NAME.plan.json`` at ``path``; return the path."""
-        path = Path(path)
-        path.write_text(self.dumps(), encoding="utf-8")
-        return path
+        from .atomic import write_text_atomic
+
+        return write_text_atomic(Path(path), self.dumps())
 
 
 def parse(cls, value, file: str = "<plan>", path: str = ""):
