@@ -140,10 +140,50 @@ def verify_controller(prepared: Prepared, composite: str) -> None:
                            + (" ..." if len(first.trace) > 12 else ""))
 
 
-def load_mission(target: Path, workdir: Path, controller_file: Path | None = None):
+def plan_hooks(plan) -> list[tuple[str, str]]:
+    """(where, module:function) of every hook a plan names: sensors, actions, label bindings."""
+    found = [(f"sensors.{name}.hook", s.hook) for name, s in plan.sensors.items() if s.hook]
+    found += [(f"actions.{name}.hook", a.hook) for name, a in plan.actions.items() if a.hook]
+    found += [(f"labels.{label}.hook", b.hook) for label, b in plan.labels.items()
+              if b.hook and (f"actions.{b.action}.hook", b.hook) not in found]
+    return found
+
+
+def admit_hooks(plan, folder: Path, allow: bool) -> list[str]:
+    """Hooks run arbitrary code: import them only when the user allows it (``--allow-hooks``).
+
+    Without permission a plan that names a hook is refused (PrepareError,
+    exit 2, naming each hook). With it, ``folder`` (the task's) joins the
+    import path and every hook is imported now, before anything flies, each
+    with a note of the module and the file it came from.
+    """
+    from runtime.sensors import SensorError, load_hook
+
+    hooks = plan_hooks(plan)
+    if not hooks:
+        return []
+    named = ", ".join(f"'{h}' ({where})" for where, h in hooks)
+    if not allow:
+        raise PrepareError(f"{plan.name}: the plan calls hook code ({named}); a hook runs arbitrary Python: "
+                           "give --allow-hooks to import it")
+    add_hook_path(folder)
+    notes = []
+    for where, hook in hooks:
+        try:
+            function = load_hook(hook)
+        except SensorError as err:
+            raise PrepareError(f"{err} (at {where})") from None
+        module = sys.modules.get(getattr(function, "__module__", "") or "")
+        origin = getattr(module, "__file__", None) or "a built-in module"
+        notes.append(f"hook '{hook}' ({where}): imported module {hook.partition(':')[0]} from {origin}")
+    return notes
+
+
+def load_mission(target: Path, workdir: Path, controller_file: Path | None = None, allow_hooks: bool = False):
     """(Plan, runtime Controller, notes) for a task file or a compiled directory.
 
-    The controller (the folder's, the one synthesised, or ``controller_file``)
+    Hooks are imported only with ``allow_hooks`` (``admit_hooks``). The
+    controller (the folder's, the one synthesised, or ``controller_file``)
     is checked against the spec before anything runs (``verify_controller``),
     and the notes say which file runs. Every input problem (a bad task, a bad
     spec, a bad plan, an unreadable or failing controller: any
@@ -157,10 +197,10 @@ def load_mission(target: Path, workdir: Path, controller_file: Path | None = Non
         plan = Plan.load(prepared.plan_path)
         verify_controller(prepared, plan.controller_composite)
         controller = Controller.load(prepared.ctrl_path)
+        hook_notes = admit_hooks(plan, target if target.is_dir() else target.parent, allow_hooks)
     except (IterplanError, OSError) as err:
         raise PrepareError(str(err)) from None
-    add_hook_path(target if target.is_dir() else target.parent)
-    notes = prepared.notes + [f"running controller {prepared.ctrl_path} (checked against {prepared.spec_file})"]
+    notes = prepared.notes + hook_notes + [f"running controller {prepared.ctrl_path} (checked against {prepared.spec_file})"]
     return plan, controller, notes
 
 

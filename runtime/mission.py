@@ -20,6 +20,7 @@ from .layer import HybridLayer, LayerError
 from .log import EventLog, pose_record
 from .outputs import track_geojson, track_png, write_json
 from .plan import Ideal, Plan, PlanError
+from .sensors import SensorError
 from .workspace import Locations
 
 
@@ -102,7 +103,7 @@ def run_mission(plan: Plan, controller: Controller, vehicle, rundir: str | Path,
     except OSError as err:  # the log cannot be written (a full disk): stop safely, say where
         vehicle.safe_state(f"cannot write the mission log: {err}")
         raise output_error(err, rundir / "events.jsonl") from None
-    except (LayerError, PlanError) as err:
+    except (LayerError, PlanError, SensorError) as err:  # a hook that raises: safe state, logged, named
         vehicle.safe_state(str(err))
         log.error(vehicle.now(), str(err), interp.monitor.state)
         outcome = Outcome("error", str(err), interp.monitor.state)

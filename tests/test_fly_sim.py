@@ -596,7 +596,8 @@ def test_camera_hook_and_mavlink_camera(tmp_path, monkeypatch):
     text = FIRE_PATROL.replace("take_photo: {camera: mavlink}", "take_photo: {camera: both, hook: 'camhook_fly:shoot'}")
     task = write_task(tmp_path, text, "fire_patrol")
     rundir = tmp_path / "run"
-    code, out, err = run_fly([str(task), "--sim", "--speedup", str(SPEEDUP), "-o", str(rundir), "--quiet"])
+    code, out, err = run_fly([str(task), "--sim", "--speedup", str(SPEEDUP), "-o", str(rundir), "--quiet",
+                              "--allow-hooks"])
     assert code == 0, out + err
     shots = [json.loads(line) for line in (tmp_path / "shots.jsonl").read_text().splitlines()]
     assert [(s["row"], s["col"]) for s in shots] == [(5, 1)]

@@ -114,8 +114,10 @@ class FlyProgress:
 @click.option("--quiet", is_flag=True, help="No progress display (messages are still shown).")
 @click.option("--controller", "controller_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Fly this controller file; it is checked against the spec first.")
+@click.option("--allow-hooks", is_flag=True, help="Import the task's hooks (they run arbitrary Python).")
 def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, seed, source_system,
-        heartbeat_timeout, link_timeout, fence_margin, quiet, controller_file=None) -> None:
+        heartbeat_timeout, link_timeout, fence_margin, quiet, controller_file=None,
+        allow_hooks=False) -> None:
     """Fly TASK.yaml (or a compiled DIR) on an ArduPlane over MAVLink."""
     from iterplan.cli import InputError
 
@@ -127,7 +129,7 @@ def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, se
         rundir = resume_dir
     name = target.stem if target.is_file() else target.name
     rundir = rundir or Path("runs") / name
-    plan, controller = _load(target, rundir, InputError, controller_file)
+    plan, controller = _load(target, rundir, InputError, controller_file, allow_hooks)
 
     from runtime import journal as journal_mod
     from runtime.flight import SetupFailed, fly_plan
@@ -199,11 +201,11 @@ def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, se
             simulator.stop()
 
 
-def _load(target: Path, rundir: Path, InputError, controller_file=None):
+def _load(target: Path, rundir: Path, InputError, controller_file=None, allow_hooks=False):
     from iterplan.loader import PrepareError, load_mission
 
     try:
-        plan, controller, notes = load_mission(target, rundir, controller_file)
+        plan, controller, notes = load_mission(target, rundir, controller_file, allow_hooks)
     except PrepareError as err:
         raise InputError(str(err)) from None
     for n in notes:

@@ -67,7 +67,10 @@ class Progress:
 @click.option("--quiet", is_flag=True, help="No progress bar.")
 @click.option("--controller", "controller_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Run this controller file (minimised, MTSA-made, ...); it is checked against the spec first.")
-def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet, controller_file=None) -> None:
+@click.option("--allow-hooks", is_flag=True, help="Import the task's hooks (module:function): they run "
+              "arbitrary Python, from the task's folder first.")
+def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet, controller_file=None,
+        allow_hooks=False) -> None:
     """Simulate a mission of TASK.yaml (or a compiled DIR) in accelerated time."""
     from iterplan.cli import InputError
     from iterplan.loader import PrepareError, load_mission
@@ -76,7 +79,7 @@ def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet, controller
     name = target.stem if target.is_file() else target.name
     rundir = rundir or Path("runs") / name
     try:
-        plan, controller, notes = load_mission(target, rundir, controller_file)
+        plan, controller, notes = load_mission(target, rundir, controller_file, allow_hooks)
     except PrepareError as err:
         raise InputError(str(err)) from None
     for n in notes:
