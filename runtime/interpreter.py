@@ -77,6 +77,7 @@ class Interpreter:
             label = self.vehicle.events.popleft()
             self._take(label)
             layer.record_event(label)
+            self._charge(t0)  # taking a vehicle event costs runtime time too (logging, the monitor)
             return label
         loop = self.loops.get(state)
         if loop is not None and self._skip(loop, t0):

@@ -72,6 +72,7 @@ class HybridLayer:
         self.takeoff_time: float | None = None
         self._cells, self._cols = self.locations.cell, self.locations.grid.cols
         self._last_sense: dict[str, tuple[int, float]] = {}
+        self._circling: int | None = None  # the location circled during a stay, if any
 
     # ---- construction ------------------------------------------------------
 
@@ -155,7 +156,7 @@ class HybridLayer:
         # camera-based sensor would, instead of asking a thousand times a second.
         last = self._last_sense.get(name)
         if last is not None and last[0] == where:
-            if last[0] != getattr(self, "_circling", None):
+            if last[0] != self._circling:
                 self.vehicle.circle((float(self.locations.x[where]), float(self.locations.y[where])))
                 self._circling = where
             period = self.plan.sensors[name].query_period
@@ -199,6 +200,10 @@ class HybridLayer:
             raise LayerError(f"refusing go_next: location {self.locations.row_col(target)} is outside the geofence")
         path = plan_path(self.vehicle.pose(), xy, self.rho, self.arrival, words=self.words)
         self.target = target
+        # Leaving: the stay (circling, the sensors' pacing) is over; a later stay anywhere, the
+        # same location included, starts afresh.
+        self._circling = None
+        self._last_sense.clear()
         self.stats.go_next += 1
         self.vehicle.go(path, xy, self.acceptance)
         # Sort while the UAV flies, on the pose it will have on arrival (paper IV).

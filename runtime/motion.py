@@ -53,6 +53,9 @@ from runtime.vehicle import Pose
 TWO_PI = 2.0 * math.pi
 WORD_SETS = {"csc": ref.CSC_WORDS, "all": ref.ALL_WORDS, "dubins": ref.ALL_WORDS}
 DEFAULT_HEADING_TOLERANCE = math.radians(30.0)
+# A planned path reaches its target within a few degrees of the arrival heading: an arrival the
+# task fixed is reported only that close to it, not on the final turn 30 degrees earlier.
+FIXED_ARRIVAL_TOLERANCE = math.radians(10.0)
 
 
 @dataclass
@@ -61,7 +64,9 @@ class Path:
 
     ``word``: the Dubins word flown (``"LS"``, ``"RS"``, ``"LR"``, ``"RL"`` for a
     free arrival, ``"LSL"`` ... ``"RLR"`` otherwise, ``""`` for a zero-length
-    path). ``end_pose``: the target with the arrival heading.
+    path). ``end_pose``: the target with the arrival heading. ``fixed_arrival``:
+    the arrival heading was asked for (a heading or a grid axis), so a vehicle
+    must report ``arrived`` only on that heading (``ArrivalDetector``).
     """
 
     waypoints: np.ndarray
@@ -69,6 +74,7 @@ class Path:
     word: str
     start_pose: Pose
     end_pose: Pose
+    fixed_arrival: bool = False
 
     def extended(self, distance: float) -> np.ndarray:
         """The waypoints plus a point ``distance`` metres past the target on the arrival heading.
@@ -219,6 +225,7 @@ def plan_path(pose, target, rho: float, arrival, words="csc", step=None) -> Path
         word=_short_word(word, params),
         start_pose=Pose(*start),
         end_pose=Pose(tx, ty, _wrap_2pi(end_heading)),
+        fixed_arrival=arrival is not None,
     )
 
 

@@ -40,43 +40,94 @@ def track_geojson(track, latlon, photos, arrivals, start) -> dict:
     return {"type": "FeatureCollection", "features": features}
 
 
-def track_png(path: Path, locations, masks: dict, track, photos, start, title: str) -> None:
-    """Draw the mission: workspace, regions, path, photos, start."""
+PHOTO_DENSITY_ABOVE = 500   # more photos than this are drawn as a density (hexbin), not as stars
+REGION_CELLS_SHOWN = 20000  # at most this many cells of a region are drawn (evenly thinned beyond)
+
+
+def workspace_outline_xy(g) -> tuple[np.ndarray, np.ndarray]:
+    """East/north metres of the grid's outline: corners (row, col) = (0, 0), (0, cols), (rows, cols), (rows, 0)."""
+    rows = np.array([0, 0, g.rows, g.rows, 0], dtype=float)
+    cols = np.array([0, g.cols, g.cols, 0, 0], dtype=float)
+    return _grid_to_xy(g, cols, rows)
+
+
+def track_png(path: Path, locations, masks: dict, track, photos, start, title: str,
+              no_fly: dict | None = None) -> None:
+    """Draw the mission: workspace outline, regions and no-fly regions (cells to scale), the
+    flown path, photos (stars, or a density for many), the start; the legend outside the data."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 8), dpi=110)
+    fig, ax = plt.subplots(figsize=(10, 8), dpi=110)
     g = locations.grid
-    outline = np.array([[0, 0], [g.cols, 0], [g.cols, g.rows], [0, g.rows], [0, 0]], dtype=float)
-    ox, oy = _grid_to_xy(g, outline[:, 1], outline[:, 0])
+    ox, oy = workspace_outline_xy(g)
     ax.plot(ox, oy, color="0.4", lw=1, label="workspace")
+    ax.set_aspect("equal")
+    xs, ys = [ox, [start.x]], [oy, [start.y]]
+    if track:
+        xs.append([t[1] for t in track])
+        ys.append([t[2] for t in track])
+    xs, ys = np.concatenate(xs), np.concatenate(ys)
+    pad = 0.02 * max(np.ptp(xs), np.ptp(ys), g.cell_size)
+    ax.set_xlim(xs.min() - pad, xs.max() + pad)  # limits first: cell markers are sized from them
+    ax.set_ylim(ys.min() - pad, ys.max() + pad)
+    fig.subplots_adjust(left=0.08, right=0.72, top=0.93, bottom=0.08)
+    cell_pt2 = _cell_marker_size(fig, ax, g.cell_size)
     colours = ["tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink"]
     for k, (name, mask) in enumerate(masks.items()):
-        ids = np.flatnonzero(mask)
-        if len(ids) == 0:
-            continue
-        shown = ids if len(ids) <= 20000 else ids[:: len(ids) // 20000 + 1]
-        ax.scatter(locations.x[shown], locations.y[shown], s=max(1.0, 4000.0 / max(len(shown), 1)),
-                   marker="s", color=colours[k % len(colours)], alpha=0.35, label=name, linewidths=0)
+        _draw_cells(ax, locations, mask, cell_pt2, dict(color=colours[k % len(colours)], alpha=0.35, label=name))
+    for name, mask in (no_fly or {}).items():
+        _draw_cells(ax, locations, mask, cell_pt2, dict(color="none", edgecolors="red", hatch="xxx",
+                                                        linewidths=0.5, label=f"no-fly: {name}"))
     if track:
         arr = np.array([(x, y) for _, x, y, _, _ in track])
         ax.plot(arr[:, 0], arr[:, 1], color="tab:blue", lw=1.0, label="flown path")
-    if photos:
-        ax.scatter([p["x"] for p in photos], [p["y"] for p in photos], marker="*", s=90, color="red",
-                   zorder=5, label="photo")
+    _draw_photos(ax, photos, g.cell_size)
     ax.scatter([start.x], [start.y], marker="^", s=90, color="black", zorder=6, label="start")
-    ax.set_aspect("equal")
     ax.set_xlabel("east (m)")
     ax.set_ylabel("north (m)")
     ax.set_title(title)
-    ax.legend(loc="upper right", fontsize=8)
-    fig.tight_layout()
+    ax.legend(loc="upper left", bbox_to_anchor=(1.02, 1.0), fontsize=8, borderaxespad=0.0)
     try:
         save_figure_atomic(fig, path)
     finally:
         plt.close(fig)
+
+
+def _cell_marker_size(fig, ax, cell_size: float) -> float:
+    """Marker area (points^2) of a square one cell wide, at the axes' scale (equal aspect)."""
+    width_in = fig.get_figwidth() * ax.get_position().width
+    span = ax.get_xlim()[1] - ax.get_xlim()[0]
+    height_in = fig.get_figheight() * ax.get_position().height
+    vspan = ax.get_ylim()[1] - ax.get_ylim()[0]
+    points_per_metre = 72.0 * min(width_in / span, height_in / vspan)  # equal aspect: the tighter axis
+    return max(0.5, (cell_size * points_per_metre) ** 2)
+
+
+def _draw_cells(ax, locations, mask, cell_pt2: float, style: dict) -> None:
+    ids = np.flatnonzero(mask)
+    if len(ids) == 0:
+        return
+    shown = ids if len(ids) <= REGION_CELLS_SHOWN else ids[:: len(ids) // REGION_CELLS_SHOWN + 1]
+    style.setdefault("linewidths", 0)
+    ax.scatter(locations.x[shown], locations.y[shown], s=cell_pt2, marker="s", **style)
+
+
+def _draw_photos(ax, photos, cell_size: float) -> None:
+    if not photos:
+        return
+    x = np.array([p["x"] for p in photos])
+    y = np.array([p["y"] for p in photos])
+    if len(photos) <= PHOTO_DENSITY_ABOVE:
+        ax.scatter(x, y, marker="*", s=60, color="red", zorder=5, label="photo")
+        return
+    span = max(np.ptp(x), np.ptp(y), cell_size)
+    hb = ax.hexbin(x, y, gridsize=max(10, min(80, int(span / cell_size))), cmap="Reds", mincnt=1, zorder=4,
+                   label=f"photos ({len(photos)}, density)")
+    # below the axes: the legend has the right-hand side
+    ax.figure.colorbar(hb, ax=ax, orientation="horizontal", fraction=0.04, pad=0.1, label="photos per bin")
 
 
 def _grid_to_xy(g, cols, rows):

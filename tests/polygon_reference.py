@@ -17,7 +17,9 @@ def points_in_polygon(x, y, ring_x, ring_y) -> np.ndarray:
         x1, y1, x2, y2 = ring_x[i], ring_y[i], ring_x[i + 1], ring_y[i + 1]
         if y1 == y2:
             continue
-        crosses = (y1 > y) != (y2 > y)
-        x_at = x1 + (y - y1) * (x2 - x1) / (y2 - y1)
-        inside ^= crosses & (x < x_at)
+        crosses = np.flatnonzero((y1 > y) != (y2 > y))
+        # Only where the edge spans the point's y: there the crossing lies between x1 and x2, while
+        # for other points a near-horizontal edge's extrapolation overflows (a RuntimeWarning).
+        x_at = x1 + (y[crosses] - y1) * (x2 - x1) / (y2 - y1)
+        inside[crosses] ^= x[crosses] < x_at
     return inside

@@ -183,13 +183,18 @@ def test_runtime_refuses_nondeterminism_the_checker_reads_it(compiled_dir, tmp_p
 # ---------------------------------------------------------------- the loader
 
 
-def test_load_mission_adds_the_task_folder_to_sys_path_once(compiled_dir, tmp_path):
-    before = len(sys.path)
+def test_load_mission_adds_the_task_folder_to_sys_path_once_and_only_for_hooks(compiled_dir, monkeypatch):
+    from iterplan.loader import add_hook_path
+
+    monkeypatch.setattr(sys, "path", list(sys.path))
+    before = list(sys.path)
     for _ in range(3):
         plan, controller, _ = load_mission(compiled_dir, compiled_dir)
         assert isinstance(plan, Plan) and isinstance(controller, Controller)
-    assert len(sys.path) <= before + 1
-    assert str(compiled_dir.resolve()) in sys.path
+    assert sys.path == before, "a plan without hooks (or hooks not allowed) leaves the import path alone"
+    for _ in range(3):
+        add_hook_path(compiled_dir)
+    assert sys.path.count(str(compiled_dir.resolve())) == 1
 
 
 def test_load_mission_turns_a_bad_spec_into_a_located_prepare_error(tmp_path):

@@ -14,7 +14,7 @@ import copy
 import math
 from collections import deque
 
-from runtime.motion import ArrivalDetector, plan_path
+from runtime.motion import FIXED_ARRIVAL_TOLERANCE, ArrivalDetector, plan_path
 from iterplan.simulators.fixedwing import FixedWingModel
 from runtime.vehicle import Pose
 
@@ -71,7 +71,10 @@ class KinematicVehicle:
         """Fly the planned path; ``arrived`` when passing within ``radius`` of the target."""
         # Past the target, hold the arrival heading (not the last short chord's).
         self.model.follow(path.extended(3 * self.rho))
-        self.detector = ArrivalDetector(target, radius)
+        if getattr(path, "fixed_arrival", False):  # the task asked for this heading: arrive on it
+            self.detector = ArrivalDetector(target, radius, path.end_pose.heading, FIXED_ARRIVAL_TOLERANCE)
+        else:
+            self.detector = ArrivalDetector(target, radius)
 
     def land(self) -> None:
         """Fly home, then descend; ``landed`` on touchdown."""
