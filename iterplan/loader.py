@@ -65,7 +65,7 @@ def prepare(target: Path, workdir: Path, controller_file: Path | None = None) ->
         name = plan_path.name[: -len(".plan.json")]
         plan = Plan.load(plan_path)
         spec_path = target / f"{name}.lts"
-        if not spec_path.is_file():
+        if not spec_path.exists():  # (a FIFO or a folder there: the reader below says so)
             raise PrepareError(f"{target}: no {name}.lts, the spec to check the controller against: "
                                "compile the task into this folder again")
         spec_text = read_text(spec_path, MAX_SPEC_BYTES, "spec", error=PrepareError)

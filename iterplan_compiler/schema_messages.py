@@ -93,7 +93,7 @@ def _schema_error(src: Located, err: jsonschema.ValidationError, prefix: tuple) 
         return src.error(f"missing key '{missing[0]}'", path)
     if v == "additionalProperties" and err.validator_value is False:
         allowed = sorted((err.schema.get("properties") or {}).keys())
-        extra = sorted(set(value) - set(allowed))
+        extra = sorted(set(value) - set(allowed), key=str)
         hint = f" (expected one of: {', '.join(allowed)})" if allowed else ""
         return src.error(f"unknown key '{extra[0]}'{hint}", path + (extra[0],), key=True)
     if v == "type":

@@ -145,6 +145,9 @@ def _build(node, path, marks, key_marks, constructor, file, budget: _Budget):
                                 key_node.start_mark.line + 1, key_node.start_mark.column + 1)
             key = _scalar(key_node, constructor, file, (key_node.start_mark.line + 1,
                                                         key_node.start_mark.column + 1))
+            if not isinstance(key, str):  # every key of the task format is a name
+                raise TaskError(f"expected a name as the key, got {key!r}", file, key_node.start_mark.line + 1,
+                                key_node.start_mark.column + 1, format_path(path))
             if key in out:
                 raise TaskError(f"duplicate key '{key}'", file, key_node.start_mark.line + 1,
                                 key_node.start_mark.column + 1, format_path(path + (key,)))

@@ -60,10 +60,13 @@ def read_controller_file(path: str | Path, *, deterministic: bool = True,
     one transition per state and label. Any problem is a ControllerFileError
     naming the file (exit code 2).
     """
+    from .safe_files import MIB, read_text
+
     file = str(path)
+    text = read_text(path, 256 * MIB, "controller", "", ControllerFileError)  # regular, bounded: never a hang
     try:
-        doc = json.loads(Path(path).read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        doc = json.loads(text)
+    except (ValueError, RecursionError) as err:
         raise ControllerFileError(f"cannot read the controller: {err}", file=file) from None
     if not isinstance(doc, dict) or doc.get("format") != CONTROLLER_FORMAT:
         raise ControllerFileError(f"not an {CONTROLLER_FORMAT} file", file=file)

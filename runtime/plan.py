@@ -517,16 +517,16 @@ class Plan:
     @classmethod
     def load(cls, path: str | Path) -> Plan:
         """Read and check a plan file; every problem is a PlanError (exit 2) naming the file and key."""
+        from .safe_files import MIB, read_text
+
+        text = read_text(path, 256 * MIB, "plan", "", PlanError)  # a regular file of bounded size
         try:
-            text = Path(path).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as err:
-            raise PlanError(f"cannot read the plan: {getattr(err, 'strerror', None) or err}", file=str(path)) \
-                from None
-        try:
-            doc = json.loads(text)
+            doc = json.loads(text, parse_constant=_no_constant)
         except json.JSONDecodeError as err:
             raise PlanError(f"malformed JSON: {err.msg}", file=str(path), line=err.lineno, column=err.colno) \
                 from None
+        except (ValueError, RecursionError) as err:
+            raise PlanError(f"malformed JSON: {err}", file=str(path)) from None
         return cls.from_json(doc, str(path))
 
     @classmethod
@@ -574,6 +574,13 @@ class Plan:
         for label, b in self.labels.items():
             if b.sensor is not None and b.sensor not in self.sensors:
                 raise at.fail(f"unknown sensor '{b.sensor}'", ("labels", label, "sensor"))
+        for sname, s in self.sensors.items():
+            for answer in Answer:  # each of the sensor's labels is bound to it, as that answer
+                label = s.labels.of(answer)
+                b = self.labels.get(label)
+                if b is None or b.kind is not BindingKind.SENSOR or b.sensor != sname or b.answer != answer:
+                    raise at.fail(f"label '{label}' (the {answer.value} of sensor '{sname}') is not bound to "
+                                  f"that sensor in labels", ("sensors", sname, "labels", answer.value))
 
     # ---- writing ---------------------------------------------------------------
 
@@ -605,6 +612,10 @@ class Plan:
         from .atomic import write_text_atomic
 
         return write_text_atomic(Path(path), self.dumps())
+
+
+def _no_constant(name: str):
+    raise ValueError(f"{name} is not a JSON number")
 
 
 def parse(cls, value, file: str = "<plan>", path: str = ""):

@@ -168,3 +168,109 @@ _LABELS.update({
         "also makes"),
 })
 CASES.update(_LABELS)
+
+_FOUND_BY_FUZZING = {
+    # atheris, fuzz/fuzz_task_loader.py: an integer key in a flow mapping crashed the schema message
+    "integer_key": task("pattern: fire_patrol\nworkspace:\n  grid:\n    origin: {lat: -35.3650,1630, heading: 90}\n",
+                        "expected a name as the key, got 1630"),
+    "float_key": task("pattern: fire_patrol\n1.5: x\n", "expected a name as the key, got 1.5"),
+    "null_key": task("pattern: fire_patrol\n~: x\n", "expected a name as the key, got None"),
+}
+CASES.update(_FOUND_BY_FUZZING)
+
+
+def _compiled_fire():
+    """The fire patrol task's plan (as JSON data) and spec text, compiled in process."""
+    import json
+
+    from iterplan_compiler.compile import compile_task
+    from iterplan_compiler.task import load_task_text
+
+    compiled = compile_task(load_task_text(FIRE, "fire_patrol.yaml", TASKS))
+    return json.loads(compiled.plan.dumps()), compiled.spec_text
+
+
+PLAN, SPEC = _compiled_fire()
+
+
+def plan_case(change, fragment: str, raw: str | None = None) -> tuple:
+    """`sim d`, the folder holding the fire patrol spec and a plan changed by ``change`` (or ``raw`` text)."""
+    import copy
+    import json
+
+    doc = copy.deepcopy(PLAN)
+    if change is not None:
+        change(doc)
+    text = raw if raw is not None else json.dumps(doc)
+    return ({"d/fire_patrol.plan.json": text, "d/fire_patrol.lts": SPEC},
+            ("sim", "d", "--until", "10", "-o", "out"), 2, fragment, {})
+
+
+def ctrl_doc(**controller) -> str:
+    import json
+
+    c = {"initial": 0, "states": 2, "alphabet": ["has_next", "yes_next"], "controllable": ["has_next"],
+         "transitions": [[0, "has_next", 1], [1, "yes_next", 0]]}
+    c.update(controller)
+    return json.dumps({"format": "iterplan-controller/1", "verdict": "realizable", "spec_sha256": "",
+                       "controller": {k: v for k, v in c.items() if v is not None}})
+
+
+def ctrl_case(text: str, fragment: str) -> tuple:
+    """`check s.lts --with c.json` on the fire patrol spec and a hand-made controller file."""
+    return ({"s.lts": SPEC, "c.json": text}, ("check", "s.lts", "--with", "c.json"), 2, fragment, {})
+
+
+HOOKED = FIRE.replace("    scenario: {cells: [[5, 1]]}   # fire at B2", "    hook: 'evil_hook:fire'")
+
+_FILES = {
+    "plan_missing_key": plan_case(lambda d: d["vehicle"].pop("speed"), "missing key 'speed' (at vehicle)"),
+    "plan_speed_string": plan_case(lambda d: d["vehicle"].update(speed="fast"),
+                                   "expected a number, got 'fast' (at vehicle.speed)"),
+    "plan_nan": plan_case(None, "malformed JSON", raw='{"format": NaN}'),
+    "plan_not_json": plan_case(None, "malformed JSON", raw="plan: yes\n"),
+    "plan_deep": plan_case(None, "malformed JSON", raw="[" * 100000 + "]" * 100000),
+    "plan_wrong_format": plan_case(lambda d: d.update(format="iterplan-plan/99"), "format"),
+    "plan_unknown_no_fly": plan_case(lambda d: d.update(no_fly=["nowhere"]), "unknown region 'nowhere'"),
+    "plan_sensor_label_unbound": plan_case(lambda d: d["sensors"]["fire"]["labels"].update(no="zzz"),
+                                           "is not bound to that sensor"),
+    "plan_fifo": ({"d/fire_patrol.plan.json": "FIFO", "d/fire_patrol.lts": SPEC},
+                  ("sim", "d", "-o", "out"), 2, "it is a FIFO", {}),
+    "spec_fifo": ({"d/fire_patrol.plan.json": __import__("json").dumps(PLAN), "d/fire_patrol.lts": "FIFO"},
+                  ("sim", "d", "-o", "out"), 2, "it is a FIFO", {}),
+    "spec_missing": ({"d/fire_patrol.plan.json": __import__("json").dumps(PLAN)}, ("sim", "d", "-o", "out"), 2,
+                     "no fire_patrol.lts, the spec to check the controller against", {}),
+    "spec_edited": ({"d/fire_patrol.plan.json": __import__("json").dumps(PLAN),
+                     "d/fire_patrol.lts": SPEC + "\n// edited\n"}, ("sim", "d", "-o", "out"), 2,
+                    "come from different compilations", {}),
+    "two_plans": ({"d/a.plan.json": "{}", "d/b.plan.json": "{}"}, ("sim", "d", "-o", "out"), 2,
+                  "expected exactly one NAME.plan.json, found 2", {}),
+    "ctrl_bad_state": ctrl_case(ctrl_doc(transitions=[[1000000, "has_next", 0]]), "bad transition [1000000"),
+    "ctrl_missing_key": ctrl_case(ctrl_doc(transitions=None), "missing key 'transitions'"),
+    "ctrl_not_json": ctrl_case("{", "cannot read the controller"),
+    "ctrl_deep": ctrl_case("[" * 100000, "cannot read the controller"),
+    "ctrl_fifo": ctrl_case("FIFO", "it is a FIFO"),
+    "ctrl_initial_out_of_range": ctrl_case(ctrl_doc(initial=7), "bad initial state 7"),
+    "ctrl_label_not_in_alphabet": ctrl_case(ctrl_doc(transitions=[[0, "fly_away", 1]]), "bad transition"),
+    "ctrl_states_zero": ctrl_case(ctrl_doc(states=0), "expected at least one state"),
+    "ctrl_given_to_sim_fails_check": ({"t.yaml": FIRE, "c.json": ctrl_doc()},
+                                      ("sim", "t.yaml", "--controller", "c.json", "-o", "out"), 2, "", {}),
+    "fly_speedup_zero": ({"t.yaml": FIRE}, ("fly", "t.yaml", "--sim", "--speedup", "0", "-o", "out"), 2,
+                         "expected a finite number > 0", {}),
+    "fly_speedup_nan": ({"t.yaml": FIRE}, ("fly", "t.yaml", "--sim", "--speedup", "nan", "-o", "out"), 2,
+                        "expected a finite number > 0", {}),
+    "sim_cpu_scale_inf": ({"t.yaml": FIRE}, ("sim", "t.yaml", "--cpu-scale", "inf", "-o", "out"), 2,
+                          "expected a finite number >= 0", {}),
+    "sim_until_negative": ({"t.yaml": FIRE}, ("sim", "t.yaml", "--until", "-5", "-o", "out"), 2,
+                           "expected 'done' or a mission time", {}),
+    "sim_until_nan": ({"t.yaml": FIRE}, ("sim", "t.yaml", "--until", "nan", "-o", "out"), 2,
+                      "expected 'done' or a mission time", {}),
+    "sim_hook_not_allowed": ({"t.yaml": HOOKED, "evil_hook.py": "raise SystemExit('imported!')\n"},
+                             ("sim", "t.yaml", "-o", "out"), 2, "give --allow-hooks to import it", {}),
+    "fly_resume_without_journal": ({"t.yaml": FIRE, "r/x": ""},
+                                   ("fly", "t.yaml", "--connect", "udp:127.0.0.1:9", "--resume", "r"), 2,
+                                   "no journal.json to resume from", {}),
+    "compile_file_in_the_way": ({"t.yaml": FIRE, "f": "a file"}, ("compile", "t.yaml", "-o", "f/sub"), 2,
+                                "a file is where a folder should be", {}),
+}
+CASES.update(_FILES)

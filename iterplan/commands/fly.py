@@ -26,6 +26,8 @@ from pathlib import Path
 
 import click
 
+from iterplan.options import POSITIVE_SPEEDUP
+
 from .sim import RunFailed
 
 # Parameters of the built-in simulator for --sim: a correctly configured plane
@@ -94,7 +96,7 @@ class FlyProgress:
               help="MAVLink connection: udp:HOST:PORT (listen), udpout:HOST:PORT, tcp:HOST:PORT, "
                    "or a serial device /dev/ttyUSB0,57600.")
 @click.option("--sim", is_flag=True, help="Fly against the built-in ArduPlane simulator (loopback).")
-@click.option("--speedup", type=float, default=10.0, show_default=True,
+@click.option("--speedup", type=POSITIVE_SPEEDUP, default=10.0, show_default=True,
               help="With --sim: how much faster than real time the simulator runs.")
 @click.option("--baud", type=int, default=None, help="Serial baud rate (default 57600).")
 @click.option("-o", "--output", "rundir", type=click.Path(file_okay=False, path_type=Path), default=None,

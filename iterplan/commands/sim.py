@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 from pathlib import Path
 
 import click
+
+from iterplan.options import CPU_SCALE
 
 
 class RunFailed(click.ClickException):
@@ -21,9 +24,10 @@ def parse_until(value: str) -> float | None:
         return None
     units = {"s": 1, "m": 60, "h": 3600}
     try:
-        if value[-1] in units:
-            return float(value[:-1]) * units[value[-1]]
-        return float(value)
+        seconds = float(value[:-1]) * units[value[-1]] if value[-1] in units else float(value)
+        if not math.isfinite(seconds) or seconds < 0:
+            raise ValueError(value)
+        return seconds
     except (ValueError, IndexError):
         raise click.BadParameter(f"expected 'done' or a mission time such as 600, 10m, 2h; got {value!r}") from None
 
@@ -59,7 +63,7 @@ class Progress:
               "(default: the task's).")
 @click.option("--until", "until", default="done", show_default=True,
               help="'done' (the pattern's end, e.g. one pass or one loop) or a mission time: 600, 10m, 2h.")
-@click.option("--cpu-scale", type=float, default=1.0, show_default=True,
+@click.option("--cpu-scale", type=CPU_SCALE, default=1.0, show_default=True,
               help="Multiply the runtime's own computing time, to emulate a slower onboard computer.")
 @click.option("--no-skip", is_flag=True, help="Process every location one by one (the paper's runtime).")
 @click.option("-o", "--output", "rundir", type=click.Path(file_okay=False, path_type=Path), default=None,
