@@ -16,8 +16,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from iterplan_compiler.errors import TaskError
-from runtime.errors import InputError, IterplanError
 from runtime.atomic import write_text_atomic
+from runtime.errors import InputError, IterplanError
 from runtime.safe_files import MIB, read_text
 
 MAX_SPEC_BYTES = 64 * MIB

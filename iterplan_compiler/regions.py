@@ -18,7 +18,6 @@ import numpy as np
 from runtime.errors import InputError
 from runtime.geometry import Grid, bounding_grid, count_cells_in_ring, ring_grid_mask, ring_window
 from runtime.plan import Region, RegionKind, Workspace
-
 from runtime.safe_files import read_text
 
 from .errors import TaskError

@@ -178,6 +178,6 @@ def _scalar(node, constructor, file: str, where: tuple[int, int]):
     except yaml.YAMLError as err:
         problem = getattr(err, "problem", None) or str(err)
         raise TaskError(f"malformed YAML: {problem}", file, *where) from None
-    except Exception as err:  # noqa: BLE001 - a constructor may fail any way on a crafted scalar
+    except Exception:  # noqa: BLE001 - a constructor may fail any way on a crafted scalar
         raise TaskError(f"malformed YAML: {node.value!r} is not a valid {node.tag.rsplit(':', 1)[-1]}",
                         file, *where) from None

@@ -240,7 +240,7 @@ def _check_journal(node, plan) -> None:
             raise o.at("iterator_pose").fail(f"expected a pose [x, y, heading], got {len(pose)} items")
         for p in pose:
             p.expect(float)
-    for label, count in o.at("counts").entries():
+    for _label, count in o.at("counts").entries():
         _count(count)
     for key in ("layer_events", "vehicle_events", "photos", "arrivals"):
         o.at(key).expect(list)

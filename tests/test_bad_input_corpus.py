@@ -7,9 +7,9 @@ import os
 import traceback
 
 import pytest
+from bad_input_corpus import CASES, FIRE
 from click.testing import CliRunner
 
-from bad_input_corpus import CASES, FIRE
 from iterplan.cli import main
 
 

@@ -9,8 +9,9 @@ import traceback
 import pytest
 from click.testing import CliRunner
 
-from conftest import TASKS
 from iterplan.cli import main
+
+from conftest import TASKS
 
 FIRE = (TASKS / "fire_patrol.yaml").read_text()
 

@@ -13,11 +13,12 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from conftest import TASKS
 from iterplan.cli import main
-from polygon_reference import points_in_polygon
 from runtime.geometry import Grid
 from runtime.outputs import track_png, workspace_outline_xy
+
+from conftest import TASKS
+from polygon_reference import points_in_polygon
 from runtime_helpers import prepared, sim_vehicle
 
 FIRE = (TASKS / "fire_patrol.yaml").read_text()

@@ -16,8 +16,9 @@ from click.testing import CliRunner
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from conftest import TASKS
 from iterplan.cli import main
+
+from conftest import TASKS
 
 SHIPPED = {p.stem: yaml.safe_load(p.read_text()) for p in TASKS.glob("*.yaml")}
 SMALL = {"fire_patrol", "cover", "ordered_patrol"}
@@ -167,6 +168,7 @@ def test_sim_of_a_mutated_controller_never_crashes(data, compiled, tmp_path):
 def journal_run(tmp_path_factory):
     """A fire patrol run with its journal (kinematic vehicle)."""
     from runtime import journal
+
     from runtime_helpers import prepared, sim_vehicle
 
     tmp = tmp_path_factory.mktemp("fuzzjournal")

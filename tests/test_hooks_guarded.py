@@ -11,8 +11,9 @@ import traceback
 import pytest
 from click.testing import CliRunner
 
-from conftest import TASKS
 from iterplan.cli import main
+
+from conftest import TASKS
 
 FIRE = (TASKS / "fire_patrol.yaml").read_text()
 HOOKED = FIRE.replace("    scenario: {cells: [[5, 1]]}   # fire at B2", "    hook: 'evil_hook:fire'")

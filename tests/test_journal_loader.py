@@ -8,9 +8,10 @@ import shutil
 
 import pytest
 
-from conftest import TASKS
 from runtime import journal
 from runtime.journal import JournalError
+
+from conftest import TASKS
 from runtime_helpers import prepared, sim_vehicle
 
 

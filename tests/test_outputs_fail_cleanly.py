@@ -8,8 +8,9 @@ import subprocess
 
 import pytest
 
-from conftest import TASKS, iterplan_exe
 from runtime.atomic import OutputError, write_text_atomic
+
+from conftest import TASKS, iterplan_exe
 
 
 def _can_mount() -> bool:

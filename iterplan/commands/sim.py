@@ -88,9 +88,9 @@ def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet, controller
         raise InputError(str(err)) from None
     for n in notes:
         click.echo(n, err=True)
+    from iterplan.simulators.kinematic import KinematicError, KinematicVehicle
     from runtime.errors import IterplanError
     from runtime.mission import run_mission
-    from iterplan.simulators.kinematic import KinematicError, KinematicVehicle
     from runtime.vehicle import Pose
     from runtime.workspace import Locations, home_pose
 

@@ -14,8 +14,8 @@ import copy
 import math
 from collections import deque
 
-from runtime.motion import FIXED_ARRIVAL_TOLERANCE, ArrivalDetector, plan_path
 from iterplan.simulators.fixedwing import FixedWingModel
+from runtime.motion import FIXED_ARRIVAL_TOLERANCE, ArrivalDetector, plan_path
 from runtime.vehicle import Pose
 
 
