@@ -274,3 +274,12 @@ _FILES = {
                                 "a file is where a folder should be", {}),
 }
 CASES.update(_FILES)
+
+_SPECS = {
+    "synth_spec_fifo": ({"s.lts": "FIFO"}, ("synth", "s.lts", "-o", "out"), 2, "s.lts: cannot read the spec: it is a FIFO", {}),
+    "check_spec_fifo": ({"s.lts": "FIFO", "c.json": "{}"}, ("check", "s.lts", "--with", "c.json"), 2, "it is a FIFO", {}),
+    "synth_spec_device": ({}, ("synth", "/dev/zero", "-o", "out"), 2, "/dev/zero: cannot read the spec: it is a device", {}),
+    "synth_spec_not_utf8": ({"s.lts": b"\xff\xfe"}, ("synth", "s.lts", "-o", "out"), 2, "the spec is not UTF-8 text", {}),
+    "synth_task_fifo": ({"t.yaml": "FIFO"}, ("synth", "t.yaml", "-o", "out"), 2, "it is a FIFO", {}),
+}
+CASES.update(_SPECS)

@@ -55,7 +55,7 @@ def _load(path_str: str) -> _Loaded:
     """Load an .lts spec, or compile a task YAML to its spec first."""
     FspError, load_spec, load_spec_file = _fsp()
     path = Path(path_str)
-    if not path.is_file():
+    if not path.exists():  # a FIFO or a folder: the reader below says what it is
         raise BadInput(f"{path}: no such file")
     if path.suffix.lower() in YAML_SUFFIXES:
         try:
@@ -76,14 +76,19 @@ def _load(path_str: str) -> _Loaded:
         except FspError as exc:
             raise BadInput(f"compiled spec of {path}: {exc}") from exc
         return _Loaded(spec, task.name, path, text, getattr(task, "controller_name", None))
+    from runtime.errors import InputError
+    from runtime.safe_files import MIB, read_bytes
+
     try:
-        data = path.read_bytes()
+        data = read_bytes(path, 64 * MIB, "spec")  # a regular file of bounded size: never a hang
         text = data.decode()
-        spec = load_spec_file(path)
+        spec = _load_text(load_spec, text, str(path))
     except FspError as exc:
         raise BadInput(str(exc)) from exc
-    except (OSError, UnicodeDecodeError) as exc:
-        raise BadInput(f"{path}: {exc}") from exc
+    except InputError as exc:
+        raise BadInput(str(exc)) from exc
+    except UnicodeDecodeError:
+        raise BadInput(f"{path}: the spec is not UTF-8 text") from None
     return _Loaded(spec, path.stem, path, text, None, data)
 
 
