@@ -191,3 +191,37 @@ def test_the_journal_reader_never_crashes(data, journal_run, tmp_path):
         journal.load(d, plan)
     except journal.JournalError:
         pass
+
+
+GOLDEN_SPEC = (TASKS.parent / "tests" / "golden" / "fire_patrol.lts").read_text()
+TOKENS = st.sampled_from(["->", "||", "~", "{", "}", "(", ")", "[", "]", "=", ",", ".", ";", "|", "\\", "@",
+                          "ERROR", "STOP", "END", "property", "fluent", "assert", "controllerSpec", "has_next",
+                          "arrived", "1", "-1", "[]", "<>", "!", "&&", "when", "forall", "range", "const"])
+
+
+@st.composite
+def mutated_spec(draw):
+    """The fire patrol spec with a few lines deleted, duplicated or given a stray token."""
+    lines = GOLDEN_SPEC.splitlines()
+    for _ in range(draw(st.integers(1, 3))):
+        i = draw(st.integers(0, len(lines) - 1))
+        kind = draw(st.sampled_from(["delete", "duplicate", "token"]))
+        if kind == "delete":
+            del lines[i]
+        elif kind == "duplicate":
+            lines.insert(i, lines[i])
+        else:
+            words = lines[i].split(" ")
+            words.insert(draw(st.integers(0, len(words))), draw(TOKENS))
+            lines[i] = " ".join(words)
+    return "\n".join(lines) + "\n"
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=list(HealthCheck))
+@given(spec=mutated_spec())
+def test_synth_and_check_of_a_mutated_spec_never_crash(spec, compiled, tmp_path):
+    (tmp_path / "s.lts").write_text(spec)
+    code, out = cli("synth", tmp_path / "s.lts", "-o", tmp_path / "o")
+    assert code in (0, 1, 2), out
+    code, out = cli("check", tmp_path / "s.lts", "--with", compiled[0] / "fire_patrol.controller.json")
+    assert code in (0, 1, 2), out
