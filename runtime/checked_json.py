@@ -19,6 +19,26 @@ Cell = tuple[int, int]
 LatLon = tuple[float, float]
 
 
+def read_json_file(path, what: str, error: type[InputError] = InputError, limit: int = 256 * 1024 * 1024):
+    """The JSON document in ``path``: a regular file of at most ``limit`` bytes, strict JSON (no NaN or
+    Infinity), nesting Python can parse; any problem is ``error`` naming the file (and line)."""
+    import json
+
+    from .safe_files import read_text
+
+    text = read_text(path, limit, what, "", error)
+    try:
+        return json.loads(text, parse_constant=_no_constant)
+    except json.JSONDecodeError as err:
+        raise error(f"malformed JSON: {err.msg}", file=str(path), line=err.lineno, column=err.colno) from None
+    except (ValueError, RecursionError) as err:
+        raise error(f"malformed JSON: {err}", file=str(path)) from None
+
+
+def _no_constant(name: str):
+    raise ValueError(f"{name} is not a JSON number")
+
+
 def where_of(path: tuple) -> str:
     """``('regions', 'a', 'cells', 3)`` -> ``regions.a.cells[3]``."""
     out = ""

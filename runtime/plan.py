@@ -40,6 +40,7 @@ from .checked_json import (
     cells_json,
     drop_none,
     read_cells,
+    read_json_file,
     read_pair,
     read_ring,
     read_strings,
@@ -517,16 +518,7 @@ class Plan:
     @classmethod
     def load(cls, path: str | Path) -> Plan:
         """Read and check a plan file; every problem is a PlanError (exit 2) naming the file and key."""
-        from .safe_files import MIB, read_text
-
-        text = read_text(path, 256 * MIB, "plan", "", PlanError)  # a regular file of bounded size
-        try:
-            doc = json.loads(text, parse_constant=_no_constant)
-        except json.JSONDecodeError as err:
-            raise PlanError(f"malformed JSON: {err.msg}", file=str(path), line=err.lineno, column=err.colno) \
-                from None
-        except (ValueError, RecursionError) as err:
-            raise PlanError(f"malformed JSON: {err}", file=str(path)) from None
+        doc = read_json_file(path, "plan", PlanError)  # a regular file of bounded size, strict JSON
         return cls.from_json(doc, str(path))
 
     @classmethod
@@ -612,10 +604,6 @@ class Plan:
         from .atomic import write_text_atomic
 
         return write_text_atomic(Path(path), self.dumps())
-
-
-def _no_constant(name: str):
-    raise ValueError(f"{name} is not a JSON number")
 
 
 def parse(cls, value, file: str = "<plan>", path: str = ""):

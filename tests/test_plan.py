@@ -70,6 +70,8 @@ def test_optional_keys_stay_absent_and_present_ones_stay():
                    iterator={"sorter": "given", "arrival": {"heading": 45}, "words": "dubins", "order": [[1, 2]]},
                    sensors={"s": {"about": "current", "source": "scenario", "scenario": {"appear_rate": 0.1},
                                   "period": 3, "labels": {"query": "s", "yes": "yes_s", "no": "no_s"}}})
+    doc["labels"].update({label: {"kind": "sensor", "sensor": "s", "about": "current", "answer": answer}
+                          for label, answer in (("s", "query"), ("yes_s", "yes"), ("no_s", "no"))})
     plan = Plan.from_json(doc)
     assert plan.vehicle.home.heading is None and "heading" not in plan.to_json()["vehicle"]["home"]
     assert plan.iterator.sorter is Sorter.GIVEN and plan.iterator.order == ((1, 2),)
