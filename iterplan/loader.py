@@ -126,7 +126,13 @@ def verify_controller(prepared: Prepared, composite: str) -> None:
 
     spec = prepared.spec or _parse(prepared.spec_text, prepared.spec_file)
     problem = spec.synthesis_problem(composite)
-    lts, _controllable, doc = read_controller(prepared.ctrl_path)
+    lts, controllable, doc = read_controller(prepared.ctrl_path)
+    wanted = frozenset(problem.controllable) & lts.alphabet
+    if frozenset(controllable) != wanted:
+        # The runtime issues exactly the labels the file calls controllable: they must be the spec's.
+        differ = sorted(frozenset(controllable) ^ wanted)
+        raise PrepareError(f"{prepared.ctrl_path}: the controller's controllable labels are not the spec's "
+                           f"(they differ on {', '.join(differ)}): synthesise it again")
     made_from = doc.get("spec_sha256")
     if made_from and made_from != _sha(prepared.spec_text):
         raise PrepareError(f"{prepared.ctrl_path}: the controller was synthesised from another spec than "

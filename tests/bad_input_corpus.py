@@ -283,3 +283,12 @@ _SPECS = {
     "synth_task_fifo": ({"t.yaml": "FIFO"}, ("synth", "t.yaml", "-o", "out"), 2, "it is a FIFO", {}),
 }
 CASES.update(_SPECS)
+
+# hypothesis, tests/test_fuzz_inputs.py: a controller file that calls has_next uncontrollable passed the
+# check (which composes transitions, not labels' kinds) and crashed the runtime's skip analysis.
+_CTRL_KINDS = {
+    "ctrl_controllable_label_dropped": (
+        {"t.yaml": FIRE, "c.json": ctrl_doc(controllable=[])},
+        ("sim", "t.yaml", "--controller", "c.json", "-o", "out"), 2, "controllable labels are not the spec's", {}),
+}
+CASES.update(_CTRL_KINDS)
