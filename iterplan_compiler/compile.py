@@ -17,10 +17,12 @@ from pathlib import Path
 import jinja2
 
 from runtime import plan as p
+from runtime.atomic import OutputError, ensure_dir, write_text_atomic
 from runtime.plan import PLAN_FORMAT, Plan
 
 from . import __version__
 from .errors import TaskError
+from .labels import sensor_label_names
 from .patterns import template_text
 from .task import Task, load_task_file
 
@@ -50,17 +52,17 @@ class SensorLabels:
     @property
     def query(self) -> str:
         """The query label (controllable)."""
-        return f"is_next_{self.stem}" if self.about == "next" else self.stem
+        return sensor_label_names(self.about, self.stem)[0]
 
     @property
     def yes(self) -> str:
         """The positive answer (uncontrollable)."""
-        return f"yes_next_{self.stem}" if self.about == "next" else f"yes_{self.stem}"
+        return sensor_label_names(self.about, self.stem)[1]
 
     @property
     def no(self) -> str:
         """The negative answer (uncontrollable)."""
-        return f"no_next_{self.stem}" if self.about == "next" else f"no_{self.stem}"
+        return sensor_label_names(self.about, self.stem)[2]
 
     def query_fsp(self, i: str) -> str:
         """The indexed query label, as FSP text."""
@@ -134,11 +136,15 @@ class CompiledTask:
 
     def write(self, outdir: str | Path) -> tuple[Path, Path]:
         """Write NAME.lts and NAME.plan.json into ``outdir``; return their paths."""
+        """Each file is written to a temporary file and renamed; a failure is a TaskError naming the path."""
         out = Path(outdir)
-        out.mkdir(parents=True, exist_ok=True)
         spec_path, plan_path = out / f"{self.name}.lts", out / f"{self.name}.plan.json"
-        spec_path.write_text(self.spec_text, encoding="utf-8")
-        self.plan.dump(plan_path)
+        try:
+            ensure_dir(out)
+            write_text_atomic(spec_path, self.spec_text)
+            self.plan.dump(plan_path)
+        except OutputError as err:
+            raise TaskError(err.message) from None
         return spec_path, plan_path
 
 

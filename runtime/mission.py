@@ -12,6 +12,7 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
+from .atomic import ensure_dir, output_error
 from .controller import Controller
 from .ideal import ideal_distance
 from .interpreter import Interpreter, Outcome
@@ -19,6 +20,7 @@ from .layer import HybridLayer, LayerError
 from .log import EventLog, pose_record
 from .outputs import track_geojson, track_png, write_json
 from .plan import Ideal, Plan, PlanError
+from .sensors import SensorError
 from .workspace import Locations
 
 
@@ -68,14 +70,20 @@ def run_mission(plan: Plan, controller: Controller, vehicle, rundir: str | Path,
                 hooks: Hooks | None = None) -> RunResult:
     """Run the plan on ``vehicle`` and write the run's outputs into ``rundir``."""
     rundir = Path(rundir)
-    rundir.mkdir(parents=True, exist_ok=True)
     check_match(plan, controller)
+    if state is not None and not 0 <= state < len(controller.out):
+        raise PlanError(f"the journal's controller state {state} is not a state of the controller "
+                        f"(0..{len(controller.out) - 1}): it is from another controller")
+    ensure_dir(rundir)
     hooks = hooks or Hooks()
     locations = locations or Locations.from_plan(plan)
     layer = HybridLayer(plan, vehicle, seed=seed, locations=locations, geofence=geofence, on_photo=on_photo)
-    log = EventLog(rundir / "events.jsonl",
-                   lambda: pose_record(locations.latlon, vehicle.pose().x, vehicle.pose().y,
-                                       vehicle.altitude, vehicle.pose().heading))
+    try:
+        log = EventLog(rundir / "events.jsonl",
+                       lambda: pose_record(locations.latlon, vehicle.pose().x, vehicle.pose().y,
+                                           vehicle.altitude, vehicle.pose().heading))
+    except OSError as err:
+        raise output_error(err, rundir / "events.jsonl") from None
     start_pose = vehicle.pose()
     start = type(start_pose)(start_pose.x, start_pose.y, start_pose.heading)
     interp = Interpreter(controller, layer, log, cpu_scale=cpu_scale, skip_fast=skip_fast,
@@ -92,7 +100,10 @@ def run_mission(plan: Plan, controller: Controller, vehicle, rundir: str | Path,
     wall0 = time.perf_counter()
     try:
         outcome = interp.run(until=until, progress=step)
-    except (LayerError, PlanError) as err:
+    except OSError as err:  # the log cannot be written (a full disk): stop safely, say where
+        vehicle.safe_state(f"cannot write the mission log: {err}")
+        raise output_error(err, rundir / "events.jsonl") from None
+    except (LayerError, PlanError, SensorError) as err:  # a hook that raises: safe state, logged, named
         vehicle.safe_state(str(err))
         log.error(vehicle.now(), str(err), interp.monitor.state)
         outcome = Outcome("error", str(err), interp.monitor.state)
@@ -164,9 +175,10 @@ def write_outputs(rundir: Path, plan, layer, vehicle, locations, start, summary)
     write_json(rundir / "track.geojson",
                track_geojson(track, locations.latlon, layer.stats.photos, layer.stats.arrivals, start))
     masks = {name: layer.regions_mask(name) for name in plan.regions} or layer.next_sensor_masks()
+    no_fly = {name: layer.regions_mask(name) for name in plan.no_fly}
     track_png(rundir / "track.png", locations, masks, track, layer.stats.photos, start,
               f"{plan.name} ({plan.pattern}): {summary['mission_time'] / 60:.1f} min, "
-              f"{summary['photos']} photo{'s' if summary['photos'] != 1 else ''}")
+              f"{summary['photos']} photo{'s' if summary['photos'] != 1 else ''}", no_fly=no_fly)
     write_json(rundir / "summary.json", summary)
 
 

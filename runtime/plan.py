@@ -40,6 +40,7 @@ from .checked_json import (
     cells_json,
     drop_none,
     read_cells,
+    read_json_file,
     read_pair,
     read_ring,
     read_strings,
@@ -517,16 +518,7 @@ class Plan:
     @classmethod
     def load(cls, path: str | Path) -> Plan:
         """Read and check a plan file; every problem is a PlanError (exit 2) naming the file and key."""
-        try:
-            text = Path(path).read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as err:
-            raise PlanError(f"cannot read the plan: {getattr(err, 'strerror', None) or err}", file=str(path)) \
-                from None
-        try:
-            doc = json.loads(text)
-        except json.JSONDecodeError as err:
-            raise PlanError(f"malformed JSON: {err.msg}", file=str(path), line=err.lineno, column=err.colno) \
-                from None
+        doc = read_json_file(path, "plan", PlanError)  # a regular file of bounded size, strict JSON
         return cls.from_json(doc, str(path))
 
     @classmethod
@@ -574,6 +566,13 @@ class Plan:
         for label, b in self.labels.items():
             if b.sensor is not None and b.sensor not in self.sensors:
                 raise at.fail(f"unknown sensor '{b.sensor}'", ("labels", label, "sensor"))
+        for sname, s in self.sensors.items():
+            for answer in Answer:  # each of the sensor's labels is bound to it, as that answer
+                label = s.labels.of(answer)
+                b = self.labels.get(label)
+                if b is None or b.kind is not BindingKind.SENSOR or b.sensor != sname or b.answer != answer:
+                    raise at.fail(f"label '{label}' (the {answer.value} of sensor '{sname}') is not bound to "
+                                  f"that sensor in labels", ("sensors", sname, "labels", answer.value))
 
     # ---- writing ---------------------------------------------------------------
 
@@ -602,9 +601,9 @@ class Plan:
 
     def dump(self, path: str | Path) -> Path:
         """Write ``NAME.plan.json`` at ``path``; return the path."""
-        path = Path(path)
-        path.write_text(self.dumps(), encoding="utf-8")
-        return path
+        from .atomic import write_text_atomic
+
+        return write_text_atomic(Path(path), self.dumps())
 
 
 def parse(cls, value, file: str = "<plan>", path: str = ""):

@@ -47,9 +47,9 @@ def _write_explicit(compiled, task: Path, outdir: Path) -> None:
     except TaskError as err:
         err.file = str(task)  # the encoder knows the plan, not the file it came from
         raise
-    outdir.mkdir(parents=True, exist_ok=True)
-    path = outdir / f"{compiled.name}.explicit.lts"
-    path.write_text(text, encoding="utf-8")
+    from runtime.atomic import ensure_dir, write_text_atomic
+
+    path = write_text_atomic(ensure_dir(outdir) / f"{compiled.name}.explicit.lts", text)
     click.echo(f"compiled {compiled.name} ({compiled.plan.pattern}, explicit-location encoding, "
                f"{compiled.plan.workspace.locations} locations, controller C): {path}")
 

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import click
 
+from iterplan.options import POSITIVE_SPEEDUP
 from iterplan.progress import Progress
 from runtime.errors import InputError, MissionError
 
@@ -42,7 +43,7 @@ SIM_PARAMS = {"FS_LONG_ACTN": 1, "FS_GCS_ENABL": 1, "BATT_FS_LOW_ACT": 1, "BATT_
               help="MAVLink connection: udp:HOST:PORT (listen), udpout:HOST:PORT, tcp:HOST:PORT, "
                    "or a serial device /dev/ttyUSB0,57600.")
 @click.option("--sim", is_flag=True, help="Fly against the built-in ArduPlane simulator (loopback).")
-@click.option("--speedup", type=float, default=10.0, show_default=True,
+@click.option("--speedup", type=POSITIVE_SPEEDUP, default=10.0, show_default=True,
               help="With --sim: how much faster than real time the simulator runs.")
 @click.option("--baud", type=int, default=None, help="Serial baud rate (default 57600).")
 @click.option("-o", "--output", "rundir", type=click.Path(file_okay=False, path_type=Path), default=None,
@@ -60,8 +61,12 @@ SIM_PARAMS = {"FS_LONG_ACTN": 1, "FS_GCS_ENABL": 1, "BATT_FS_LOW_ACT": 1, "BATT_
 @click.option("--fence-margin", type=float, default=None,
               help="Metres of geofence beyond the workspace (default: 3 x the plan's min turn radius).")
 @click.option("--quiet", is_flag=True, help="No progress display (messages are still shown).")
+@click.option("--controller", "controller_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Fly this controller file; it is checked against the spec first.")
+@click.option("--allow-hooks", is_flag=True, help="Import the task's hooks (they run arbitrary Python).")
 def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, seed, source_system,
-        heartbeat_timeout, link_timeout, fence_margin, quiet) -> None:
+        heartbeat_timeout, link_timeout, fence_margin, quiet, controller_file=None,
+        allow_hooks=False) -> None:
     """Fly TASK.yaml (or a compiled DIR) on an ArduPlane over MAVLink."""
 
     if bool(connect) == bool(sim):
@@ -72,7 +77,7 @@ def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, se
         rundir = resume_dir
     name = target.stem if target.is_file() else target.name
     rundir = rundir or Path("runs") / name
-    plan, controller = _load(target, rundir, InputError)
+    plan, controller = _load(target, rundir, InputError, controller_file, allow_hooks)
 
     from runtime import journal as journal_mod
     from runtime.flight import SetupFailed, fly_plan
@@ -150,11 +155,11 @@ def _report(flight, rundir: Path) -> None:
         raise MissionError(result.outcome.message)
 
 
-def _load(target: Path, rundir: Path, InputError):
+def _load(target: Path, rundir: Path, InputError, controller_file=None, allow_hooks=False):
     from iterplan.loader import PrepareError, load_mission
 
     try:
-        plan, controller, notes = load_mission(target, rundir)
+        plan, controller, notes = load_mission(target, rundir, controller_file, allow_hooks)
     except PrepareError as err:
         raise InputError(str(err)) from None
     for n in notes:

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import click
 
+from iterplan.options import CPU_SCALE
 from runtime.errors import InputError, MissionError
 
 from . import Command
@@ -17,9 +19,10 @@ def parse_until(value: str) -> float | None:
         return None
     units = {"s": 1, "m": 60, "h": 3600}
     try:
-        if value[-1] in units:
-            return float(value[:-1]) * units[value[-1]]
-        return float(value)
+        seconds = float(value[:-1]) * units[value[-1]] if value[-1] in units else float(value)
+        if not math.isfinite(seconds) or seconds < 0:
+            raise ValueError(value)
+        return seconds
     except (ValueError, IndexError):
         raise click.BadParameter(f"expected 'done' or a mission time such as 600, 10m, 2h; got {value!r}") from None
 
@@ -30,13 +33,18 @@ def parse_until(value: str) -> float | None:
               "(default: the task's).")
 @click.option("--until", "until", default="done", show_default=True,
               help="'done' (the pattern's end, e.g. one pass or one loop) or a mission time: 600, 10m, 2h.")
-@click.option("--cpu-scale", type=float, default=1.0, show_default=True,
+@click.option("--cpu-scale", type=CPU_SCALE, default=1.0, show_default=True,
               help="Multiply the runtime's own computing time, to emulate a slower onboard computer.")
 @click.option("--no-skip", is_flag=True, help="Process every location one by one (the paper's runtime).")
 @click.option("-o", "--output", "rundir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Run directory (default: runs/NAME).")
 @click.option("--quiet", is_flag=True, help="No progress bar.")
-def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet) -> None:
+@click.option("--controller", "controller_file", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Run this controller file (minimised, MTSA-made, ...); it is checked against the spec first.")
+@click.option("--allow-hooks", is_flag=True, help="Import the task's hooks (module:function): they run "
+              "arbitrary Python, from the task's folder first.")
+def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet, controller_file=None,
+        allow_hooks=False) -> None:
     """Simulate a mission of TASK.yaml (or a compiled DIR) in accelerated time."""
     from iterplan.loader import PrepareError, load_mission
 
@@ -44,7 +52,7 @@ def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet) -> None:
     name = target.stem if target.is_file() else target.name
     rundir = rundir or Path("runs") / name
     try:
-        plan, controller, notes = load_mission(target, rundir)
+        plan, controller, notes = load_mission(target, rundir, controller_file, allow_hooks)
     except PrepareError as err:
         raise InputError(str(err)) from None
     for n in notes:
