@@ -1,7 +1,7 @@
 """iterplan inside MAVProxy, as the paper deployed its hybrid layer (section V-A).
 
     module load iterplan
-    iterplan start tasks/fire_patrol.yaml [RUNDIR] [--force]
+    iterplan start tasks/fire_patrol.yaml [RUNDIR] [--force] [--allow-hooks]
     iterplan pause | resume | status
 
 ``start`` adds a MAVProxy output on a free loopback port and runs the same
@@ -20,7 +20,7 @@ from pathlib import Path
 
 from MAVProxy.modules.lib import mp_module
 
-USAGE = "usage: iterplan <start TASK.yaml|DIR [RUNDIR] [--force] | pause | resume | status>"
+USAGE = "usage: iterplan <start TASK.yaml|DIR [RUNDIR] [--force] [--allow-hooks] | pause | resume | status>"
 
 
 def free_udp_port() -> int:
@@ -66,12 +66,12 @@ class IterplanModule(mp_module.MPModule):
             print(USAGE)
 
     def start(self, args) -> None:
-        """``iterplan start TASK [RUNDIR] [--force]``: compile, synthesise and fly on a thread."""
+        """``iterplan start TASK [RUNDIR] [--force] [--allow-hooks]``: compile, synthesise, check and fly on a thread."""
         if self.thread is not None and self.thread.is_alive():
             print(f"iterplan: a mission is already {self.state}")
             return
-        force = "--force" in args
-        args = [a for a in args if a != "--force"]
+        force, allow_hooks = "--force" in args, "--allow-hooks" in args
+        args = [a for a in args if a not in ("--force", "--allow-hooks")]
         if not args:
             print(USAGE)
             return
@@ -82,7 +82,7 @@ class IterplanModule(mp_module.MPModule):
         # MAVProxy sends every message of the aircraft to this output and relays ours back.
         self.mpstate.functions.process_stdin(f"output add 127.0.0.1:{self.port}")
         self.state = "preparing"
-        self.thread = threading.Thread(target=self._run, args=(target, force), name="iterplan", daemon=True)
+        self.thread = threading.Thread(target=self._run, args=(target, force, allow_hooks), name="iterplan", daemon=True)
         self.thread.start()
 
     def status_line(self) -> str:
@@ -104,19 +104,16 @@ class IterplanModule(mp_module.MPModule):
     def _say(self, text: str) -> None:
         print(f"iterplan: {text}")
 
-    def _run(self, target: Path, force: bool) -> None:
-        from iterplan.loader import prepare
-        from runtime.controller import Controller
+    def _run(self, target: Path, force: bool, allow_hooks: bool = False) -> None:
+        from iterplan.loader import PrepareError, load_mission
         from runtime.flight import SetupFailed, fly_plan
         from runtime.mavlink import MavlinkConfig, MavlinkVehicle, VehicleSetupError
-        from runtime.plan import Plan
 
         try:
-            plan_path, ctrl_path, notes = prepare(target, self.rundir)
+            # the same loader as `iterplan fly`: the controller checked against its spec, hooks only if allowed
+            plan, controller, notes = load_mission(target, self.rundir, allow_hooks=allow_hooks)
             for n in notes:
                 self._say(n)
-            plan = Plan.load(plan_path)
-            controller = Controller.load(ctrl_path)
             # A component id of our own: MAVProxy itself is the ground station (255/230).
             self.vehicle = MavlinkVehicle(f"udpin:127.0.0.1:{self.port}", plan, rundir=self.rundir,
                                           config=MavlinkConfig(source_system=255, source_component=191),
@@ -133,7 +130,7 @@ class IterplanModule(mp_module.MPModule):
             self.state = f"{flight.result.outcome.reason} ({flight.landing})"
             self._say(f"{s['task']}: {flight.result.outcome.reason} after {s['mission_time'] / 60:.1f} min, "
                       f"{s['photos']} photos; outputs in {self.rundir}")
-        except (SetupFailed, VehicleSetupError) as err:
+        except (PrepareError, SetupFailed, VehicleSetupError) as err:
             self.state = "not started"
             self._say(f"cannot fly: {err}")
         except Exception as err:  # the module must report, never take MAVProxy down
