@@ -346,9 +346,17 @@ def test_ordered_patrol_visits_in_order(tmp_path):
 def stays(rundir: Path, sensor: str) -> list[tuple[dict, dict]]:
     """Consecutive answers of a current-location sensor at one location: (first, again).
 
-    An ask is logged before the layer carries it out (and waits), its answer after."""
-    answers = [e for e in events(rundir) if e.get("label") in (f"yes_{sensor}", f"no_{sensor}")]
-    return [(a, b) for a, b in zip(answers, answers[1:]) if a["loc"]["index"] == b["loc"]["index"]]
+    An ask is logged before the layer carries it out (and waits), its answer after. A go_next in
+    between ends the stay: asking again after flying back to the same location is a new visit."""
+    pairs, last = [], None
+    for e in events(rundir):
+        if e.get("label") == "go_next":
+            last = None
+        elif e.get("label") in (f"yes_{sensor}", f"no_{sensor}"):
+            if last is not None and last["loc"]["index"] == e["loc"]["index"]:
+                pairs.append((last, e))
+            last = e
+    return pairs
 
 
 def stay_checks(rundir: Path, sensor: str) -> list[tuple[dict, dict]]:
