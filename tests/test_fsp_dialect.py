@@ -60,6 +60,15 @@ def test_medical5_set_of_bracketed_labels_indexes_a_local_process():
     assert not any("not in the plant" in w for w in result.warnings)
 
 
+def test_ltl_property_not_rooted_in_box_allows_everything_once_it_holds():
+    # The hospital.lts class of MTSA's corpus (realizable for current MTSA): after `pm`
+    # the property (!s W pm) holds for good and MTSA's automaton allows pm and s freely.
+    path, _ = vector("ltl_weak_until_true_sink")
+    result = solve_composite(load_spec_file(path), "C")
+    assert result.verdict == "realizable"
+    assert traces_equal(result.controller, [(0, "pm", 1), (1, "pm", 1), (1, "s", 1)])
+
+
 def test_set_values_compare_as_numbers_and_labels():
     spec = load_spec("set S = {[0], [1], x}\n"
                      "P = Q[0], Q[s:S] = (when (s == 1) one -> Q['x] | when (s == 'x) ex -> STOP"

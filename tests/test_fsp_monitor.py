@@ -106,9 +106,18 @@ def test_negated_until_is_safety():
     assert run(m, ["b"]) == ERROR
 
 
-def test_non_box_rooted_property_is_refused():
-    with pytest.raises(FspError, match=r"not of the form \[\]"):
-        monitor("ltl_property P = (a -> [](b))")
+def test_non_box_rooted_property_allows_everything_once_it_holds_for_good():
+    # MTSA's Converter sends the valuations the Buchi automaton of !phi has no edge for
+    # to a non-accepting node that loops on everything: no blocking, no ERROR after that.
+    m = monitor("ltl_property P = (a -> [](b)) + {c}")
+    assert run(m, ["c", "c", "a"]) not in (None, ERROR)      # first position: a false
+    assert run(m, ["a", "c"]) == ERROR                       # a at the first position
+    assert run(m, ["a", "b", "b", "c"]) == ERROR
+    w = monitor("ltl_property P = (!s W pm)")
+    assert run(w, ["s"]) == ERROR
+    after = run(w, ["pm"])
+    assert set(w.trans[after]) == {"s", "pm"}
+    assert run(w, ["pm", "s", "pm", "s"]) not in (None, ERROR)
 
 
 def test_forall_in_formula():

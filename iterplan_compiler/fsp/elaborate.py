@@ -321,7 +321,7 @@ class Elaboration:
         formula = self._expander().expand(formula_tree, env)
         shown = name + ("(" + ",".join(map(str, args)) + ")" if args else "")
         try:
-            return Monitor(shown, formula, self.fluents, ext, require_box=not is_constraint,
+            return Monitor(shown, formula, self.fluents, ext,
                            blocking=is_constraint)
         except NotSafety:
             raise self._err(tree, f"LTL constraint must be safety: {name}") from None

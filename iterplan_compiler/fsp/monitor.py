@@ -69,13 +69,6 @@ def has_until(g) -> bool:
     return any(has_until(s) for s in g[1:])
 
 
-def is_box_rooted(g) -> bool:
-    """NNF formula is a conjunction of [] formulas (false R ...)."""
-    if g[0] == "and":
-        return is_box_rooted(g[1]) and is_box_rooted(g[2])
-    return g[0] == "R" and g[1] == ("false",)
-
-
 # ------------------------------------------------------------------ DNF algebra
 # NNF nodes are interned as ints (shallow tuples hash fast); an obligation is a
 # frozenset of clauses, a clause a frozenset of node ids. Propositional subformulas
@@ -276,19 +269,20 @@ class Monitor:
 
     ``trans[s]`` computes state s's row the first time it is read, so the monitor can
     be composed with a plant on the fly (only the reachable pairs are ever built);
-    ``to_lts()`` builds it explicitly. ``blocking`` drops ERROR moves (constraints)."""
+    ``to_lts()`` builds it explicitly. ``blocking`` drops ERROR moves (constraints).
+
+    The formula need not be rooted in []: MTSA's automaton (``ltsa/lts/ltl/Converter``)
+    completes every state of the Buchi automaton of !phi with the valuations it has no
+    edge for, into an extra non-accepting node that loops on every valuation. So once phi
+    holds for good (``(A W b)`` after ``b``), every action is allowed and none reaches
+    ERROR: the obligation ``true`` of progression, which never blocks."""
 
     def __init__(self, name: str, formula, fluents: dict[str, Fluent], extension=(),
-                 require_box: bool = True, blocking: bool = False):
+                 blocking: bool = False):
         from .fltl import atoms
         g = nnf(formula)
         if has_until(g):
             raise NotSafety(name)
-        if require_box and not is_box_rooted(g):
-            raise ValueError(
-                f"ltl_property {name} is not of the form [](...): MTSA's automaton for such a "
-                "formula blocks some actions instead of reaching ERROR, which iterplan does not "
-                "reproduce; write it as [](...)")
         self.name = name
         self.blocking = blocking
         names = sorted({a[1] for a in atoms(formula) if a[0] == "fluent"})
@@ -368,10 +362,8 @@ class _LazyRows:
         return self._monitor.n_states
 
 
-def build_monitor(name: str, formula, fluents: dict[str, Fluent], extension=(),
-                  require_box: bool = True) -> LTS:
+def build_monitor(name: str, formula, fluents: dict[str, Fluent], extension=()) -> LTS:
     """The explicit deterministic safety monitor (with ERROR) of an expanded formula.
 
-    Raises NotSafety for formulas with liveness obligations, and ValueError
-    (message for the user) for non-[]-rooted ltl_property formulas."""
-    return Monitor(name, formula, fluents, extension, require_box).to_lts()
+    Raises NotSafety for formulas with liveness obligations."""
+    return Monitor(name, formula, fluents, extension).to_lts()
