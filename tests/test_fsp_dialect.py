@@ -69,6 +69,28 @@ def test_ltl_property_not_rooted_in_box_allows_everything_once_it_holds():
     assert traces_equal(result.controller, [(0, "pm", 1), (1, "pm", 1), (1, "s", 1)])
 
 
+def test_foreach_in_a_choice_and_a_set_named_shared_prefix():
+    # The CTP_DET6.lts class of MTSA's corpus (realizable for current MTSA): every choice of
+    # `(foreach [w:R] ...)` once per w, and `Name.[i]::Driver` with Name a set.
+    path, _ = vector("foreach_choice")
+    spec = load_spec_file(path)
+    road = spec.process("Driver")
+    assert {a for _, a, _ in road.edges()} == {"pick.0", "pick.1", "go.0", "go.1", "arrived", "crash"}
+    assert sum(1 for _, _, t in road.edges() if t == ERROR) == 2
+    result = solve_composite(spec, "C")
+    assert result.verdict == "realizable"
+    assert result.controller.alphabet >= {"car.0.go.0", "car.0.arrived"}
+    # The controller drives on the road it picked, never on the other one.
+    edges = set(result.controller.edges())
+    after = {a: t for s, a, t in edges if s == result.controller.initial}
+    assert {a for s, a, _ in edges if s == after["car.0.pick.0"]} == {"car.0.go.0"}
+
+
+def test_set_name_followed_by_the_final_dot_is_still_a_process():
+    spec = load_spec("set Name = {a}\nName = (a -> Name).\n||G = Name.\n")
+    assert spec.compose("G").alphabet == {"a"}
+
+
 def test_set_values_compare_as_numbers_and_labels():
     spec = load_spec("set S = {[0], [1], x}\n"
                      "P = Q[0], Q[s:S] = (when (s == 1) one -> Q['x] | when (s == 'x) ex -> STOP"

@@ -117,7 +117,7 @@ class ProcessBuilder:
                 return ERROR
             return self._dead(node.type)
         kind = node.data
-        if kind == "choice":
+        if kind in ("choice", "foreach_choice"):
             key = (id(node), _env_key(env))
             sid = self.keys.get(key)
             if sid is None:
@@ -245,6 +245,12 @@ class ProcessBuilder:
 
     # ------------------------------------------------------------ transitions
     def _fill_choice(self, sid: int, choice: Tree, env: dict):
+        if choice.data == "foreach_choice":
+            # LTSA StateExpr.addTransitions: every choice once per value of the label element.
+            labels_node, body = choice.children
+            for _label, env2 in self.scope.labels_binding(labels_node, env):
+                self._fill_choice(sid, body, env2)
+            return
         for elem in choice.children:
             if elem.data == "guarded_choice":
                 if self.scope.int_of(elem.children[0].children[0], env):

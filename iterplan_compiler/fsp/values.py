@@ -189,6 +189,9 @@ class Scope:
         if isinstance(part, Token):
             if part.type == "LOWER":
                 return [(str(part), env)]
+            if part.type == "SET_DOT":          # `Name.` of `Name.[i]::P`
+                return [(label, env) for label in self.set_labels(
+                    Tree("set_name", [Token("UPPER", str(part)[:-1])]), env)]
             raise self.err(part, f"unexpected {part!s} in a label")
         if part.data == "index_value":
             expr = part.children[0]
