@@ -98,3 +98,6 @@ class SynthesisProblem:
     # controllerSpec ``permissive``: the controller also shows the winning but rank-worse
     # controllable moves, relabelled ``#w#_a`` (same verdict).
     permissive: bool = False
+    # controllerSpec ``lazyness = N``: MTSA's LazyGRGameSolver strategy (same ranks and
+    # verdict; up to N rank-worse winning controllable moves in a row between guarantees).
+    lazyness: int = 0

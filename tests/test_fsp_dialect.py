@@ -91,6 +91,27 @@ def test_set_name_followed_by_the_final_dot_is_still_a_process():
     assert spec.compose("G").alphabet == {"a"}
 
 
+def test_lazyness_allows_bounded_rank_worse_moves_as_mtsa_lazy_solver():
+    # The cars2/cars3 class of MTSA's corpus (realizable for current MTSA): same verdict as
+    # GR(1); LazyGRGameSolver's strategy memory (state, guarantee, lazyness), from lazyness 2.
+    path, _ = vector("lazyness")
+    spec = load_spec_file(path)
+    plain = solve_composite(spec, "P")
+    assert traces_equal(plain.controller, [(0, "a", 1), (1, "g", 0)])
+    lazy = solve_composite(spec, "C")
+    assert lazy.verdict == "realizable"
+    assert traces_equal(lazy.controller, [
+        (0, "a", 1), (1, "g", 0), (0, "b", 2), (2, "c", 1), (2, "d", 3), (3, "c", 1)])
+    assert lazy.controller.n_states == 6      # (G, lazyness) kept apart, as MTSA does
+
+
+def test_lazyness_is_refused_off_the_gr1_path():
+    text = ("E = (a -> E).\nfluent F = <a, b>\ncontrollerSpec S = {\n liveness = {F}\n "
+            "lazyness = 1\n controllable = {a}\n}\nheuristic ||H = (E)~{S}.\n")
+    with pytest.raises(FspError, match="lazyness on a heuristic composite"):
+        solve_composite(load_spec(text), "H")
+
+
 def test_set_values_compare_as_numbers_and_labels():
     spec = load_spec("set S = {[0], [1], x}\n"
                      "P = Q[0], Q[s:S] = (when (s == 1) one -> Q['x] | when (s == 'x) ex -> STOP"

@@ -206,7 +206,7 @@ def test_action_label_listed_in_liveness():
 
 
 def test_unsupported_controller_spec_keys_are_listed():
-    for key in ("reachability", "lazyness = 2", "non_transient"):
+    for key in ("reachability", "concurrencyFluents = {G}", "non_transient"):
         with pytest.raises(FspError, match="not supported") as info:
             problem("controllerSpec S = { liveness = {G} controllable = {Ctrl} " + key + " }")
         assert "reachability" in str(info.value) and "lazyness" in str(info.value)

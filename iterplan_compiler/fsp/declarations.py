@@ -24,9 +24,8 @@ CONTROLLER_KINDS = ("controller", "heuristic", "checkCompatibility", "monolithic
 TRANSFORM_KINDS = ("starenv", "plant", "controlled_det")
 BUILT_KINDS = ("plain",) + TRANSFORM_KINDS
 SUPPORTED_SPEC_KEYS = ("safety", "assumption", "liveness", "controllable", "nonblocking",
-                       "failure", "marking", "permissive", "buchi")
-UNSUPPORTED_SPEC_KEYS = ("lazyness",
-                         "non_transient", "reachability", "concurrencyFluents",
+                       "failure", "marking", "permissive", "buchi", "lazyness")
+UNSUPPORTED_SPEC_KEYS = ("non_transient", "reachability", "concurrencyFluents",
                          "activityFluents", "test_latency", "disturbances",
                          "exceptionHandling", "controlstack")
 

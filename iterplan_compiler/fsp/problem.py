@@ -56,10 +56,14 @@ class Problems:
         comp = self._controller_composite(name)
         cspec = self.controller_specs[comp.goal]
         self._check_spec_keys(cspec)
+        lazyness = self._lazyness(comp, cspec)
         warnings: list[str] = []
         if self.maybe_label is not None:
             leaves = self.body_machines(name, resolve, flatten=True)
             if mts.has_maybe(leaves):
+                if lazyness:
+                    raise self._err(comp.tree, "lazyness on an MTS plant is not supported by "
+                                               "iterplan")
                 return self._mts_problem(comp, cspec, leaves, warnings)
         if comp.kind == "heuristic":
             # DCS composes on the fly over the flattened components and never takes a
@@ -107,7 +111,8 @@ class Problems:
         warnings = list(self.warnings)   # elaboration warnings (ERROR references) first
         return SynthesisProblem(name, plant, controllable, assumptions, guarantees, fluents,
                                 [n for n, _ in safety_names], warnings, failures, marking,
-                                closure_actions=closure, permissive="permissive" in cspec.entries)
+                                closure_actions=closure, permissive="permissive" in cspec.entries,
+                                lazyness=lazyness)
 
     def _safety_items(self, safety_names, resolve, env_alpha, warnings: list[str]) -> list[LTS]:
         """The automata of the controllerSpec's ``safety`` items, with MTSA's warnings."""
@@ -289,6 +294,24 @@ class Problems:
                         f"{names[0][0]} (same verdict as MTSA's BGR solver; the controller may be "
                         "another winning one)")
         return [self._goal(n, w, "liveness") for n, w in names]
+
+    def _lazyness(self, comp: Composite, cspec: ControllerSpec) -> int:
+        """``lazyness = N``: MTSA's LazyGRGameSolver (LTSControllerSynthesiserImpl when
+        N > 0): the same ranks and verdict, a strategy that may take N rank-worse winning
+        controllable moves in a row. Only on the GR(1) path, where MTSA reads it."""
+        if "lazyness" not in cspec.entries:
+            return 0
+        value = cspec.entries["lazyness"]
+        line = cspec.entry_lines["lazyness"]
+        if not (isinstance(value, Tree) and value.data == "spec_int"):
+            raise FspError(f"lazyness = N (a number) expected in controllerSpec {cspec.name}",
+                           line, None, self.filename)
+        if comp.kind not in ("controller", "checkCompatibility") or \
+                cspec.entries.get("buchi") is not None or "marking" in cspec.entries:
+            raise FspError(f"lazyness on a {comp.kind} composite or with buchi/marking is not "
+                           f"supported by iterplan (controllerSpec {cspec.name})", line, None,
+                           self.filename)
+        return int(str(value.children[0]))
 
     def _failures(self, comp: Composite, cspec: ControllerSpec) -> list[Goal]:
         """``failure = {A, ...}``: assert names, propositional like assumptions."""

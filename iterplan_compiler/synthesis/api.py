@@ -81,7 +81,8 @@ def _solve(problem: SynthesisProblem, explain_failure: bool) -> SynthesisResult:
     ranks = solve_ranks(game.rank_game())
     warnings = list(problem.warnings) + _game_warnings(problem, game)
     if ranks.winning(game.init):
-        controller, _ = build_controller(game, ranks, problem.name, problem.permissive)
+        controller, _ = build_controller(game, ranks, problem.name, problem.permissive,
+                                         problem.lazyness)
         return SynthesisResult(
             problem.name, "realizable", controller, frozenset(problem.controllable),
             _stats(problem, game, started), warnings=warnings,

@@ -17,16 +17,10 @@ from collections import deque
 
 from ..lts import LTS
 from .game import Game
+from .errors import SynthesisError
 from .gr1 import INF, Ranks
 
 PERMISSIVE_PREFIX = "#w#_"
-
-
-def worse_successors(game: Game, ranks: Ranks, s: int, j: int, kept: set[int]) -> set[int]:
-    """``permissive``: winning controllable successors that do not respect the ranks
-    (GRGameSolver.addControllableSuccesors' worseRank pairs)."""
-    return {t for label, t in game.out[s]
-            if label in game.controllable and t not in kept and ranks.r[0][t] != INF}
 
 
 def kept_successors(game: Game, ranks: Ranks, s: int, j: int) -> set[int]:
@@ -52,29 +46,59 @@ def kept_successors(game: Game, ranks: Ranks, s: int, j: int) -> set[int]:
     return kept
 
 
-def build_controller(game: Game, ranks: Ranks, name: str,
-                     permissive: bool = False) -> tuple[LTS, list[tuple[int, int]]]:
-    """The controller LTS and, per controller state, its (game state, guarantee) pair.
+def _lazy_targets(game: Game, ranks: Ranks, s: int, j: int, laz: int, max_laz: int,
+                  permissive: bool) -> dict[int, tuple[int, bool]]:
+    """Per kept successor t: its lazyness and whether it is a ``#w#_`` (worse) move.
+
+    ``LazyGRGameSolver.addUncontrollableSuccesors/addControllableSuccesors``: a move
+    that respects the ranks keeps the lazyness (reset to the maximum on a guarantee);
+    with lazyness left, a winning controllable move that does not respect them is
+    also kept, one lazyness step down. Lazyness 0 is MTSA's plain GR(1) strategy."""
+    goal = bool(game.guarantees[j][s])
+    kept = kept_successors(game, ranks, s, j)
+    keep_laz = max_laz if goal else laz
+    out: dict[int, tuple[int, bool]] = {}
+    for label, t in game.out[s]:
+        if t in kept:
+            choice = (keep_laz, False)
+        elif laz > 0 and ranks.r[0][t] != INF:          # controllable, rank-worse, winning
+            choice = (laz - 1, False)
+        elif permissive and ranks.r[0][t] != INF:
+            choice = (0, True)
+        else:
+            continue
+        if out.setdefault(t, choice) != choice:
+            # Two strategy states for one target: MTSA's getRankedState picks one from a
+            # hash set, so which controller it builds is not determined.
+            raise SynthesisError(f"lazyness: game state {t} is both a rank-respecting and a "
+                             "lazy successor; MTSA's choice between them is not determined")
+    return out
+
+
+def build_controller(game: Game, ranks: Ranks, name: str, permissive: bool = False,
+                     lazyness: int = 0) -> tuple[LTS, list[tuple[int, int, int]]]:
+    """The controller LTS and, per controller state, its (game state, guarantee,
+    lazyness) triple, from (init, 1, lazyness) (GameStrategyToMTSBuilder.buildMTSFrom).
     With ``permissive`` the winning but rank-worse controllable moves are added too,
-    relabelled ``#w#_a`` (GameStrategyToMTSBuilder.buildMTSFrom)."""
+    relabelled ``#w#_a``; with ``lazyness`` > 0, LazyGRGameSolver's strategy."""
     n_g = len(game.guarantees)
-    start = (game.init, 0)
+    start = (game.init, 0, lazyness)
     index = {start: 0}
     memory = [start]
     trans: list[dict[str, list[int]]] = [{}]
     queue = deque([start])
     while queue:
-        s, j = queue.popleft()
-        src = index[(s, j)]
+        s, j, laz = queue.popleft()
+        src = index[(s, j, laz)]
         nxt = (j + 1) % n_g if game.guarantees[j][s] else j
-        kept = kept_successors(game, ranks, s, j)
-        worse = worse_successors(game, ranks, s, j, kept) if permissive else set()
+        targets = _lazy_targets(game, ranks, s, j, laz, lazyness, permissive)
         for label, t in game.out[s]:  # sorted by label: stable numbering
-            if t in worse:
-                label = PERMISSIVE_PREFIX + label
-            elif t not in kept:
+            if t not in targets:
                 continue
-            key = (t, nxt)
+            t_laz, worse = targets[t]
+            if worse:
+                label = PERMISSIVE_PREFIX + label
+            key = (t, nxt, t_laz)
             dst = index.get(key)
             if dst is None:
                 dst = index[key] = len(memory)
