@@ -353,3 +353,10 @@ controller ||C = (ENV)~{G}.
     assert prob.plant.n_states > 10 ** 4
     # goto[i] before sensor i answered violates PHI1.
     assert any(t == ERROR and a.startswith("goto") for _, a, t in prob.plant.edges())
+
+
+def test_empty_concurrency_fluents_is_a_no_op_and_a_non_empty_list_is_refused():
+    # MTSA's applyLatencyHeuristic prunes only for a non-empty list (srobot_concurrency_empty).
+    assert problem("controllerSpec S = { liveness = {G} concurrencyFluents = {} controllable = {Ctrl} }")
+    with pytest.raises(FspError, match="concurrencyFluents' is not supported"):
+        problem("controllerSpec S = { liveness = {G} concurrencyFluents = {G} controllable = {Ctrl} }")

@@ -327,8 +327,12 @@ class Problems:
         return [self._goal(n, w, "assumption") for n, w in names]
 
     def _check_spec_keys(self, cspec: ControllerSpec) -> None:
-        for key in cspec.entries:
+        for key, value in cspec.entries.items():
             if key in SUPPORTED_SPEC_KEYS:
+                continue
+            if key == "concurrencyFluents" and _empty_set(value):
+                # applyLatencyHeuristic prunes only when the list is non-empty (or with
+                # non_transient): an empty list leaves MTSA's GR(1) controller as it is.
                 continue
             line = cspec.entry_lines[key]
             if key in UNSUPPORTED_SPEC_KEYS:
@@ -426,6 +430,12 @@ class Problems:
         comp = self._controller_composite(name)
         out = self._apply_hiding(comp, controller, self._composite_env(comp))
         return LTS(name, out.alphabet, out.trans, out.initial)
+
+
+def _empty_set(value) -> bool:
+    """``{}`` in a controllerSpec entry."""
+    return isinstance(value, Tree) and value.data == "set_literal" and \
+        not [c for c in value.children if c is not None]
 
 
 def _formula_fluents(formula) -> list[str]:
