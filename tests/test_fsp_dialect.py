@@ -60,6 +60,58 @@ def test_medical5_set_of_bracketed_labels_indexes_a_local_process():
     assert not any("not in the plant" in w for w in result.warnings)
 
 
+def test_ltl_property_not_rooted_in_box_allows_everything_once_it_holds():
+    # The hospital.lts class of MTSA's corpus (realizable for current MTSA): after `pm`
+    # the property (!s W pm) holds for good and MTSA's automaton allows pm and s freely.
+    path, _ = vector("ltl_weak_until_true_sink")
+    result = solve_composite(load_spec_file(path), "C")
+    assert result.verdict == "realizable"
+    assert traces_equal(result.controller, [(0, "pm", 1), (1, "pm", 1), (1, "s", 1)])
+
+
+def test_foreach_in_a_choice_and_a_set_named_shared_prefix():
+    # The CTP_DET6.lts class of MTSA's corpus (realizable for current MTSA): every choice of
+    # `(foreach [w:R] ...)` once per w, and `Name.[i]::Driver` with Name a set.
+    path, _ = vector("foreach_choice")
+    spec = load_spec_file(path)
+    road = spec.process("Driver")
+    assert {a for _, a, _ in road.edges()} == {"pick.0", "pick.1", "go.0", "go.1", "arrived", "crash"}
+    assert sum(1 for _, _, t in road.edges() if t == ERROR) == 2
+    result = solve_composite(spec, "C")
+    assert result.verdict == "realizable"
+    assert result.controller.alphabet >= {"car.0.go.0", "car.0.arrived"}
+    # The controller drives on the road it picked, never on the other one.
+    edges = set(result.controller.edges())
+    after = {a: t for s, a, t in edges if s == result.controller.initial}
+    assert {a for s, a, _ in edges if s == after["car.0.pick.0"]} == {"car.0.go.0"}
+
+
+def test_set_name_followed_by_the_final_dot_is_still_a_process():
+    spec = load_spec("set Name = {a}\nName = (a -> Name).\n||G = Name.\n")
+    assert spec.compose("G").alphabet == {"a"}
+
+
+def test_lazyness_allows_bounded_rank_worse_moves_as_mtsa_lazy_solver():
+    # The cars2/cars3 class of MTSA's corpus (realizable for current MTSA): same verdict as
+    # GR(1); LazyGRGameSolver's strategy memory (state, guarantee, lazyness), from lazyness 2.
+    path, _ = vector("lazyness")
+    spec = load_spec_file(path)
+    plain = solve_composite(spec, "P")
+    assert traces_equal(plain.controller, [(0, "a", 1), (1, "g", 0)])
+    lazy = solve_composite(spec, "C")
+    assert lazy.verdict == "realizable"
+    assert traces_equal(lazy.controller, [
+        (0, "a", 1), (1, "g", 0), (0, "b", 2), (2, "c", 1), (2, "d", 3), (3, "c", 1)])
+    assert lazy.controller.n_states == 6      # (G, lazyness) kept apart, as MTSA does
+
+
+def test_lazyness_is_refused_off_the_gr1_path():
+    text = ("E = (a -> E).\nfluent F = <a, b>\ncontrollerSpec S = {\n liveness = {F}\n "
+            "lazyness = 1\n controllable = {a}\n}\nheuristic ||H = (E)~{S}.\n")
+    with pytest.raises(FspError, match="lazyness on a heuristic composite"):
+        solve_composite(load_spec(text), "H")
+
+
 def test_set_values_compare_as_numbers_and_labels():
     spec = load_spec("set S = {[0], [1], x}\n"
                      "P = Q[0], Q[s:S] = (when (s == 1) one -> Q['x] | when (s == 'x) ex -> STOP"

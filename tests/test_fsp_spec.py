@@ -206,7 +206,7 @@ def test_action_label_listed_in_liveness():
 
 
 def test_unsupported_controller_spec_keys_are_listed():
-    for key in ("reachability", "lazyness = 2", "non_transient"):
+    for key in ("reachability", "concurrencyFluents = {G}", "non_transient"):
         with pytest.raises(FspError, match="not supported") as info:
             problem("controllerSpec S = { liveness = {G} controllable = {Ctrl} " + key + " }")
         assert "reachability" in str(info.value) and "lazyness" in str(info.value)
@@ -353,3 +353,10 @@ controller ||C = (ENV)~{G}.
     assert prob.plant.n_states > 10 ** 4
     # goto[i] before sensor i answered violates PHI1.
     assert any(t == ERROR and a.startswith("goto") for _, a, t in prob.plant.edges())
+
+
+def test_empty_concurrency_fluents_is_a_no_op_and_a_non_empty_list_is_refused():
+    # MTSA's applyLatencyHeuristic prunes only for a non-empty list (srobot_concurrency_empty).
+    assert problem("controllerSpec S = { liveness = {G} concurrencyFluents = {} controllable = {Ctrl} }")
+    with pytest.raises(FspError, match="concurrencyFluents' is not supported"):
+        problem("controllerSpec S = { liveness = {G} concurrencyFluents = {G} controllable = {Ctrl} }")

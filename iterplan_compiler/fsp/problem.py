@@ -56,10 +56,14 @@ class Problems:
         comp = self._controller_composite(name)
         cspec = self.controller_specs[comp.goal]
         self._check_spec_keys(cspec)
+        lazyness = self._lazyness(comp, cspec)
         warnings: list[str] = []
         if self.maybe_label is not None:
             leaves = self.body_machines(name, resolve, flatten=True)
             if mts.has_maybe(leaves):
+                if lazyness:
+                    raise self._err(comp.tree, "lazyness on an MTS plant is not supported by "
+                                               "iterplan")
                 return self._mts_problem(comp, cspec, leaves, warnings)
         if comp.kind == "heuristic":
             # DCS composes on the fly over the flattened components and never takes a
@@ -107,7 +111,8 @@ class Problems:
         warnings = list(self.warnings)   # elaboration warnings (ERROR references) first
         return SynthesisProblem(name, plant, controllable, assumptions, guarantees, fluents,
                                 [n for n, _ in safety_names], warnings, failures, marking,
-                                closure_actions=closure, permissive="permissive" in cspec.entries)
+                                closure_actions=closure, permissive="permissive" in cspec.entries,
+                                lazyness=lazyness)
 
     def _safety_items(self, safety_names, resolve, env_alpha, warnings: list[str]) -> list[LTS]:
         """The automata of the controllerSpec's ``safety`` items, with MTSA's warnings."""
@@ -290,6 +295,24 @@ class Problems:
                         "another winning one)")
         return [self._goal(n, w, "liveness") for n, w in names]
 
+    def _lazyness(self, comp: Composite, cspec: ControllerSpec) -> int:
+        """``lazyness = N``: MTSA's LazyGRGameSolver (LTSControllerSynthesiserImpl when
+        N > 0): the same ranks and verdict, a strategy that may take N rank-worse winning
+        controllable moves in a row. Only on the GR(1) path, where MTSA reads it."""
+        if "lazyness" not in cspec.entries:
+            return 0
+        value = cspec.entries["lazyness"]
+        line = cspec.entry_lines["lazyness"]
+        if not (isinstance(value, Tree) and value.data == "spec_int"):
+            raise FspError(f"lazyness = N (a number) expected in controllerSpec {cspec.name}",
+                           line, None, self.filename)
+        if comp.kind not in ("controller", "checkCompatibility") or \
+                cspec.entries.get("buchi") is not None or "marking" in cspec.entries:
+            raise FspError(f"lazyness on a {comp.kind} composite or with buchi/marking is not "
+                           f"supported by iterplan (controllerSpec {cspec.name})", line, None,
+                           self.filename)
+        return int(str(value.children[0]))
+
     def _failures(self, comp: Composite, cspec: ControllerSpec) -> list[Goal]:
         """``failure = {A, ...}``: assert names, propositional like assumptions."""
         names = self._names(cspec, "failure")
@@ -304,8 +327,12 @@ class Problems:
         return [self._goal(n, w, "assumption") for n, w in names]
 
     def _check_spec_keys(self, cspec: ControllerSpec) -> None:
-        for key in cspec.entries:
+        for key, value in cspec.entries.items():
             if key in SUPPORTED_SPEC_KEYS:
+                continue
+            if key == "concurrencyFluents" and _empty_set(value):
+                # applyLatencyHeuristic prunes only when the list is non-empty (or with
+                # non_transient): an empty list leaves MTSA's GR(1) controller as it is.
                 continue
             line = cspec.entry_lines[key]
             if key in UNSUPPORTED_SPEC_KEYS:
@@ -403,6 +430,12 @@ class Problems:
         comp = self._controller_composite(name)
         out = self._apply_hiding(comp, controller, self._composite_env(comp))
         return LTS(name, out.alphabet, out.trans, out.initial)
+
+
+def _empty_set(value) -> bool:
+    """``{}`` in a controllerSpec entry."""
+    return isinstance(value, Tree) and value.data == "set_literal" and \
+        not [c for c in value.children if c is not None]
 
 
 def _formula_fluents(formula) -> list[str]:
