@@ -57,10 +57,10 @@ def mavlink_vehicle(tmp_path: Path) -> MavlinkVehicle:
     return MavlinkVehicle("udpout:127.0.0.1:9", Plan.load(plan_path))
 
 
-def test_kinematic_vehicle_implements_vehicle():
+def test_kinematic_vehicle_implements_resumable_vehicle():
     v = kinematic()
-    assert protocol_problems(KinematicVehicle, Vehicle, v) == []
-    assert isinstance(v, Vehicle)
+    assert protocol_problems(KinematicVehicle, ResumableVehicle, v) == []
+    assert isinstance(v, ResumableVehicle) and isinstance(v, Vehicle)
 
 
 def test_mavlink_vehicle_implements_flight_vehicle(tmp_path):
@@ -81,6 +81,6 @@ def test_the_check_finds_a_missing_method_and_a_changed_signature():
     assert [p.split(":")[0] for p in protocol_problems(OtherWait, Vehicle)] == ["wait"]
 
 
-@pytest.mark.parametrize("name", ["snapshot", "connect", "upload_fence", "wait_landed"])
+@pytest.mark.parametrize("name", ["connect", "upload_fence", "wait_landed", "return_home"])
 def test_the_kinematic_vehicle_is_not_a_flight_vehicle(name):
     assert f"{name}: missing" in protocol_problems(KinematicVehicle, FlightVehicle)

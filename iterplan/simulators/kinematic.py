@@ -146,6 +146,27 @@ class KinematicVehicle:
         m = self.model
         self.track.append((self.t, m.pose.x, m.pose.y, m.altitude, m.pose.heading))
 
+    # ---- the journal's part (ResumableVehicle) ---------------------------------------
+    # A simulated aircraft lives in the runtime's process and dies with it, so what a
+    # resumed run can carry on is the clock and the distance flown, not a flight.
+
+    def start_clock(self, offset: float = 0.0) -> None:
+        """Mission time 0 (plus ``offset``) is now."""
+        self.t = float(offset)
+        self._next_sample = self.t
+
+    def snapshot(self) -> dict:
+        """The clock, the distance flown and the phase (JSON-able)."""
+        return {"t": self.t, "distance": self.distance, "phase": self.phase.value}
+
+    def restore(self, snap: dict) -> None:
+        """Carry the clock and the distance on from ``snapshot()``'s dict."""
+        self.t = float(snap.get("t", self.t))
+        self.distance = float(snap.get("distance", self.distance))
+
+    def photo_taken(self, record: dict) -> None:
+        """The layer's photo record: the simulated camera needs nothing more."""
+
     # ---- simulation ------------------------------------------------------------------
 
     def _advance(self, duration: float, stop_on_event: bool = False) -> None:

@@ -16,8 +16,8 @@ from __future__ import annotations
 from collections import deque
 
 from ..lts import LTS
-from .game import Game
 from .errors import SynthesisError
+from .game import Game
 from .gr1 import INF, Ranks
 
 PERMISSIVE_PREFIX = "#w#_"
