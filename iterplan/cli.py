@@ -38,6 +38,8 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
             "Fly TASK.yaml (or a compiled DIR) on an ArduPlane over MAVLink."),
     "patterns": ("iterplan.commands.compile", "patterns_cmd",
                  "List the task patterns, or show pattern NAME with its parameters."),
+    "setup": ("iterplan.commands.setup", "setup",
+              "List (and with --write set) the ArduPlane parameters TASK needs."),
     "sim": ("iterplan.commands.sim", "sim",
             "Simulate a mission of TASK.yaml (or a compiled DIR) in accelerated time."),
     "sim-vehicle": ("iterplan.commands.sim_vehicle", "sim_vehicle",
