@@ -618,7 +618,9 @@ def test_refused_arm_exits_2_and_keeps_the_logs(tmp_path):
     task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
     rundir = tmp_path / "run"
     code, _out, err = fly_on_new_sim(task, rundir, "--quiet", refuse_arming=True)
-    assert code == 2 and "refused to arm" in err
+    # retried with back-off until the deadline, then the autopilot's own reason
+    assert code == 2 and "never became armable" in err and "PreArm: simulator set to refuse arming" in err
+    assert "arming refused" in err and "try 2" in err
     assert (rundir / "flight.tlog").stat().st_size > 0
     assert any(e.get("label") == "takeoff" for e in events(rundir))
 

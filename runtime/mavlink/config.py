@@ -21,7 +21,8 @@ class MavlinkConfig:
     source_system: int = 255          # our MAVLink system id (the autopilot's SYSID_MYGCS)
     source_component: int = 190
     heartbeat_timeout: float = 15.0   # wall s to wait for the first heartbeat
-    ready_timeout: float = 120.0      # for a 3D fix and a position
+    ready_timeout: float = 120.0      # for a 3D fix, the EKF origin, a position and the home
+    arm_deadline: float = 120.0       # for an armable autopilot (pre-arm checks, refusals retried)
     link_timeout: float = 2.0         # wall s of silence: the link is lost
     heartbeat_loss: float = 5.0       # no heartbeat for this long: the link is lost
     link_give_up: float = 300.0       # wall s of lost link before the mission is abandoned

@@ -31,6 +31,7 @@ _BATTERY_TEXT = re.compile(r"batt\w*\s.*\b(low|critical|failsafe)\b|low batt|bat
 _FAILSAFE_TEXT = re.compile(r"failsafe", re.IGNORECASE)
 _FENCE_TEXT = re.compile(r"fence breach", re.IGNORECASE)
 _FAILSAFE_OFF = re.compile(r"\boff\b|clear|ended|resolved", re.IGNORECASE)
+_ORIGIN_TEXT = re.compile(r"origin set", re.IGNORECASE)
 _PLAN_MODES = (AUTO, TAKEOFF, GUIDED)
 
 
@@ -52,6 +53,8 @@ class FlightStateMachine:
             "MISSION_ACK": self._on_mission_msg,
             "MISSION_CURRENT": self._on_mission_current,
             "HOME_POSITION": self._on_home,
+            "GPS_GLOBAL_ORIGIN": self._on_origin,
+            "FENCE_STATUS": self._on_fence_status,
             "ATTITUDE": self._on_timed,
             "SYSTEM_TIME": self._on_timed,
         }
@@ -86,6 +89,9 @@ class FlightStateMachine:
             self.commands.refresh()
             if self.phase in GUIDED_PHASES:
                 self._resume_go(retake=True)
+        if self._pilot_switch is not None and link.tboot - self._pilot_switch[0] >= 1.0:
+            text, self._pilot_switch = self._pilot_switch[1], None
+            self._say(text)
         if self._operator is not None:
             self._operator_request()
         if self.commands and not self._link_lost and self._paused != "failsafe":
@@ -142,6 +148,10 @@ class FlightStateMachine:
 
     def _on_position(self, m) -> None:
         self.link.clock(m.time_boot_ms)
+        if m.lat == 0 and m.lon == 0:
+            return  # before the EKF has an origin ArduPlane reports 0, 0: no position at all
+        if self._origin is not None or self._origin_text:
+            self._position_after_origin = True
         x, y = self._local(m.lat * 1e-7, m.lon * 1e-7)
         vx, vy = m.vy * 0.01, m.vx * 0.01  # east, north
         gs = math.hypot(vx, vy)
@@ -189,11 +199,14 @@ class FlightStateMachine:
 
     def _on_home(self, m) -> None:
         self.home_latlon = (m.latitude * 1e-7, m.longitude * 1e-7)
+        if self._origin is not None or self._origin_text:
+            self._home_after_origin = True
 
     def _on_mission_current(self, m) -> None:
         self._mission_current = m.seq
 
     def _on_sys_status(self, m) -> None:
+        self._prearm_status(m)
         cfg = self.config
         if 0 <= m.battery_remaining < cfg.battery_low_percent:
             self._battery_low(f"battery at {m.battery_remaining}%")
@@ -208,12 +221,11 @@ class FlightStateMachine:
         text = m.text if isinstance(m.text, str) else m.text.decode("ascii", "ignore")
         text = text.rstrip("\x00")
         self._statustexts.append(text)
+        if _ORIGIN_TEXT.search(text):
+            self._origin_text = True
         if _FENCE_TEXT.search(text):
-            self._failsafe_vt = self.link.tboot  # the autopilot's FENCE_ACTION, not the pilot
             self._say(f"autopilot: {text}")
-            if self.phase in IN_FLIGHT_PLAN:
-                self._set_fault(GeofenceViolation(f"the aircraft breached the geofence ({text}): the "
-                                                  "autopilot's FENCE_ACTION has it; the mission stops"))
+            self._fence_breach(text)
             return
         if _BATTERY_TEXT.search(text):
             self._failsafe_vt = self.link.tboot  # the autopilot may act on it (BATT_FS_LOW_ACT)
@@ -232,6 +244,34 @@ class FlightStateMachine:
                 self._failsafe_active = True
         elif m.severity <= mavlink.MAV_SEVERITY_WARNING:
             self._say(f"autopilot: {text}")
+
+    def _on_fence_status(self, m) -> None:
+        count = int(m.breach_count)
+        if self._fence_breaches < 0:
+            self._fence_breaches = count  # breaches before this flight are not ours
+        elif m.breach_status and count > self._fence_breaches:
+            self._fence_breaches = count
+            self._fence_breach(f"FENCE_STATUS breach type {int(m.breach_type)}, {count} so far")
+
+    def _fence_breach(self, what: str) -> None:
+        """The autopilot reports a fence breach: its FENCE_ACTION (RTL) has the aircraft, not the pilot."""
+        self._failsafe_vt = self.link.tboot
+        self._pilot_switch = None  # the RTL that came with the breach was the fence's
+        if self.link.tboot - self._fence_breached_vt < 5.0:
+            return  # the same breach (FENCE_STATUS and the STATUSTEXT both report it)
+        self._fence_breached_vt = self.link.tboot
+        if self.phase in IN_FLIGHT_PLAN:
+            self._set_fault(GeofenceViolation(f"the aircraft breached the geofence ({what}): the autopilot's "
+                                              "FENCE_ACTION has it; the mission stops"))
+
+    def _pilot_switched(self, text: str) -> None:
+        """A mode change nobody else explains: the pilot, unless a fence breach follows within 1 s.
+
+        ArduPlane reports a breach's RTL in the heartbeat first and its STATUSTEXT ~0.1 s later
+        (docs/flying.md "Fence"), so the verdict waits a second of vehicle time.
+        """
+        self._paused = "pilot"
+        self._pilot_switch = (self.link.tboot, text)
 
     def _on_param_value(self, m) -> None:
         name = m.param_id if isinstance(m.param_id, str) else m.param_id.decode("ascii", "ignore")
@@ -292,8 +332,7 @@ class FlightStateMachine:
             else:
                 self._resume_go(retake=True)
             return
-        self._paused = "pilot"
-        self._say(f"the pilot switched to {name}: the plan pauses until GUIDED is back")
+        self._pilot_switched(f"the pilot switched to {name}: the plan pauses until GUIDED is back")
 
     def _mode_changed_auto(self, old: int, new: int, during_link_loss: bool) -> None:
         """The mode changed during the take-off, or flying between go-tos (AUTO's loiter)."""
@@ -309,8 +348,7 @@ class FlightStateMachine:
             if self._failsafe_recent(during_link_loss):
                 self._say(f"the autopilot's failsafe switched to {name}")
             else:
-                self._paused = "pilot"
-                self._say(f"the pilot switched to {name}: the plan pauses until AUTO or GUIDED is back")
+                self._pilot_switched(f"the pilot switched to {name}: the plan pauses until AUTO or GUIDED is back")
 
     def _mode_changed_landing(self, new: int, during_link_loss: bool) -> None:
         """The landing left AUTO."""

@@ -43,7 +43,6 @@ from ..vehicle import Pose
 from .commands import OK_RESULTS, Commands, command_sender
 from .config import MavlinkConfig, VehicleSpec, camera_hook
 from .errors import (
-    ArmRefused,
     CommandNotAcknowledged,
     ConnectError,
     FlightError,
@@ -55,6 +54,7 @@ from .guidance import Carrot
 from .link import Link
 from .modes import AUTO, GUIDED, RTL, mavlink, mode_name, result_name
 from .phases import CIRCLING, ON_GROUND, RETURNING, Phase
+from .readiness import Readiness
 from .setup import VehicleSetup
 from .statemachine import FlightStateMachine
 from .steering import Steering
@@ -81,7 +81,7 @@ def check_autopilot(hb) -> None:
     raise NotAPlane(f"the vehicle is not a fixed-wing (MAV_TYPE {hb.type}): iterplan flies ArduPlane")
 
 
-class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup):
+class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, Readiness):
     """An ArduPlane behind the runtime's vehicle interface (see the module docstring).
 
     ``connect``: a connection string (``parse_connection``). ``plan``: the plan
@@ -156,6 +156,14 @@ class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup):
         self._mission_inbox: deque = deque()
         self._uploading = False
         self._have_position = False
+        self._origin: tuple[float, float] | None = None   # GPS_GLOBAL_ORIGIN
+        self._origin_text = False          # "EKF3 IMU0 origin set"
+        self._position_after_origin = False
+        self._home_after_origin = False
+        self._prearm: bool | None = None   # SYS_STATUS's pre-arm bit (None: not reported)
+        self._fence_breaches = -1          # FENCE_STATUS breach_count (-1: none seen yet)
+        self._pilot_switch: tuple[float, str] | None = None   # a pilot's switch not yet reported
+        self._fence_breached_vt = -1e9
         self._fix = 0
         self._mission_current = 0
         self._link_lost = False
@@ -171,7 +179,7 @@ class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup):
 
     def connect(self) -> None:
         """Open the link and the tlog (even a failed connection leaves its log), wait for the first
-        heartbeat, check the vehicle, request the streams, wait for a 3D fix and a position."""
+        heartbeat, check the vehicle, request the streams, wait until the autopilot is ready (``wait_ready``)."""
         link = self.link
         try:
             link.open()
@@ -179,9 +187,7 @@ class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup):
             check_autopilot(hb)
             self._on_heartbeat(hb)
             link.request_streams()
-            self._wait(lambda: self._fix >= 3 and self._have_position, self.config.ready_timeout,
-                       "a 3D GPS fix and a position estimate", setup=True)
-            self.command(mavlink.MAV_CMD_REQUEST_MESSAGE, [mavlink.MAVLINK_MSG_ID_HOME_POSITION], critical=False)
+            self.wait_ready()
         except VehicleSetupError:
             self.close()
             raise
@@ -315,17 +321,15 @@ class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup):
                 self._airborne_by_pilot()
             return
         if not self.armed:
-            result = self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, [1], critical=False)
-            if result != mavlink.MAV_RESULT_ACCEPTED:
-                why = next((t for t in reversed(self._statustexts) if "arm" in t.lower()), "")
-                raise ArmRefused("the autopilot refused to arm" + (f": {why}" if why else
-                                                                    f" ({result_name(result)})"))
-            self._wait(lambda: self.armed, self.config.ack_timeout * 2, "the armed state")
+            self.arm()
         self.phase = Phase.TAKEOFF
         self._expect_mode = AUTO
-        if self.mode != AUTO:
+        if self.mode == AUTO:
+            return  # armed in AUTO: ArduPlane starts the mission by itself (MISSION_START would be DENIED)
+        # MISSION_START is accepted outside AUTO and switches to AUTO itself (docs/flying.md)
+        result = self.command(mavlink.MAV_CMD_MISSION_START, [1, 0], critical=False)
+        if result != mavlink.MAV_RESULT_ACCEPTED and self.mode != AUTO:
             self.set_mode(AUTO)
-        self.command(mavlink.MAV_CMD_MISSION_START, [1, 0])
 
     def go(self, path, target, radius: float) -> None:
         """Fly ``path`` (carrot on it); ``arrived`` when passing within ``radius`` of ``target``."""

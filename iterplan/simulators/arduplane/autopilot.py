@@ -283,7 +283,9 @@ class Autopilot(CommandsMixin, NavigationMixin, FailsafesMixin, MessagesMixin):
         if not self.gps_fix and self.t >= self.gps_warmup:
             self.gps_fix = True
             self.text(SEV_INFO, "GPS 1: detected u-blox")
+            self.text(SEV_INFO, "EKF3 IMU0 origin set")
             self.text(SEV_INFO, "EKF3 IMU0 is using GPS")
+            self._send(self.telemetry.build("GPS_GLOBAL_ORIGIN"))
             self._send(self.telemetry.build("HOME_POSITION"))
         if self._stale_reached:
             self._stale_reached = False
@@ -428,6 +430,8 @@ class Autopilot(CommandsMixin, NavigationMixin, FailsafesMixin, MessagesMixin):
             return False, "PreArm: simulator set to refuse arming"
         if not force and self.params["ARMING_CHECK"] != 0 and not self.gps_fix:
             return False, "PreArm: GPS 1: Bad fix"
+        if self.mode == RTL and not force:
+            return False, "Arm: RTL mode not armable"
         self.armed = True
         self.battery.below_since = None
         if self.on_ground and math.hypot(*self.east_north) > 1.0:

@@ -68,11 +68,10 @@ class CommandsMixin:
             if self._mission_item(1) is None:
                 return R.MAV_RESULT_FAILED
             first = int(p[0]) if int(p[0]) >= 1 else 1
-            self.mission_current = first
             if self.mode == AUTO:
-                self._set_current(first)
-            else:
-                self.set_mode(AUTO)
+                return R.MAV_RESULT_DENIED  # as ArduPlane: in AUTO the mission runs already
+            self.mission_current = first
+            self.set_mode(AUTO)
             return R.MAV_RESULT_ACCEPTED
         if cmd == C.MAV_CMD_DO_SET_MISSION_CURRENT:
             return R.MAV_RESULT_ACCEPTED if self._set_current(int(p[0])) else R.MAV_RESULT_FAILED

@@ -43,6 +43,7 @@ MSG_IDS = {
     "EKF_STATUS_REPORT": mavlink.MAVLINK_MSG_ID_EKF_STATUS_REPORT,
     "SYSTEM_TIME": mavlink.MAVLINK_MSG_ID_SYSTEM_TIME,
     "AUTOPILOT_VERSION": mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+    "GPS_GLOBAL_ORIGIN": mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN,
 }
 NAMES_BY_ID = {v: k for k, v in MSG_IDS.items()}
 
@@ -51,6 +52,10 @@ _SENSORS = (mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavlink.MAV_SYS_STATUS_SENSO
             | mavlink.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE | mavlink.MAV_SYS_STATUS_SENSOR_GPS
             | mavlink.MAV_SYS_STATUS_SENSOR_RC_RECEIVER | mavlink.MAV_SYS_STATUS_AHRS
             | mavlink.MAV_SYS_STATUS_SENSOR_BATTERY)
+
+# ArduPlane reports its pre-arm checks in SYS_STATUS (healthy only when it could arm now).
+_PREARM = mavlink.MAV_SYS_STATUS_PREARM_CHECK
+_ARMABLE_MODES = {0, 2, 3, 4, 5, 6, 7, 8, 10, 12, 13, 15}  # all but CIRCLE, RTL, AVOID_ADSB, QuadPlane modes
 
 _AUTO_MODES = {1, 10, 11, 12, 13, 14, 15}  # CIRCLE AUTO RTL LOITER TAKEOFF AVOID_ADSB GUIDED
 _MANUAL_MODES = {0}
@@ -122,9 +127,11 @@ class Telemetry:
         health = _SENSORS if ap.gps_fix else _SENSORS & ~mavlink.MAV_SYS_STATUS_SENSOR_GPS
         if ap.battery.failsafe:
             health &= ~mavlink.MAV_SYS_STATUS_SENSOR_BATTERY
+        if ap.gps_fix and ap.mode in _ARMABLE_MODES:
+            health |= _PREARM
         b = ap.battery
         return mavlink.MAVLink_sys_status_message(
-            _SENSORS, _SENSORS, health, 200, int(b.voltage * 1000), int(b.current * 100), b.remaining,
+            _SENSORS | _PREARM, _SENSORS | _PREARM, health, 200, int(b.voltage * 1000), int(b.current * 100), b.remaining,
             0, 0, 0, 0, 0, 0)
 
     def _gps_raw_int(self):
@@ -137,8 +144,10 @@ class Telemetry:
 
     def _global_position_int(self):
         ap = self.ap
+        # ArduPlane reports lat/lon 0, 0 until its EKF has an origin (here: the first fix)
+        lat, lon = (ap.lat, ap.lon) if ap.gps_fix else (0.0, 0.0)
         return mavlink.MAVLink_global_position_int_message(
-            ap.time_boot_ms, int(round(ap.lat * 1e7)), int(round(ap.lon * 1e7)), int(ap.alt_msl * 1000),
+            ap.time_boot_ms, int(round(lat * 1e7)), int(round(lon * 1e7)), int(ap.alt_msl * 1000),
             int(ap.rel_alt * 1000), int(ap.vn * 100), int(ap.ve * 100), int(-ap.climb * 100),
             int(round(ap.heading_deg * 100)) % 36000)
 
@@ -194,6 +203,14 @@ class Telemetry:
         return mavlink.MAVLink_home_position_message(
             int(round(lat * 1e7)), int(round(lon * 1e7)), int(alt * 1000), 0.0, 0.0, 0.0,
             [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(ap.t * 1e6))
+
+    def _gps_global_origin(self):
+        ap = self.ap
+        if not ap.gps_fix:
+            return None  # no origin before the first fix
+        lat, lon, alt, _ = ap.home
+        return mavlink.MAVLink_gps_global_origin_message(int(round(lat * 1e7)), int(round(lon * 1e7)),
+                                                          int(alt * 1000), int(ap.t * 1e6))
 
     def _autopilot_version(self):
         ap = self.ap

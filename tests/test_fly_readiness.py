@@ -1,0 +1,89 @@
+"""``fly`` waits until the autopilot is ready, puts it in an armable mode and retries arming (issue 10, item 3).
+
+On the built-in simulator, which reports as ArduPlane does: GLOBAL_POSITION_INT 0, 0 until the first
+fix, GPS_GLOBAL_ORIGIN and HOME_POSITION then, SYS_STATUS's pre-arm bit, "RTL mode not armable",
+MISSION_START DENIED in AUTO. The same on real SITL: tests/test_sitl.py.
+"""
+
+from __future__ import annotations
+
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import ardupilotmega as mavlink
+
+from iterplan.simulators.arduplane.modes import RTL
+from runtime.mavlink import MavlinkConfig, MavlinkVehicle
+
+from plan_helpers import make_plan
+from test_fly_sim import FIRE_PATROL, run_fly, start_sim, write_task
+
+
+def acks(tlog, command: int) -> list[int]:
+    """The results of every COMMAND_ACK for ``command`` in a tlog."""
+    log = mavutil.mavlink_connection(str(tlog), dialect="ardupilotmega")
+    out = []
+    while (m := log.recv_match(type="COMMAND_ACK")) is not None:
+        if m.command == command:
+            out.append(m.result)
+    return out
+
+
+def test_connect_waits_for_the_origin_and_ignores_the_zero_position():
+    sim = start_sim(gps_warmup=40.0)
+    vehicle = MavlinkVehicle(f"udpout:127.0.0.1:{sim.port}", make_plan(), config=MavlinkConfig())
+    said = []
+    vehicle.status = said.append
+    try:
+        vehicle.connect()
+        # ready only after the simulated 40 s of GPS warm-up, in vehicle time
+        assert vehicle.link.tboot >= 40.0
+        assert any(s.startswith("waiting for a 3D GPS fix, the EKF origin") for s in said), said
+        assert any(s.startswith("autopilot ready") for s in said)
+        assert vehicle._origin is not None and vehicle.home_latlon is not None
+        # the pose is the aircraft's (at home), never lat/lon 0, 0 in the plan's frame
+        assert abs(vehicle.pose().x) < 50 and abs(vehicle.pose().y) < 50
+    finally:
+        vehicle.close()
+        sim.stop()
+
+
+def test_fly_arms_from_rtl_after_the_autopilot_is_ready(tmp_path):
+    """A plane left in RTL by a ground GCS failsafe, its GPS still warming up: fly waits, switches, flies."""
+    task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
+    rundir = tmp_path / "run"
+    sim = start_sim(gps_warmup=20.0)
+    try:
+        sim.call(lambda ap: ap.set_mode(RTL))
+        code, out, err = run_fly([str(task), "--connect", f"udpout:127.0.0.1:{sim.port}", "-o", str(rundir),
+                                  "--quiet"])
+    finally:
+        sim.stop()
+    assert code == 0, out + err
+    assert "waiting for a 3D GPS fix" in err
+    assert "in RTL, which cannot arm: switching to MANUAL" in err
+    # armed outside AUTO, then MISSION_START, accepted; never sent in AUTO (where ArduPlane denies it)
+    assert acks(rundir / "flight.tlog", mavlink.MAV_CMD_MISSION_START) == [mavlink.MAV_RESULT_ACCEPTED]
+
+
+def test_a_transient_arming_refusal_is_retried(tmp_path):
+    """The autopilot refuses the first try (as SITL's IMUs while they settle), then arms: fly retries."""
+    task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
+    rundir = tmp_path / "run"
+    sim = start_sim()
+    tries = []
+
+    def settle(ap):
+        arm = ap.arm
+
+        def arm_once_settled(force=False):
+            tries.append(ap.t)
+            return (False, "Arm: Accels inconsistent") if len(tries) == 1 else arm(force)
+        ap.arm = arm_once_settled
+    sim.call(settle)
+    try:
+        code, out, err = run_fly([str(task), "--connect", f"udpout:127.0.0.1:{sim.port}", "-o", str(rundir),
+                                  "--quiet"])
+    finally:
+        sim.stop()
+    assert code == 0, out + err
+    assert "arming refused (MAV_RESULT_FAILED), try 1; the autopilot says: Arm: Accels inconsistent" in err
+    assert len(tries) == 2 and tries[1] - tries[0] >= 1.0   # backed off, in vehicle time
