@@ -9,12 +9,12 @@ from __future__ import annotations
 
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
+from test_fly_sim import FIRE_PATROL, run_fly, start_sim, write_task
 
 from iterplan.simulators.arduplane.modes import RTL
 from runtime.mavlink import MavlinkConfig, MavlinkVehicle
 
 from plan_helpers import make_plan
-from test_fly_sim import FIRE_PATROL, run_fly, start_sim, write_task
 
 
 def acks(tlog, command: int) -> list[int]:

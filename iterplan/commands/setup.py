@@ -20,8 +20,8 @@ from . import Command
 
 def _plan(target: Path):
     """The plan (a runtime.plan.Plan) of a task file (compiled, not synthesised) or of a compiled directory."""
-    from runtime.plan import Plan
     from iterplan_compiler.errors import TaskError
+    from runtime.plan import Plan
 
     if target.is_dir():
         plans = sorted(target.glob("*.plan.json"))
