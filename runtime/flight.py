@@ -43,9 +43,10 @@ def fly_plan(plan: Plan, controller, vehicle: FlightVehicle, rundir: Path, *, fo
         fence.write_qgc(rundir / "fence.plan", home=(*vehicle.latlon(*vehicle.home_xy), 0.0),
                         cruise_speed=float(plan.vehicle.speed))
         params = vehicle.fetch_params()
-        for c in check_or_raise(params, plan, force=force, fence=fence, gcs_sysid=gcs_sysid):
-            if not c.ok:
-                status(f"pre-flight (forced): {c}")
+        forced = [c for c in check_or_raise(params, plan, force=force, fence=fence, gcs_sysid=gcs_sysid)
+                  if not c.ok]
+        for c in forced:
+            status(f"pre-flight (forced): {c}")
         vehicle.upload_fence(fence)
         if not vehicle.armed:
             vehicle.prepare_mission()
@@ -56,8 +57,9 @@ def fly_plan(plan: Plan, controller, vehicle: FlightVehicle, rundir: Path, *, fo
         raise SetupFailed(str(err)) from None
     except FlightError as err:
         raise SetupFailed(f"setting up the vehicle failed: {err}") from None
-    status(f"pre-flight checks passed; fence ({len(fence.exclusions)} exclusions) uploaded; "
-           f"flying {plan.name} into {rundir}")
+    checks = (f"pre-flight forced past {len(forced)} failed check{'s' if len(forced) != 1 else ''}" if forced
+              else "pre-flight checks passed")
+    status(f"{checks}; fence ({len(fence.exclusions)} exclusions) uploaded; flying {plan.name} into {rundir}")
 
     def on_done(outcome):
         if outcome.reason == "done":

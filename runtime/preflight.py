@@ -10,7 +10,8 @@ ArduPlane specifics the checks rely on:
   Beware: 0 means "continue" in AUTO, i.e. a plane that lost its onboard
   computer would circle its last guided target until the battery dies. The
   GCS failsafe (``FS_GCS_ENABL``) must be on for the loss of *our* heartbeats
-  to count at all, and it watches ``SYSID_MYGCS``.
+  to count at all, and it watches ``MAV_GCS_SYSID`` (``SYSID_MYGCS`` before 4.7).
+* landing: ``RTL_AUTOLAND`` != 0 when the mission has a DO_LAND_START (automatic landing).
 * battery: ``BATT_FS_LOW_ACT`` != 0 and a threshold that can trigger it.
 * geofence: the ``FENCE_*`` parameters exist (the firmware has a fence to upload to).
 * speed: the plan's speed within ``AIRSPEED_MIN``..``AIRSPEED_MAX``
@@ -30,6 +31,7 @@ from .plan import Plan
 G = 9.80665
 ALTITUDE_BAND = (30.0, 150.0)   # metres above home: terrain clearance .. a typical legal ceiling
 DEFAULT_ROLL_LIMIT = 45.0       # ArduPlane's default roll limit, degrees
+GCS_SYSID = ("MAV_GCS_SYSID", "SYSID_MYGCS")   # newest name first (4.7 renamed it)
 
 
 @dataclass
@@ -100,9 +102,10 @@ def run_checks(params: dict, plan: Plan, *, gcs_sysid: int = 255, fence=None,
     v = plan.vehicle
     speed, rho, alt = float(v.speed), float(v.min_turn_radius), float(v.altitude)
     home = home_pose(plan)[:2]
-    return (_link_checks(params, gcs_sysid) + _battery_checks(params) + _fence_checks(params, fence, home, alt)
-            + _speed_checks(params, speed) + _altitude_checks(alt, altitude_band)
-            + _turn_checks(params, speed, rho))
+    landing = plan.vehicle.landing.value == "automatic"
+    return (_link_checks(params, gcs_sysid) + _battery_checks(params) + _landing_checks(params, landing)
+            + _fence_checks(params, fence, home, alt) + _speed_checks(params, speed)
+            + _altitude_checks(alt, altitude_band) + _turn_checks(params, speed, rho))
 
 
 def _link_checks(params: dict, gcs_sysid: int) -> list[Check]:
@@ -120,17 +123,25 @@ def _link_checks(params: dict, gcs_sysid: int) -> list[Check]:
     else:
         out.append(Check("link-loss failsafe", True, "FS_LONG_ACTN = 1 (RTL)"))
     gcs = params.get("FS_GCS_ENABL")
-    if gcs is not None and int(gcs) == 0:
+    if gcs is None:
+        out.append(Check("GCS failsafe", False, "the autopilot has no FS_GCS_ENABL parameter",
+                         "use ArduPlane firmware with the GCS failsafe"))
+    elif int(gcs) == 0:
         out.append(Check("GCS failsafe", False, "FS_GCS_ENABL = 0: losing this computer's link triggers nothing",
                          "set FS_GCS_ENABL = 1 (heartbeat loss)"))
-    elif gcs is not None:
-        my = params.get("SYSID_MYGCS")
-        if my is not None and int(my) != int(gcs_sysid):
+    else:
+        # renamed MAV_GCS_SYSID in 4.7: read whichever this firmware has, and never pass on neither
+        name, my = _first(params, *GCS_SYSID)
+        if name is None:
+            out.append(Check("GCS failsafe", False, "the autopilot has neither MAV_GCS_SYSID nor SYSID_MYGCS: "
+                             "whose heartbeats its failsafe watches is unknown",
+                             "check the firmware (ArduPlane 4.x has one of them)"))
+        elif int(my) != int(gcs_sysid):
             out.append(Check("GCS failsafe", False,
-                             f"SYSID_MYGCS = {int(my)} but iterplan speaks as system {gcs_sysid}",
-                             f"set SYSID_MYGCS = {gcs_sysid} (or --source-system {int(my)})"))
+                             f"{name} = {int(my)} but iterplan speaks as system {gcs_sysid}",
+                             f"set {name} = {gcs_sysid} (or --source-system {int(my)})"))
         else:
-            out.append(Check("GCS failsafe", True, f"FS_GCS_ENABL = {int(gcs)}"))
+            out.append(Check("GCS failsafe", True, f"FS_GCS_ENABL = {int(gcs)}, {name} = {int(my)}"))
     return out
 
 
@@ -150,6 +161,24 @@ def _battery_checks(params: dict) -> list[Check]:
     else:
         out.append(Check("battery failsafe", True, f"BATT_FS_LOW_ACT = {int(bact)}"))
     return out
+
+
+def _landing_checks(params: dict, automatic: bool) -> list[Check]:
+    """RTL_AUTOLAND for the mission's DO_LAND_START (an automatic landing).
+
+    With RTL_AUTOLAND 0 ArduPlane refuses to arm while the mission holds a
+    DO_LAND_START ("Arm: DO_LAND_START set and RTL_AUTOLAND disabled", even with
+    --force: docs/flying.md).
+    """
+    if not automatic:
+        return []
+    value = params.get("RTL_AUTOLAND")
+    if value is None:
+        return [Check("automatic landing", True, "no RTL_AUTOLAND (older firmware: DO_LAND_START is always allowed)")]
+    if int(value) == 0:
+        return [Check("automatic landing", False, "RTL_AUTOLAND = 0: the autopilot refuses to arm with the "
+                      "mission's DO_LAND_START", "set RTL_AUTOLAND = 1 (fly home, then land via DO_LAND_START)")]
+    return [Check("automatic landing", True, f"RTL_AUTOLAND = {int(value)}")]
 
 
 def _fence_checks(params: dict, fence, home: tuple[float, float], alt: float) -> list[Check]:

@@ -631,6 +631,15 @@ def test_failed_preflight_exits_2_unless_forced(tmp_path):
     assert code == 2 and "FS_LONG_ACTN = 0" in err and "FS_LONG_ACTN = 1" in err and "--force" in err
 
 
+def test_forced_preflight_says_what_was_forced(tmp_path):
+    task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
+    # refused arming ends the run early: the pre-flight line is what this test reads
+    code, _out, err = fly_on_new_sim(task, tmp_path / "run", "--force", "--quiet", refuse_arming=True,
+                                     params={"FS_LONG_ACTN": 0, "RTL_AUTOLAND": 0})
+    assert "pre-flight (forced): [FAIL] link-loss failsafe" in err
+    assert "pre-flight forced past 2 failed checks" in err and "pre-flight checks passed" not in err
+
+
 @pytest.mark.parametrize("legacy", [True])
 def test_legacy_firmware_parameter_names(tmp_path, legacy):
     task = write_task(tmp_path, ORDERED, "ordered_small")

@@ -36,6 +36,7 @@ def _plan(**over):
 
 
 GOOD = {"FS_LONG_ACTN": 1, "FS_GCS_ENABL": 1, "SYSID_MYGCS": 255, "BATT_FS_LOW_ACT": 1, "BATT_LOW_VOLT": 10.5,
+        "RTL_AUTOLAND": 1,
         "FENCE_ENABLE": 0, "FENCE_TYPE": 4, "FENCE_ACTION": 1, "FENCE_ALT_MAX": 120, "FENCE_RADIUS": 300,
         "AIRSPEED_CRUISE": 22, "AIRSPEED_MIN": 10, "AIRSPEED_MAX": 30, "WP_LOITER_RAD": 80}
 
@@ -106,6 +107,7 @@ def test_preflight_passes_on_a_good_plane():
     ({"FS_GCS_ENABL": 0}, "GCS failsafe", "FS_GCS_ENABL = 1"),
     ({"SYSID_MYGCS": 254}, "GCS failsafe", "SYSID_MYGCS = 255"),
     ({"BATT_FS_LOW_ACT": 0}, "battery failsafe", "BATT_FS_LOW_ACT"),
+    ({"RTL_AUTOLAND": 0}, "automatic landing", "RTL_AUTOLAND = 1"),
     ({"BATT_LOW_VOLT": 0}, "battery failsafe", "BATT_LOW_VOLT"),
     ({"AIRSPEED_MIN": 18}, "speed", "vehicle.speed"),
     ({"FENCE_TYPE": 6}, "fence circle", "FENCE_RADIUS"),
@@ -120,6 +122,22 @@ def test_preflight_names_the_problem_and_the_fix(change, name, fix):
     failed = [c for c in err.value.failed if c.name == name]
     assert failed and fix in failed[0].fix
     assert check_or_raise(params, _plan(), force=True)  # --force flies anyway
+
+
+def test_preflight_reads_the_gcs_id_under_either_name_and_never_passes_on_neither():
+    renamed = {k: v for k, v in GOOD.items() if k != "SYSID_MYGCS"}
+    checks = {c.name: c for c in run_checks({**renamed, "MAV_GCS_SYSID": 255}, _plan())}
+    assert checks["GCS failsafe"].ok and "MAV_GCS_SYSID = 255" in checks["GCS failsafe"].message
+    checks = {c.name: c for c in run_checks({**renamed, "MAV_GCS_SYSID": 7}, _plan())}
+    assert not checks["GCS failsafe"].ok and "set MAV_GCS_SYSID = 255" in checks["GCS failsafe"].fix
+    checks = {c.name: c for c in run_checks(renamed, _plan())}
+    assert not checks["GCS failsafe"].ok and "neither MAV_GCS_SYSID nor SYSID_MYGCS" in checks["GCS failsafe"].message
+
+
+def test_preflight_rtl_autoland_only_for_an_automatic_landing():
+    plan = _plan()
+    manual = replace(plan, vehicle=replace(plan.vehicle, landing=type(plan.vehicle.landing)("manual")))
+    assert all(c.name != "automatic landing" for c in run_checks({**GOOD, "RTL_AUTOLAND": 0}, manual))
 
 
 def test_preflight_missing_fence_and_legacy_speed_names():

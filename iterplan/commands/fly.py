@@ -33,7 +33,7 @@ from . import Command
 # (failsafes on, polygon fence), so that the pre-flight checks pass as they
 # should on a real one.
 SIM_PARAMS = {"FS_LONG_ACTN": 1, "FS_GCS_ENABL": 1, "BATT_FS_LOW_ACT": 1, "BATT_LOW_VOLT": 10.5,
-              "FENCE_TYPE": 4}
+              "RTL_AUTOLAND": 1, "FENCE_TYPE": 4}
 
 
 @click.command("fly", cls=Command)
