@@ -10,6 +10,7 @@ failures in flight end the run with the aircraft in its safe state.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,6 +27,40 @@ class SetupFailed(InputError):
     """The flight could not start: nothing flew (exit code 2)."""
 
 
+def home_threshold(plan: Plan) -> float:
+    """How far the autopilot's home may lie from the plan's: 2 cells, at least 100 m."""
+    return max(2.0 * float(plan.workspace.grid.cell_size), 100.0)
+
+
+def check_home(plan: Plan, vehicle, *, use_vehicle_home: bool = False, fence_margin=None,
+               status=lambda text: None) -> None:
+    """Compare the autopilot's home with the plan's; refuse (SetupFailed) beyond ``home_threshold``.
+
+    With ``use_vehicle_home`` the flight takes off and lands from the autopilot's home instead, if
+    that lies inside the plan's fence. The autopilot takes off and RTLs to its own home whatever
+    the plan says: a plan flown from elsewhere crosses its fence on the climb-out.
+    """
+    if vehicle.home_latlon is None:
+        raise SetupFailed("the autopilot reported no home position (HOME_POSITION)")
+    lat, lon = vehicle.home_latlon
+    x, y = vehicle.local(lat, lon)
+    hx, hy = vehicle.home_xy
+    d = math.hypot(x - hx, y - hy)
+    plat, plon = vehicle.latlon(hx, hy)
+    if d <= home_threshold(plan):
+        status(f"the autopilot's home is {d:.0f} m from the plan's")
+        return
+    both = (f"the autopilot's home ({lat:.6f}, {lon:.6f}) is {d:.0f} m from the plan's "
+            f"({plat:.6f}, {plon:.6f})")
+    if not use_vehicle_home:
+        raise SetupFailed(f"{both}: move the aircraft (SITL: start --home {plat:.6f},{plon:.6f},ALT,HDG), "
+                          "set vehicle.home in the task to the autopilot's, or fly with --use-vehicle-home")
+    if not Geofence.from_plan(plan, margin=fence_margin).contains_xy(x, y):
+        raise SetupFailed(f"{both} and outside the plan's fence: --use-vehicle-home needs a home inside it")
+    vehicle.home_xy = (x, y)
+    status(f"{both}: taking off and landing from the autopilot's home (--use-vehicle-home)")
+
+
 @dataclass
 class Flight:
     """What a flight produced."""
@@ -36,10 +71,14 @@ class Flight:
 
 def fly_plan(plan: Plan, controller, vehicle: FlightVehicle, rundir: Path, *, force: bool = False, fence_margin=None,
              gcs_sysid: int = 255, snapshot=None, seed=None, progress=None, locations=None,
-             status=lambda text: None) -> Flight:
+             status=lambda text: None, use_vehicle_home: bool = False) -> Flight:
     """Set up the connected ``vehicle`` and fly ``plan``; raise SetupFailed if it cannot start."""
+    # a resumed flight armed where it armed: its home is the autopilot's, whatever this run was told
+    check_home(plan, vehicle, use_vehicle_home=use_vehicle_home or snapshot is not None, fence_margin=fence_margin,
+               status=status)
     try:
-        fence = Geofence.from_plan(plan, margin=fence_margin, keep_inside=vehicle.landing_points())
+        keep = vehicle.landing_points() + vehicle.climb_out_points()
+        fence = Geofence.from_plan(plan, margin=fence_margin, keep_inside=keep)
         fence.write_qgc(rundir / "fence.plan", home=(*vehicle.latlon(*vehicle.home_xy), 0.0),
                         cruise_speed=float(plan.vehicle.speed))
         params = vehicle.fetch_params()

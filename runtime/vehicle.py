@@ -120,6 +120,7 @@ class FlightVehicle(ResumableVehicle, Protocol):
 
     armed: bool
     home_xy: tuple[float, float]
+    home_latlon: tuple[float, float] | None   # the autopilot's home (HOME_POSITION)
 
     @property
     def mode_name(self) -> str:
@@ -140,6 +141,12 @@ class FlightVehicle(ResumableVehicle, Protocol):
 
     def landing_points(self) -> list[tuple[float, float]]:
         """Local (x, y) of the landing approach, far first, then home."""
+
+    def climb_out_points(self) -> list[tuple[float, float]]:
+        """Local (x, y) of the take-off's climb-out along the aircraft's heading, to its loiter."""
+
+    def local(self, lat: float, lon: float) -> tuple[float, float]:
+        """Latitude and longitude to the plan's local metres."""
 
     def fetch_params(self, timeout: float = 60.0) -> dict[str, float]:
         """The autopilot's parameters."""

@@ -155,7 +155,7 @@ def test_fence_breach_triggers_rtl():
     h.takeoff([far_loiter()])
     assert h.ap.mode == 10
     assert h.run(120, lambda ap: ap.mode == 11)
-    assert any(t.startswith("Fence Breached: Polygon") for t in h.texts())
+    assert any(t.startswith("Polygon fence breached") for t in h.texts())
     x, y = h.ap.east_north
     assert y > 0.004 * 111_000 * 0.9  # it had just left the polygon northwards
 

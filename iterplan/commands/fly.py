@@ -52,16 +52,19 @@ SIM_PARAMS = {"FS_LONG_ACTN": 1, "FS_GCS_ENABL": 1, "BATT_FS_LOW_ACT": 1, "BATT_
 @click.option("--force", is_flag=True, help="Fly even if pre-flight checks fail.")
 @click.option("--seed", type=int, default=None, help="Seed for simulated sensors (default: the task's).")
 @click.option("--source-system", type=int, default=255, show_default=True,
-              help="MAVLink system id of this runtime (the autopilot's SYSID_MYGCS).")
+              help="MAVLink system id of this runtime (the autopilot's MAV_GCS_SYSID, SYSID_MYGCS before 4.7).")
 @click.option("--heartbeat-timeout", type=float, default=15.0, show_default=True,
               help="Wall seconds to wait for the vehicle's first heartbeat.")
 @click.option("--link-timeout", type=float, default=2.0, show_default=True,
               help="Wall seconds of silence after which the link counts as lost.")
 @click.option("--fence-margin", type=float, default=None,
               help="Metres of geofence beyond the workspace (default: 3 x the plan's min turn radius).")
+@click.option("--use-vehicle-home", is_flag=True,
+              help="Take off and land from the autopilot's home when it lies more than 2 cells (100 m) from the "
+                   "plan's (it must be inside the fence); without it such a flight is refused.")
 @click.option("--quiet", is_flag=True, help="No progress display (messages are still shown).")
 def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, seed, source_system,
-        heartbeat_timeout, link_timeout, fence_margin, quiet) -> None:
+        heartbeat_timeout, link_timeout, fence_margin, use_vehicle_home, quiet) -> None:
     """Fly TASK.yaml (or a compiled DIR) on an ArduPlane over MAVLink."""
 
     if bool(connect) == bool(sim):
@@ -122,7 +125,7 @@ def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, se
         try:
             flight = fly_plan(plan, controller, vehicle, rundir, force=force, fence_margin=fence_margin,
                               gcs_sysid=source_system, snapshot=snapshot, seed=seed, progress=progress,
-                              locations=locations, status=status)
+                              locations=locations, status=status, use_vehicle_home=use_vehicle_home)
         except SetupFailed as err:
             raise InputError(str(err)) from None
         except KeyboardInterrupt:

@@ -12,6 +12,9 @@ from .errors import CommandNotAcknowledged, ConnectError
 from .modes import mavlink, mission_result_name
 
 _LIST_NAMES = {0: "mission", 1: "fence", 2: "rally points"}
+# metres from home to the loiter that ends the take-off: NAV_TAKEOFF climbs to 100 m in
+# about 10 s at 17-22 m/s (docs/flying.md), straight along the aircraft's heading
+CLIMB_OUT = 300.0
 
 
 class VehicleSetup:
@@ -127,13 +130,25 @@ class VehicleSetup:
                 best = (score, pts)
         return best[1] + [(hx, hy)]
 
+    @property
+    def takeoff_heading(self) -> float:
+        """The heading the take-off climbs out on: the aircraft's own (NAV_TAKEOFF holds it), else home's."""
+        if self._have_position and not self.armed:
+            return self._pose.heading
+        return self.home_heading
+
+    def climb_out_points(self) -> list[tuple[float, float]]:
+        """Local (x, y) of the climb-out along the take-off heading, to the loiter after it (the last)."""
+        hx, hy = self.home_xy
+        h = self.takeoff_heading
+        return [(hx + d * math.cos(h), hy + d * math.sin(h)) for d in (150.0, CLIMB_OUT)]
+
     def prepare_mission(self) -> None:
         """Upload the take-off and landing mission (before arming)."""
         spec = self.spec
         lat, lon = self.latlon(*self.home_xy)
         rel = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
-        ahead = (self.home_xy[0] + 300.0 * math.cos(self.home_heading),
-                 self.home_xy[1] + 300.0 * math.sin(self.home_heading))
+        ahead = self.climb_out_points()[-1]
         far, near, home = self.landing_points()
         alt = spec.altitude
         items = [

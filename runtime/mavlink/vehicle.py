@@ -214,9 +214,12 @@ class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, Readiness):
         lat, lon = self.spec.grid.to_latlon(x, y)
         return float(lat), float(lon)
 
-    def _local(self, lat: float, lon: float) -> tuple[float, float]:
+    def local(self, lat: float, lon: float) -> tuple[float, float]:
+        """Latitude and longitude to the plan's local metres."""
         x, y = self.spec.grid.to_local(lat, lon)
         return float(x), float(y)
+
+    _local = local
 
     # ---- the receive loop and waiting ----------------------------------------------------------------
 

@@ -141,6 +141,7 @@ class Autopilot(CommandsMixin, NavigationMixin, FailsafesMixin, MessagesMixin):
         self._gliding = False
         self._fence_shapes: list = []
         self.fence_breach = 0  # bitmask of breached fence types
+        self.fence_breach_count = 0
 
     # ============================================================ state views
 

@@ -100,16 +100,18 @@ class FailsafesMixin:
         self.fence_breach = mask
         if not new or not self.armed or self.on_ground or self._landing():
             return
-        self.text(SEV_CRITICAL, f"Fence Breached: {fence.describe(new)}")
+        self.fence_breach_count += 1
+        # as ArduPlane (docs/flying.md "Fence"): the mode change and FENCE_STATUS first, the text after
         action = int(self.params["FENCE_ACTION"])
-        if action == 0:
-            return
         if action == 6:
             point = fence.return_point(self.mission.items(FENCE)) or (self.home[0], self.home[1])
             self.set_mode(GUIDED, "FENCE_BREACHED")
             self.guided_target(point[0], point[1], self.rel_alt)
-        elif self.mode != RTL:
+        elif action != 0 and self.mode != RTL:
             self.set_mode(RTL, "FENCE_BREACHED")
+        self._send(self.telemetry.build("HEARTBEAT"))
+        self._send(self.telemetry.build("FENCE_STATUS"))
+        self.text(SEV_CRITICAL, f"{fence.describe(new)} fence breached")
 
     def _gcs_heartbeat(self) -> None:
         self.gcs_seen_at = self.t

@@ -27,6 +27,7 @@ DEFAULT_INTERVALS = {
     "NAV_CONTROLLER_OUTPUT": 0.5,
     "EKF_STATUS_REPORT": 1.0,
     "SYSTEM_TIME": 1.0,
+    "FENCE_STATUS": 1.0,
 }
 
 MSG_IDS = {
@@ -44,6 +45,7 @@ MSG_IDS = {
     "SYSTEM_TIME": mavlink.MAVLINK_MSG_ID_SYSTEM_TIME,
     "AUTOPILOT_VERSION": mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
     "GPS_GLOBAL_ORIGIN": mavlink.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN,
+    "FENCE_STATUS": mavlink.MAVLINK_MSG_ID_FENCE_STATUS,
 }
 NAMES_BY_ID = {v: k for k, v in MSG_IDS.items()}
 
@@ -203,6 +205,13 @@ class Telemetry:
         return mavlink.MAVLink_home_position_message(
             int(round(lat * 1e7)), int(round(lon * 1e7)), int(alt * 1000), 0.0, 0.0, 0.0,
             [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, int(ap.t * 1e6))
+
+    def _fence_status(self):
+        ap = self.ap
+        # breach_type: ArduPlane reports FENCE_BREACH_BOUNDARY (3) for a polygon or circle, 2 for the ceiling
+        kind = 0 if not ap.fence_breach else (2 if ap.fence_breach == 1 else 3)
+        return mavlink.MAVLink_fence_status_message(1 if ap.fence_breach else 0, ap.fence_breach_count, kind,
+                                                    int(ap.t * 1000) & 0xFFFFFFFF, 0)
 
     def _gps_global_origin(self):
         ap = self.ap
