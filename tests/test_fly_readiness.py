@@ -87,3 +87,31 @@ def test_a_transient_arming_refusal_is_retried(tmp_path):
     assert code == 0, out + err
     assert "arming refused (MAV_RESULT_FAILED), try 1; the autopilot says: Arm: Accels inconsistent" in err
     assert len(tries) == 2 and tries[1] - tries[0] >= 1.0   # backed off, in vehicle time
+
+
+def test_a_tcp_peer_that_is_not_mavlink_is_one_clear_error(tmp_path):
+    """A TCP server that answers with text and hangs up: one error line, well within the heartbeat timeout."""
+    import socket
+    import threading
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(1)
+
+    def answer():
+        conn, _ = server.accept()
+        conn.sendall(b"SSH-2.0-OpenSSH_9.2\r\n")
+        conn.close()
+    t = threading.Thread(target=answer, daemon=True)
+    t.start()
+    task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
+    try:
+        code, out, err = run_fly([str(task), "--connect", f"tcp:127.0.0.1:{server.getsockname()[1]}",
+                                  "-o", str(tmp_path / "run"), "--quiet", "--heartbeat-timeout", "30"])
+    finally:
+        server.close()
+    assert code == 2
+    # (not "no heartbeat in 30 s": the closed peer is seen at once)
+    assert "the peer closed the connection before any MAVLink heartbeat" in err
+    assert "bytes that are not MAVLink" in err
+    assert "EOF on TCP socket" not in out + err and (out + err).count("\n") < 10

@@ -59,6 +59,8 @@ class Link:
         self._tlog = None
         self._hb_stop = threading.Event()
         self._hb_thread: threading.Thread | None = None
+        self.peer_closed = False      # a TCP peer closed the connection
+        self.bad_bytes = 0            # bytes received that were not MAVLink (before the first heartbeat)
 
     # ---- opening and closing ---------------------------------------------------------------------
 
@@ -76,6 +78,12 @@ class Link:
             raise ConnectError(f"cannot open {self.connect_string!r}: {err}") from None
         use_mavlink2(conn)
         self.conn = conn
+        if hasattr(conn, "handle_eof"):
+            # pymavlink prints "EOF on TCP socket" on every read of a closed TCP link (hundreds of
+            # thousands of lines a minute): note it instead; waiting reports it once, flying sees a lost link
+            def closed():
+                self.peer_closed = True
+            conn.handle_eof = conn.handle_disconnect = closed
         conn.mav.set_send_callback(self._log_sent)
         sock = getattr(conn, "port", None)
         if hasattr(sock, "setsockopt"):
@@ -99,8 +107,11 @@ class Link:
         timeout = self.config.heartbeat_timeout
         wall0 = time.monotonic()
         while True:
+            if self.peer_closed:
+                raise ConnectError(f"{self.connect_string}: the peer closed the connection before any MAVLink "
+                                   f"heartbeat{self._junk()}: is it a MAVLink port (SITL: tcp:127.0.0.1:5760)?")
             if time.monotonic() - wall0 > timeout:
-                raise ConnectError(f"no heartbeat from a vehicle in {timeout:g} s: check the "
+                raise ConnectError(f"no heartbeat from a vehicle in {timeout:g} s{self._junk()}: check the "
                                    "connection string, the cable or the vehicle's MAVLink port")
             self.send_heartbeat(time.monotonic())
             self.conn.select(0.2)
@@ -111,6 +122,8 @@ class Link:
                     raise ConnectError(f"link error: {err}") from None
                 if msg is None:
                     break
+                if msg.get_type() == "BAD_DATA":
+                    self.bad_bytes += len(msg.get_msgbuf() or b"")
                 self._log_received(msg)
                 if msg.get_type() == "HEARTBEAT" and msg.type != mavlink.MAV_TYPE_GCS \
                         and msg.autopilot != mavlink.MAV_AUTOPILOT_INVALID:
@@ -118,6 +131,9 @@ class Link:
                     self.conn.target_system, self.conn.target_component = self.sysid, self.compid
                     self.last_rx_wall = time.monotonic()
                     return msg
+
+    def _junk(self) -> str:
+        return f" (it sent {self.bad_bytes} bytes that are not MAVLink)" if self.bad_bytes else ""
 
     def request_streams(self) -> None:
         """The telemetry the vehicle needs, at its rates."""
