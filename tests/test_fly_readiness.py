@@ -115,3 +115,31 @@ def test_a_tcp_peer_that_is_not_mavlink_is_one_clear_error(tmp_path):
     assert "the peer closed the connection before any MAVLink heartbeat" in err
     assert "bytes that are not MAVLink" in err
     assert "EOF on TCP socket" not in out + err and (out + err).count("\n") < 10
+
+
+def test_sim_resume_takes_off_again_and_finishes(tmp_path):
+    """``fly --sim --resume``: the journal's aircraft was in the air, the new simulated one is on the ground."""
+    import json
+    import signal
+    import subprocess
+    import sys
+
+    from test_fly_sim import PATROL_CELLS, cells, events, labels, until
+
+    task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
+    rundir = tmp_path / "run"
+    proc = subprocess.Popen([sys.executable, "-m", "iterplan.commands.fly", str(task), "--sim", "--speedup", "25",
+                             "-o", str(rundir), "--quiet"], cwd=tmp_path, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)
+    try:
+        until(lambda: len(labels(rundir, "arrived")) >= 2 or proc.poll() is not None, 300)
+        assert proc.poll() is None, proc.communicate()
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(10)
+    code, out, err = run_fly([str(task), "--sim", "--speedup", "25", "--resume", str(rundir), "--quiet"])
+    assert code == 0, out + err
+    assert "the aircraft is on the ground: taking off again to resume the mission" in err
+    assert [e for e in events(rundir) if "resumed" in e]
+    assert sorted(cells(labels(rundir, "arrived"))) == sorted(PATROL_CELLS)   # nothing lost, nothing repeated
+    assert json.loads((rundir / "summary.json").read_text())["outcome"] == "done"

@@ -53,7 +53,7 @@ from .errors import (
 from .guidance import Carrot
 from .link import Link
 from .modes import AUTO, GUIDED, RTL, mavlink, mode_name, result_name
-from .phases import CIRCLING, ON_GROUND, RETURNING, Phase
+from .phases import CIRCLING, IN_FLIGHT_PLAN, ON_GROUND, RETURNING, Phase
 from .readiness import Readiness
 from .setup import VehicleSetup
 from .statemachine import FlightStateMachine
@@ -508,6 +508,9 @@ class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, Readiness):
         self.distance = float(snap.get("distance", 0.0))
         phase = Phase(snap.get("phase", "ground"))
         flying = self.armed and self._alt > 5.0
+        if not flying and phase in IN_FLIGHT_PLAN - {Phase.TAKEOFF}:
+            self._take_off_again()
+            flying = True
         if phase is Phase.GO and snap.get("target") is not None:
             self.target_xy = tuple(snap["target"])
             self.radius = float(snap["radius"])
@@ -532,6 +535,18 @@ class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, Readiness):
                 self.land()
         else:
             self.phase = Phase.FLYING if flying and phase is not Phase.GROUND else phase
+
+    def _take_off_again(self) -> None:
+        """A flight resumed with the aircraft on the ground (a new simulator, a landing since): take off
+        again and let the plan carry on from the air. The plan already had its ``airborne``: none is
+        reported now."""
+        self._say("the aircraft is on the ground: taking off again to resume the mission")
+        if self.armed and self._alt < 1.0 and self.mode != AUTO:
+            self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, [0], critical=False)  # disarmed before a new start
+        self.takeoff()
+        self._wait(lambda: self.phase is Phase.FLYING, 300.0, "the take-off to resume from")
+        if "airborne" in self.events:
+            self.events.remove("airborne")
 
     # ---- helpers --------------------------------------------------------------------------------------------------------
 
