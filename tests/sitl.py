@@ -254,6 +254,7 @@ class Companion:
         self.armed = False
         self.tboot = 0.0
         self.silent_when_armed = True
+        self.silent = False
         self.keep_armable = True
         self._lock = threading.Lock()
         self._stop = threading.Event()
@@ -343,11 +344,30 @@ class Companion:
         self._thread.start()
         return self
 
+    def attach(self, timeout: float = 300.0) -> Companion:
+        """A silent safety pilot only: on SERIAL1 once ``iterplan fly`` has booted SITL through SERIAL0.
+
+        No readiness wait and no heartbeats (``iterplan fly`` waits until the autopilot is ready and
+        is its only GCS): it watches the mode and switches modes or sets parameters when told.
+        """
+        self.silent, self.keep_armable = True, False
+
+        def connect_then_loop():
+            try:
+                self.conn = self._open(self.sitl.extra_url(1), timeout)
+            except OSError:
+                return
+            self._loop()
+        self._thread = threading.Thread(target=connect_then_loop, daemon=True)
+        self._thread.start()
+        return self
+
     def _loop(self) -> None:
         last, last_cmd, was_armed = 0.0, 0.0, False
         while not self._stop.is_set():
             was_armed = was_armed or self.armed
-            if time.monotonic() - last > self.period and not (self.armed and self.silent_when_armed):
+            if time.monotonic() - last > self.period and not self.silent and not (
+                    self.armed and self.silent_when_armed):
                 last = time.monotonic()
                 self._beat(self.conn)
             # until the flight starts, a ground GCS failsafe (heartbeats starved on a loaded machine
@@ -362,6 +382,8 @@ class Companion:
 
     def command(self, command: int, *params) -> None:
         """COMMAND_LONG to the autopilot (no wait for the ACK)."""
+        if self.conn is None:
+            raise RuntimeError("the companion is not connected (yet)")
         p = list(params) + [0.0] * (7 - len(params))
         with self._lock:
             self.conn.mav.command_long_send(1, 1, command, 0, *p)

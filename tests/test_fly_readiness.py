@@ -143,3 +143,32 @@ def test_sim_resume_takes_off_again_and_finishes(tmp_path):
     assert [e for e in events(rundir) if "resumed" in e]
     assert sorted(cells(labels(rundir, "arrived"))) == sorted(PATROL_CELLS)   # nothing lost, nothing repeated
     assert json.loads((rundir / "summary.json").read_text())["outcome"] == "done"
+
+
+def _sim_vehicle(*flags):
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-m", "iterplan.simulators.arduplane", "--listen", "udp:127.0.0.1:0",
+                             "--speedup", "25", "--home", "-35.365,149.163,584,90", *flags],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = proc.stdout.readline()
+    return proc, int(line.split("udp:127.0.0.1:")[1].split(",")[0])
+
+
+def test_sim_vehicle_is_stock_and_configured_passes_the_preflight(tmp_path):
+    """Stock (as SITL) fly refuses, naming what to set; with --configured its pre-flight passes."""
+    task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
+    for flags, code_wanted in (((), 2), (("--configured",), 0)):
+        proc, port = _sim_vehicle(*flags)
+        try:
+            code, out, err = run_fly([str(task), "--connect", f"udpout:127.0.0.1:{port}", "-o",
+                                      str(tmp_path / f"run{len(flags)}"), "--quiet"])
+        finally:
+            proc.kill()
+            proc.wait(10)
+        assert code == code_wanted, out + err
+        if flags:
+            assert "pre-flight checks passed" in err
+        else:
+            assert "RTL_AUTOLAND = 0" in err and "FS_LONG_ACTN = 0" in err

@@ -32,7 +32,6 @@ FBWA, RTL, GUIDED = 5, 11, 15
 FLIGHT_TIMEOUT = 600.0   # wall seconds: a bound, never a measurement
 CI_PARAMS = Path(__file__).with_name("sitl_ci.parm")   # FS_LONG_TIMEOUT for a loaded machine (see the file)
 
-READINESS = "issue 10 item 3: fly arms at once, before GPS fix/EKF origin/pre-arm healthy and from RTL"
 STAYS = "issue 10 item 5: MavlinkVehicle has no circle() for stays (runtime/layer.py _pace)"
 TRACKING = "issue 10 item 6: on SITL the carrot guidance flies longer and misses approaches"
 BATTERY = "issue 10 item 7: the shipped find_nemo does not fit one battery"
@@ -137,13 +136,16 @@ def start_sitl(tmp_path):
 
 @pytest.fixture
 def companion():
-    """companion(sitl) -> a ready Companion (tests/sitl.py) on SERIAL1; closed afterwards."""
+    """companion(sitl) -> a silent safety pilot (tests/sitl.py Companion.attach) on SERIAL1; closed afterwards.
+
+    Attach it once ``iterplan fly`` runs: fly boots SITL and waits until the autopilot is ready itself.
+    """
     made = []
 
     def factory(s):
         c = sitl_mod.Companion(s)
         made.append(c)
-        return c.ready()
+        return c.attach()
     yield factory
     for c in made:
         c.close()
@@ -153,8 +155,8 @@ def companion():
 
 
 class Flights:
-    """Each shipped task flown once on SITL (setup, a ground station waits until armable, fly) and
-    once on ``fly --sim``, cached for the module."""
+    """Each shipped task flown once on SITL (setup, then fly at once) and once on ``fly --sim``,
+    cached for the module."""
 
     def __init__(self, base: Path):
         self.base = base
@@ -165,16 +167,13 @@ class Flights:
         if name not in self.sitl_runs:
             task, out = task_path(name), self.base / name
             s = sitl_mod.Sitl(out / "sitl", home=task_home(task), speedup=SPEEDUP, params=[CI_PARAMS])
-            c = None
             try:
                 s.start()
                 setup_vehicle(s, task)
-                c = sitl_mod.Companion(s).ready()
+                # fly right after setup, as a user would: no other ground station helps it arm
                 r = iterplan(s, *fly_args(s, task, out / "run"))
                 self.sitl_runs[name] = {"code": r.returncode, "out": r.stdout, "err": r.stderr, "rundir": out / "run"}
             finally:
-                if c is not None:
-                    c.close()
                 s.stop()
         return self.sitl_runs[name]
 
@@ -234,14 +233,12 @@ def test_task_tracks_as_the_simulator_predicts(flights, name):
     assert abs(s["mission_time"] - p["mission_time"]) <= 0.15 * p["mission_time"]
 
 
-@pytest.mark.xfail(reason=STAYS, strict=True)
-def test_stay_over_a_location(start_sitl, companion, tmp_path):
+def test_stay_over_a_location(start_sitl, tmp_path):
     """Nemo is in sight at the first cell reached: the plane must circle it (GUIDED loiter) until it is gone."""
     task = tmp_path / "nemo_small.yaml"
     task.write_text(NEMO_SMALL)
     s = start_sitl(task)
     setup_vehicle(s, task)
-    companion(s)
     rundir = tmp_path / "run"
     r = iterplan(s, *fly_args(s, task, rundir))
     assert r.returncode == 0, r.stderr[-3000:]
@@ -253,15 +250,12 @@ def test_stay_over_a_location(start_sitl, companion, tmp_path):
 
 
 @pytest.mark.parametrize("name", ALL)
-@pytest.mark.xfail(reason=READINESS, strict=True)
-def test_task_flies_right_after_setup(start_sitl, tmp_path, name):
-    """No ground station helps: ``iterplan fly`` must itself wait until the autopilot can arm."""
-    task = task_path(name)
-    s = start_sitl(task)
-    setup_vehicle(s, task)
-    r = iterplan(s, *fly_args(s, task, tmp_path / "run"))
-    assert "refused to arm" not in r.stderr, r.stderr[-2000:]
-    assert r.returncode == 0, r.stderr[-2000:]
+def test_task_arms_right_after_setup(flights, name):
+    """No ground station helps: ``iterplan fly`` itself waits until the autopilot can arm, and arms."""
+    run = flights.sitl(name)
+    assert "autopilot ready: 3D fix, EKF origin" in run["err"], run["err"][-2000:]
+    assert "never became armable" not in run["err"] and "refused" not in run["err"], run["err"][-2000:]
+    assert any(e.get("label") == "airborne" for e in events(run["rundir"])), run["err"][-2000:]
 
 
 def test_stock_parameters_are_refused_before_anything_flies(start_sitl, tmp_path):
@@ -275,7 +269,7 @@ def test_stock_parameters_are_refused_before_anything_flies(start_sitl, tmp_path
 # ---- setup on the real firmware -----------------------------------------------------------------------
 
 
-def test_setup_from_stock_writes_reads_back_and_the_file_loads_in_arduplane(start_sitl, companion, tmp_path):
+def test_setup_from_stock_writes_reads_back_and_the_file_loads_in_arduplane(start_sitl, tmp_path):
     task = task_path("fire_patrol")
     s = start_sitl(task)
     r = iterplan(s, "setup", task, "--connect", s.url, timeout=120)
@@ -288,7 +282,7 @@ def test_setup_from_stock_writes_reads_back_and_the_file_loads_in_arduplane(star
     r = iterplan(s, "setup", task, "--connect", s.url, "--write", "--reboot", "--save", saved, timeout=120)
     assert r.returncode == 0, r.stdout + r.stderr
     assert "reboot accepted" in r.stdout
-    companion(s)                                               # boots again and becomes armable
+    sitl_mod.Companion(s).ready().close()                      # boots again (and could arm)
     r = iterplan(s, "setup", task, "--connect", s.url, timeout=120)
     assert r.returncode == 0 and "every parameter the plan needs" in r.stdout, r.stdout + r.stderr
     # the saved file, given to a fresh SITL as a defaults file, sets it up as well
@@ -300,9 +294,12 @@ def test_setup_from_stock_writes_reads_back_and_the_file_loads_in_arduplane(star
 # ---- faults, on fire patrol --------------------------------------------------------------------------------
 
 
-def flying(s, companion, task):
+def flying(s, task, rundir, companion=None, url=None):
+    """Set up, start ``iterplan fly`` (it boots SITL and waits until it can arm), attach a safety pilot."""
     setup_vehicle(s, task)
-    return companion(s)
+    proc = s.popen([iterplan_exe(), *fly_args(s, task, rundir, url=url)], stdout=subprocess.PIPE,
+                   stderr=subprocess.PIPE, text=True)
+    return proc, (companion(s) if companion is not None else None)
 
 
 def wait_for(cond, timeout=300.0, what="condition", proc=None):
@@ -315,12 +312,11 @@ def wait_for(cond, timeout=300.0, what="condition", proc=None):
         time.sleep(0.01)
 
 
-def test_killed_runtime_resumes_from_the_journal(start_sitl, companion, tmp_path):
+def test_killed_runtime_resumes_from_the_journal(start_sitl, tmp_path):
     task = task_path("fire_patrol")
     s = start_sitl(task)
-    flying(s, companion, task)
     rundir = tmp_path / "run"
-    proc = s.popen([iterplan_exe(), *fly_args(s, task, rundir)], stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc, _ = flying(s, task, rundir)
     try:
         wait_for(lambda: len(arrived(rundir)) >= 2, what="two arrivals", proc=proc)
         proc.send_signal(signal.SIGKILL)
@@ -339,10 +335,8 @@ def test_killed_runtime_resumes_from_the_journal(start_sitl, companion, tmp_path
 def test_pilot_takes_over_and_hands_back(start_sitl, companion, tmp_path):
     task = task_path("fire_patrol")
     s = start_sitl(task)
-    pilot = flying(s, companion, task)
     rundir = tmp_path / "run"
-    proc = s.popen([iterplan_exe(), *fly_args(s, task, rundir)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                   text=True)
+    proc, pilot = flying(s, task, rundir, companion)
     try:
         wait_for(lambda: len(arrived(rundir)) >= 2 and pilot.mode == GUIDED, what="two arrivals", proc=proc)
         pilot.set_mode(FBWA)
@@ -364,12 +358,10 @@ def test_pilot_takes_over_and_hands_back(start_sitl, companion, tmp_path):
 def test_link_loss_is_survived(start_sitl, companion, tmp_path):
     task = task_path("fire_patrol")
     s = start_sitl(task)
-    pilot = flying(s, companion, task)
     relay = sitl_mod.TcpRelay(s)
     modes = []
     rundir = tmp_path / "run"
-    proc = s.popen([iterplan_exe(), *fly_args(s, task, rundir, url=f"tcp:127.0.0.1:{relay.port}")],
-                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc, pilot = flying(s, task, rundir, companion, url=f"tcp:127.0.0.1:{relay.port}")
     try:
         wait_for(lambda: len(arrived(rundir)) >= 2, what="two arrivals", proc=proc)
         relay.cut = True
@@ -392,10 +384,8 @@ def test_link_loss_is_survived(start_sitl, companion, tmp_path):
 def test_low_battery_returns_and_lands(start_sitl, companion, tmp_path):
     task = task_path("fire_patrol")
     s = start_sitl(task)
-    pilot = flying(s, companion, task)
     rundir = tmp_path / "run"
-    proc = s.popen([iterplan_exe(), *fly_args(s, task, rundir)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                   text=True)
+    proc, pilot = flying(s, task, rundir, companion)
     try:
         wait_for(lambda: len(arrived(rundir)) >= 1, what="an arrival", proc=proc)
         pilot.set_param("SIM_BATT_VOLTAGE", 10.0)   # below BATT_LOW_VOLT 10.5 that setup wrote

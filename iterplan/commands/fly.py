@@ -25,15 +25,15 @@ from pathlib import Path
 import click
 
 from iterplan.progress import Progress
+from iterplan.simulators.arduplane.params import CONFIGURED
 from runtime.errors import InputError, MissionError
 
 from . import Command
 
-# Parameters of the built-in simulator for --sim: a correctly configured plane
-# (failsafes on, polygon fence), so that the pre-flight checks pass as they
-# should on a real one.
-SIM_PARAMS = {"FS_LONG_ACTN": 1, "FS_GCS_ENABL": 1, "BATT_FS_LOW_ACT": 1, "BATT_LOW_VOLT": 10.5,
-              "RTL_AUTOLAND": 1, "FENCE_TYPE": 4}
+# Parameters of the built-in simulator for --sim: a plane set up as `iterplan setup`
+# leaves it (failsafes on, RTL_AUTOLAND, polygon fence), so that the pre-flight checks
+# pass as they should on a real one.
+SIM_PARAMS = CONFIGURED
 
 
 @click.command("fly", cls=Command)

@@ -7,7 +7,10 @@ import sys
 
 import click
 
+from iterplan.simulators.arduplane.params import CONFIGURED
 from iterplan.simulators.arduplane.sim import DEFAULT_HOME, ArduPlaneSimulator, parse_home
+
+_CONFIGURED_FLAGS = " ".join(f"--param {k}={v:g}" for k, v in CONFIGURED.items())
 
 
 def _params(values) -> dict[str, float]:
@@ -37,15 +40,23 @@ def _interrupt(signum, frame):
               metavar="LAT,LON,ALT,HDG", help="Home / runway: degrees, metres MSL, runway heading degrees.")
 @click.option("--param", "param_values", multiple=True, metavar="NAME=VALUE",
               help="Override a parameter default (repeatable), e.g. --param CAM1_TYPE=1.")
+@click.option("--configured", is_flag=True,
+              help=f"Start set up for `iterplan fly` (its pre-flight passes), as `iterplan setup --write` "
+                   f"leaves a stock plane: the same as {_CONFIGURED_FLAGS}.")
 @click.option("--old-firmware", is_flag=True,
               help="Emulate ArduPlane < 4.5 (TRIM_ARSPD_CM, not AIRSPEED_CRUISE).")
 @click.option("--refuse-arming", is_flag=True, help="Refuse every arming request (for testing a GCS).")
 @click.option("--low-battery", is_flag=True, help="Start with the battery voltage forced low.")
 @click.option("--gps-warmup", type=float, default=5.0, show_default=True,
               help="Vehicle seconds before the GPS has a 3D fix.")
-def sim_vehicle(listen, speedup, home_text, param_values, old_firmware, refuse_arming, low_battery,
+def sim_vehicle(listen, speedup, home_text, param_values, configured, old_firmware, refuse_arming, low_battery,
                 gps_warmup):
-    """Simulate an ArduPlane fixed-wing over MAVLink (no ArduPilot needed)."""
+    """Simulate an ArduPlane fixed-wing over MAVLink (no ArduPilot needed).
+
+    It starts with ArduPlane's stock parameters, as SITL does, which `iterplan fly`'s pre-flight
+    refuses (FS_LONG_ACTN, FS_GCS_ENABL, BATT_FS_LOW_ACT, RTL_AUTOLAND): give --configured, or run
+    `iterplan setup TASK --connect URL --write` against it first.
+    """
     try:
         home = parse_home(home_text)
     except ValueError as exc:
@@ -53,7 +64,8 @@ def sim_vehicle(listen, speedup, home_text, param_values, old_firmware, refuse_a
     if speedup <= 0:
         raise click.BadParameter("must be positive", param_hint="--speedup")
     try:
-        sim = ArduPlaneSimulator(listen, speedup, home, params=_params(param_values), legacy_firmware=old_firmware,
+        params = {**(CONFIGURED if configured else {}), **_params(param_values)}
+        sim = ArduPlaneSimulator(listen, speedup, home, params=params, legacy_firmware=old_firmware,
                          refuse_arming=refuse_arming, low_battery=low_battery, gps_warmup=gps_warmup)
     except (ValueError, KeyError) as exc:
         raise click.UsageError(str(exc.args[0] if exc.args else exc)) from None

@@ -64,6 +64,12 @@ _LEGACY_RENAMES = {
     "RTL_ALTITUDE": ("ALT_HOLD_RTL", lambda v: v * 100.0, INT32),
 }
 
+# What `iterplan setup` writes on a stock plane for a plan (docs/flying.md), less the camera:
+# the parameters with which `iterplan fly`'s pre-flight passes. `fly --sim` and
+# `sim-vehicle --configured` start with them; the simulator's own defaults are stock, as SITL's.
+CONFIGURED = {"FS_LONG_ACTN": 1, "FS_GCS_ENABL": 1, "BATT_FS_LOW_ACT": 1, "BATT_LOW_VOLT": 10.5,
+              "RTL_AUTOLAND": 1, "FENCE_TYPE": 4}
+
 _INT_TYPES = {INT8: (-128, 127), INT16: (-32768, 32767), INT32: (-(2**31), 2**31 - 1)}
 
 
