@@ -28,7 +28,8 @@ def test_heartbeat_identifies_an_arduplane_in_manual(make):
     assert gcs.set_mode(17).result != mavlink.MAV_RESULT_ACCEPTED  # no quadplane
     for name in ("SYS_STATUS", "GLOBAL_POSITION_INT", "ATTITUDE", "VFR_HUD", "BATTERY_STATUS"):
         gcs.wait(name, timeout=5)
-    pos = gcs.wait("GLOBAL_POSITION_INT")
+    # as ArduPlane: lat/lon 0, 0 until the EKF has an origin (here: the first fix), then the position
+    pos = gcs.wait("GLOBAL_POSITION_INT", lambda m: m.lat != 0, timeout=30)
     assert abs(pos.lat / 1e7 - HOME[0]) < 1e-5 and abs(pos.alt / 1000 - HOME[2]) < 1
     # time_boot_ms is vehicle time: it runs ahead of the wall clock at a speed-up
     assert abs(pos.time_boot_ms / 1000 - sim.time) < 5
