@@ -5,6 +5,14 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 
+# The current drawn in flight, calibrated against ArduPlane SITL's `plane` model (its
+# BATTERY_STATUS current_battery over six tlogs of tests/test_sitl.py flights, 17 m/s, December 2026):
+# 4.4 A mean in level flight (1761 samples), 38.6 A climbing at 8.4 m/s on the take-off (240
+# samples), so about 4 A more per m/s of climb. Before, 12 A level drained the pack 2.7x faster than SITL's.
+LEVEL_AMPS = 4.4
+CLIMB_AMPS = 4.0
+
+
 @dataclass
 class Battery:
     """A LiPo whose voltage falls linearly with the charge used, plus a forced-low state for tests.
@@ -36,8 +44,8 @@ class Battery:
             self.current = 0.4
         elif on_ground:
             self.current = 1.0
-        else:  # a few amps more when climbing, almost none when gliding
-            self.current = 0.5 if gliding else max(2.0, 12.0 + 1.5 * climb)
+        else:  # calibrated on ArduPlane SITL's plane (see LEVEL_AMPS); almost none when gliding
+            self.current = 0.5 if gliding else max(1.0, LEVEL_AMPS + CLIMB_AMPS * climb)
         self.consumed_mah += self.current * dt / 3.6
         full = params.get("SIM_BATT_VOLTAGE", 12.6)
         used = self.consumed_mah / self.capacity_mah if self.capacity_mah > 0 else 0.0
