@@ -5,7 +5,7 @@ loss, low battery). Each test starts its own SITL (tests/sitl.py: own instance, 
 own network namespace where possible, loopback only) and kills it afterwards.
 
 Skipped without $ITERPLAN_SITL (.ci/run sets it when ../shared/sitl exists). Tests marked
-xfail(strict=True) fail today because of the MAVLink vehicle code (issue 10, items 3-7); the
+xfail fail today because of the MAVLink vehicle code or a task (issue 10, items 6-7); the
 reason names the item. Nothing here asserts how fast anything is.
 """
 
@@ -32,7 +32,6 @@ FBWA, RTL, GUIDED = 5, 11, 15
 FLIGHT_TIMEOUT = 600.0   # wall seconds: a bound, never a measurement
 CI_PARAMS = Path(__file__).with_name("sitl_ci.parm")   # FS_LONG_TIMEOUT for a loaded machine (see the file)
 
-STAYS = "issue 10 item 5: MavlinkVehicle has no circle() for stays (runtime/layer.py _pace)"
 TRACKING = "issue 10 item 6: on SITL the carrot guidance flies longer and misses approaches"
 BATTERY = "issue 10 item 7: the shipped find_nemo does not fit one battery"
 SEARCH = ("issue 10 items 6-7: on SITL search and map's greedy search can wander away from the target "
@@ -200,7 +199,7 @@ def xfail(reason):
 
 
 @pytest.mark.parametrize("name", [
-    "cover", pytest.param("find_nemo", marks=xfail(f"{STAYS}; then {BATTERY}")), "fire_patrol", "ordered_patrol",
+    "cover", pytest.param("find_nemo", marks=xfail(BATTERY)), "fire_patrol", "ordered_patrol",
     # Not strict: on SITL the search order follows the path actually flown. One flight found the
     # target after 18 arrivals and landed (6.8 km); another searched away from it and ran out of
     # battery after 365 arrivals (39 km, 0 photos). Its stays (map mode offering the cell the plane
@@ -219,10 +218,11 @@ def test_task_flies_to_its_end(flights, name):
 
 
 @pytest.mark.parametrize("name", [
-    pytest.param("cover", marks=xfail(TRACKING)), pytest.param("find_nemo", marks=xfail(STAYS)),
+    pytest.param("cover", marks=xfail(TRACKING)),
+    pytest.param("find_nemo", marks=pytest.mark.xfail(reason=f"{TRACKING}; {BATTERY}", strict=False)),
     pytest.param("fire_patrol", marks=xfail(TRACKING)),
     "ordered_patrol",   # three long legs: within 6 % of --sim already (measured 265 s against 281 s)
-    pytest.param("search_and_map", marks=xfail(STAYS))])
+    pytest.param("search_and_map", marks=pytest.mark.xfail(reason=f"{TRACKING}; {SEARCH}", strict=False))])
 def test_task_tracks_as_the_simulator_predicts(flights, name):
     """At most 1 missed approach per 50 arrivals; distance and mission time within 15 % of fly --sim."""
     run, sim = flights.sitl(name), flights.sim(name)
