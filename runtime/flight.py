@@ -82,8 +82,11 @@ def fly_plan(plan: Plan, controller, vehicle: FlightVehicle, rundir: Path, *, fo
         fence.write_qgc(rundir / "fence.plan", home=(*vehicle.latlon(*vehicle.home_xy), 0.0),
                         cruise_speed=float(plan.vehicle.speed))
         params = vehicle.fetch_params()
-        forced = [c for c in check_or_raise(params, plan, force=force, fence=fence, gcs_sysid=gcs_sysid)
-                  if not c.ok]
+        checks = check_or_raise(params, plan, force=force, fence=fence, gcs_sysid=gcs_sysid)
+        forced = [c for c in checks if not c.ok]
+        for c in checks:
+            if c.ok and c.warning:
+                status(f"pre-flight warning: {c}")
         for c in forced:
             status(f"pre-flight (forced): {c}")
         vehicle.upload_fence(fence)
@@ -96,9 +99,9 @@ def fly_plan(plan: Plan, controller, vehicle: FlightVehicle, rundir: Path, *, fo
         raise SetupFailed(str(err)) from None
     except FlightError as err:
         raise SetupFailed(f"setting up the vehicle failed: {err}") from None
-    checks = (f"pre-flight forced past {len(forced)} failed check{'s' if len(forced) != 1 else ''}" if forced
-              else "pre-flight checks passed")
-    status(f"{checks}; fence ({len(fence.exclusions)} exclusions) uploaded; flying {plan.name} into {rundir}")
+    verdict = (f"pre-flight forced past {len(forced)} failed check{'s' if len(forced) != 1 else ''}" if forced
+               else "pre-flight checks passed")
+    status(f"{verdict}; fence ({len(fence.exclusions)} exclusions) uploaded; flying {plan.name} into {rundir}")
 
     def on_done(outcome):
         if outcome.reason == "done":

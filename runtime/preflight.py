@@ -42,10 +42,12 @@ class Check:
     ok: bool
     message: str
     fix: str = ""
+    warning: bool = False   # passed, but worth telling the operator
 
     def __str__(self) -> str:
-        mark = "ok  " if self.ok else "FAIL"
-        return f"[{mark}] {self.name}: {self.message}" + (f" -- fix: {self.fix}" if not self.ok and self.fix else "")
+        mark = "FAIL" if not self.ok else ("warn" if self.warning else "ok  ")
+        return f"[{mark}] {self.name}: {self.message}" + (
+            f" -- fix: {self.fix}" if (not self.ok or self.warning) and self.fix else "")
 
 
 class PreflightError(InputError):
@@ -241,11 +243,33 @@ def _altitude_checks(alt: float, altitude_band: tuple[float, float]) -> list[Che
     return out
 
 
+def l1_turn_radius(params: dict, speed: float) -> tuple[float, float] | None:
+    """(L1 distance, the tightest circle L1 guidance commands: L1 / 2), or None without NAVL1_PERIOD.
+
+    ArduPlane's L1 controller (Park, Deyst, How 2004) asks for a lateral acceleration
+    2 V^2 sin(eta) / L1 with L1 = NAVL1_PERIOD x NAVL1_DAMPING x V / pi: at most 2 V^2 / L1, a
+    circle of L1 / 2. On SITL it flew every circle about L1 / 4 wider than asked (docs/flying.md "Turns").
+    """
+    if "NAVL1_PERIOD" not in params:
+        return None
+    l1 = float(params["NAVL1_PERIOD"]) * float(params.get("NAVL1_DAMPING", 0.75)) * speed / math.pi
+    return l1, l1 / 2.0
+
+
 def _turn_checks(params: dict, speed: float, rho: float) -> list[Check]:
-    """The plan's turn radius against the roll limit."""
+    """The plan's turn radius against the roll limit (a failure) and the L1 controller's (a warning)."""
     out: list[Check] = []
     roll, src = roll_limit(params)
     r_min = min_turn_radius(speed, roll)
+    l1 = l1_turn_radius(params, speed)
+    if rho >= r_min and l1 is not None and (rho < l1[1] or l1[0] / 4.0 > 0.2 * rho):
+        flown = max(rho, l1[1]) + l1[0] / 4.0
+        out.append(Check("turn radius (L1)", True,
+                         f"plan min_turn_radius {rho:g} m: at {speed:g} m/s the autopilot's L1 guidance "
+                         f"(NAVL1_PERIOD {float(params['NAVL1_PERIOD']):g} s, L1 {l1[0]:.0f} m) turns no tighter "
+                         f"than {l1[1]:.0f} m and flies a {rho:g} m circle at about {flown:.0f} m: "
+                         "expect missed approaches", "lower NAVL1_PERIOD (ArduPilot's tuning guide: 12-18 s) "
+                         "or raise vehicle.min_turn_radius and acceptance_radius", warning=True))
     if rho < r_min:
         out.append(Check("turn radius", False,
                          f"plan min_turn_radius {rho:g} m is tighter than the plane can fly at {speed:g} m/s "

@@ -155,6 +155,18 @@ def test_preflight_altitude_band():
     assert not checks["altitude"].ok
 
 
+def test_turn_radius_tighter_than_the_l1_controller_flies_is_a_warning():
+    # SITL stock: NAVL1_PERIOD 15, damping 0.75: at 17 m/s L1 = 61 m, circles >= 30 m, flown ~15 m wider
+    params = {**GOOD, "NAVL1_PERIOD": 15, "NAVL1_DAMPING": 0.75, "ROLL_LIMIT_DEG": 65}
+    checks = {c.name: c for c in run_checks(params, _plan())}
+    warn = checks["turn radius (L1)"]
+    assert warn.ok and warn.warning and "L1 61 m" in warn.message and "at about 65 m" in warn.message
+    assert checks["turn radius"].ok
+    wide = _plan()
+    wide = replace(wide, vehicle=replace(wide.vehicle, min_turn_radius=80))
+    assert "turn radius (L1)" not in {c.name for c in run_checks(params, wide)}
+
+
 def test_turn_radius_formula():
     assert min_turn_radius(22.0, 45.0) == pytest.approx(22 * 22 / 9.80665)
 
