@@ -3,9 +3,8 @@
     ITERPLAN_SITL=../shared/sitl .venv/bin/python bench/sitl_compare.py [--speedup 20] [--tasks a,b] [-o DIR]
 
 Per task, on a fresh SITL at the task's home: (1) ``iterplan fly`` from stock parameters
-(armed?), (2) ``iterplan setup --write --reboot``, then a ground station waits until the
-autopilot could arm (tests/sitl.py Companion: what ``fly`` does not do yet), then ``iterplan
-fly`` to the end; (3) ``iterplan fly --sim`` of the same task. Columns: armed from stock,
+(armed?), (2) ``iterplan setup --write --reboot``, then ``iterplan fly`` at once (it waits
+until the autopilot can arm) to the end; (3) ``iterplan fly --sim`` of the same task. Columns: armed from stock,
 visited locations (arrivals), missed approaches ("missed the target" re-plans), distance and
 vehicle time on SITL and on --sim, exit codes. Writes DIR/sitl_compare.json and the run dirs.
 """
@@ -57,13 +56,10 @@ def fly_sitl(task: Path, out: Path, speedup: float, timeout: float) -> dict:
     finally:
         s.stop()
     s = sitl.Sitl(out / "sitl", speedup=speedup, home=task_home(task)).start()
-    companion = None
     try:
         r = s.run([EXE, "setup", task, "--connect", s.url, "--write", "--reboot", "--save", out / "setup.param"],
                   timeout=120)
         row["setup_exit"] = r.returncode
-        companion = sitl.Companion(s).ready()
-        row["ready_times"] = {k: v for k, v in companion.times.items()}
         t0 = time.monotonic()
         try:
             r = s.run([EXE, "fly", task, "--connect", s.url, "--speedup", speedup, "-o", out / "run", "--quiet"],
@@ -73,14 +69,13 @@ def fly_sitl(task: Path, out: Path, speedup: float, timeout: float) -> dict:
             row["exit"], err = "timeout", (exc.stderr or b"").decode(errors="replace")
         row["wall"] = round(time.monotonic() - t0, 1)
         (out / "fly.stderr").write_text(err)
+        row["armed"] = "autopilot ready" in err and "never became armable" not in err
         row["missed"] = len(re.findall(r"missed the target", err))
         row["last_error"] = next((ln for ln in reversed(err.splitlines()) if "error" in ln.lower()), "")[:200]
         sm = summary(out / "run")
         row.update({k: sm.get(k) for k in ("outcome", "mission_time", "distance", "arrivals", "photos",
                                             "locations_processed", "locations")})
     finally:
-        if companion is not None:
-            companion.close()
         s.stop()
     return row
 
