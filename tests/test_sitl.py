@@ -264,6 +264,12 @@ def test_stock_parameters_are_refused_before_anything_flies(start_sitl, tmp_path
     r = iterplan(s, *fly_args(s, task, tmp_path / "run"), timeout=120)
     assert r.returncode == 2, r.stderr
     assert "FS_LONG_ACTN = 0" in r.stderr and "BATT_FS_LOW_ACT = 0" in r.stderr
+    assert "RTL_AUTOLAND = 0" in r.stderr   # the firmware would refuse to arm with our DO_LAND_START
+    # forced past them, the autopilot itself refuses: fly says so, with its reason, and never claims a pass
+    r = iterplan(s, *fly_args(s, task, tmp_path / "forced"), "--force", timeout=300)
+    assert r.returncode == 2, r.stderr
+    assert "pre-flight forced past" in r.stderr and "pre-flight checks passed" not in r.stderr
+    assert "never became armable" in r.stderr and "RTL_AUTOLAND" in r.stderr.splitlines()[-1], r.stderr[-2000:]
 
 
 # ---- setup on the real firmware -----------------------------------------------------------------------
