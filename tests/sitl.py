@@ -238,8 +238,8 @@ class Companion:
     armable) for MANUAL, and frees SERIAL0 for ``iterplan fly``. Its heartbeats (system 255, the
     autopilot's GCS id) keep the GCS failsafe quiet until the vehicle is armed, then it goes silent,
     so link-loss tests see the autopilot's own failsafe. ``times`` holds the vehicle time (s since
-    boot) at which each was first seen. This is what ``iterplan fly`` must do itself (issue 10,
-    item 3); until it does, the tests that need a flight start one of these first.
+    boot) at which each was first seen. ``iterplan fly`` now does this waiting itself
+    (runtime/mavlink/readiness.py); the flight tests only ``attach`` a silent safety pilot.
     """
 
     def __init__(self, sitl: Sitl, component: int = 191):
