@@ -10,7 +10,8 @@ ArduPlane specifics the checks rely on:
   Beware: 0 means "continue" in AUTO, i.e. a plane that lost its onboard
   computer would circle its last guided target until the battery dies. The
   GCS failsafe (``FS_GCS_ENABL``) must be on for the loss of *our* heartbeats
-  to count at all, and it watches ``SYSID_MYGCS``.
+  to count at all, and it watches ``MAV_GCS_SYSID`` (``SYSID_MYGCS`` before 4.7).
+* landing: ``RTL_AUTOLAND`` != 0 when the mission has a DO_LAND_START (automatic landing).
 * battery: ``BATT_FS_LOW_ACT`` != 0 and a threshold that can trigger it.
 * geofence: the ``FENCE_*`` parameters exist (the firmware has a fence to upload to).
 * speed: the plan's speed within ``AIRSPEED_MIN``..``AIRSPEED_MAX``
@@ -30,6 +31,7 @@ from .plan import Plan
 G = 9.80665
 ALTITUDE_BAND = (30.0, 150.0)   # metres above home: terrain clearance .. a typical legal ceiling
 DEFAULT_ROLL_LIMIT = 45.0       # ArduPlane's default roll limit, degrees
+GCS_SYSID = ("MAV_GCS_SYSID", "SYSID_MYGCS")   # newest name first (4.7 renamed it)
 
 
 @dataclass
@@ -40,10 +42,12 @@ class Check:
     ok: bool
     message: str
     fix: str = ""
+    warning: bool = False   # passed, but worth telling the operator
 
     def __str__(self) -> str:
-        mark = "ok  " if self.ok else "FAIL"
-        return f"[{mark}] {self.name}: {self.message}" + (f" -- fix: {self.fix}" if not self.ok and self.fix else "")
+        mark = "FAIL" if not self.ok else ("warn" if self.warning else "ok  ")
+        return f"[{mark}] {self.name}: {self.message}" + (
+            f" -- fix: {self.fix}" if (not self.ok or self.warning) and self.fix else "")
 
 
 class PreflightError(InputError):
@@ -100,9 +104,10 @@ def run_checks(params: dict, plan: Plan, *, gcs_sysid: int = 255, fence=None,
     v = plan.vehicle
     speed, rho, alt = float(v.speed), float(v.min_turn_radius), float(v.altitude)
     home = home_pose(plan)[:2]
-    return (_link_checks(params, gcs_sysid) + _battery_checks(params) + _fence_checks(params, fence, home, alt)
-            + _speed_checks(params, speed) + _altitude_checks(alt, altitude_band)
-            + _turn_checks(params, speed, rho))
+    landing = plan.vehicle.landing.value == "automatic"
+    return (_link_checks(params, gcs_sysid) + _battery_checks(params) + _landing_checks(params, landing)
+            + _fence_checks(params, fence, home, alt) + _speed_checks(params, speed)
+            + _altitude_checks(alt, altitude_band) + _turn_checks(params, speed, rho))
 
 
 def _link_checks(params: dict, gcs_sysid: int) -> list[Check]:
@@ -120,17 +125,25 @@ def _link_checks(params: dict, gcs_sysid: int) -> list[Check]:
     else:
         out.append(Check("link-loss failsafe", True, "FS_LONG_ACTN = 1 (RTL)"))
     gcs = params.get("FS_GCS_ENABL")
-    if gcs is not None and int(gcs) == 0:
+    if gcs is None:
+        out.append(Check("GCS failsafe", False, "the autopilot has no FS_GCS_ENABL parameter",
+                         "use ArduPlane firmware with the GCS failsafe"))
+    elif int(gcs) == 0:
         out.append(Check("GCS failsafe", False, "FS_GCS_ENABL = 0: losing this computer's link triggers nothing",
                          "set FS_GCS_ENABL = 1 (heartbeat loss)"))
-    elif gcs is not None:
-        my = params.get("SYSID_MYGCS")
-        if my is not None and int(my) != int(gcs_sysid):
+    else:
+        # renamed MAV_GCS_SYSID in 4.7: read whichever this firmware has, and never pass on neither
+        name, my = _first(params, *GCS_SYSID)
+        if name is None:
+            out.append(Check("GCS failsafe", False, "the autopilot has neither MAV_GCS_SYSID nor SYSID_MYGCS: "
+                             "whose heartbeats its failsafe watches is unknown",
+                             "check the firmware (ArduPlane 4.x has one of them)"))
+        elif int(my) != int(gcs_sysid):
             out.append(Check("GCS failsafe", False,
-                             f"SYSID_MYGCS = {int(my)} but iterplan speaks as system {gcs_sysid}",
-                             f"set SYSID_MYGCS = {gcs_sysid} (or --source-system {int(my)})"))
+                             f"{name} = {int(my)} but iterplan speaks as system {gcs_sysid}",
+                             f"set {name} = {gcs_sysid} (or --source-system {int(my)})"))
         else:
-            out.append(Check("GCS failsafe", True, f"FS_GCS_ENABL = {int(gcs)}"))
+            out.append(Check("GCS failsafe", True, f"FS_GCS_ENABL = {int(gcs)}, {name} = {int(my)}"))
     return out
 
 
@@ -150,6 +163,24 @@ def _battery_checks(params: dict) -> list[Check]:
     else:
         out.append(Check("battery failsafe", True, f"BATT_FS_LOW_ACT = {int(bact)}"))
     return out
+
+
+def _landing_checks(params: dict, automatic: bool) -> list[Check]:
+    """RTL_AUTOLAND for the mission's DO_LAND_START (an automatic landing).
+
+    With RTL_AUTOLAND 0 ArduPlane refuses to arm while the mission holds a
+    DO_LAND_START ("Arm: DO_LAND_START set and RTL_AUTOLAND disabled", even with
+    --force: docs/flying.md).
+    """
+    if not automatic:
+        return []
+    value = params.get("RTL_AUTOLAND")
+    if value is None:
+        return [Check("automatic landing", True, "no RTL_AUTOLAND (older firmware: DO_LAND_START is always allowed)")]
+    if int(value) == 0:
+        return [Check("automatic landing", False, "RTL_AUTOLAND = 0: the autopilot refuses to arm with the "
+                      "mission's DO_LAND_START", "set RTL_AUTOLAND = 1 (fly home, then land via DO_LAND_START)")]
+    return [Check("automatic landing", True, f"RTL_AUTOLAND = {int(value)}")]
 
 
 def _fence_checks(params: dict, fence, home: tuple[float, float], alt: float) -> list[Check]:
@@ -212,11 +243,33 @@ def _altitude_checks(alt: float, altitude_band: tuple[float, float]) -> list[Che
     return out
 
 
+def l1_turn_radius(params: dict, speed: float) -> tuple[float, float] | None:
+    """(L1 distance, the tightest circle L1 guidance commands: L1 / 2), or None without NAVL1_PERIOD.
+
+    ArduPlane's L1 controller (Park, Deyst, How 2004) asks for a lateral acceleration
+    2 V^2 sin(eta) / L1 with L1 = NAVL1_PERIOD x NAVL1_DAMPING x V / pi: at most 2 V^2 / L1, a
+    circle of L1 / 2. On SITL it flew every circle about L1 / 4 wider than asked (docs/flying.md "Turns").
+    """
+    if "NAVL1_PERIOD" not in params:
+        return None
+    l1 = float(params["NAVL1_PERIOD"]) * float(params.get("NAVL1_DAMPING", 0.75)) * speed / math.pi
+    return l1, l1 / 2.0
+
+
 def _turn_checks(params: dict, speed: float, rho: float) -> list[Check]:
-    """The plan's turn radius against the roll limit."""
+    """The plan's turn radius against the roll limit (a failure) and the L1 controller's (a warning)."""
     out: list[Check] = []
     roll, src = roll_limit(params)
     r_min = min_turn_radius(speed, roll)
+    l1 = l1_turn_radius(params, speed)
+    if rho >= r_min and l1 is not None and (rho < l1[1] or l1[0] / 4.0 > 0.2 * rho):
+        flown = max(rho, l1[1]) + l1[0] / 4.0
+        out.append(Check("turn radius (L1)", True,
+                         f"plan min_turn_radius {rho:g} m: at {speed:g} m/s the autopilot's L1 guidance "
+                         f"(NAVL1_PERIOD {float(params['NAVL1_PERIOD']):g} s, L1 {l1[0]:.0f} m) turns no tighter "
+                         f"than {l1[1]:.0f} m and flies a {rho:g} m circle at about {flown:.0f} m: "
+                         "expect missed approaches", "lower NAVL1_PERIOD (ArduPilot's tuning guide: 12-18 s) "
+                         "or raise vehicle.min_turn_radius and acceptance_radius", warning=True))
     if rho < r_min:
         out.append(Check("turn radius", False,
                          f"plan min_turn_radius {rho:g} m is tighter than the plane can fly at {speed:g} m/s "

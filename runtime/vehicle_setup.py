@@ -34,11 +34,15 @@ import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from pymavlink import mavutil
 
 from .mavlink.link import use_mavlink2
 from .plan import Plan
+
+if TYPE_CHECKING:
+    from .plan import Plan
 
 mavlink = mavutil.mavlink
 
@@ -177,8 +181,8 @@ def _free_output(params: dict, prefix: str, function: int, first: int, last: int
 def camera_needs(params: dict, plan: Plan, camera: str = "servo") -> list[Need]:
     """CAM1_TYPE and its trigger output, when the plan photographs over MAVLink."""
     spec = plan.actions.get("take_photo")
-    kind_of_camera = (spec.camera.value if spec is not None and spec.camera else "mavlink")
-    if spec is None or kind_of_camera not in ("mavlink", "both") or camera == "none":
+    kind_of = None if spec is None else ("mavlink" if spec.camera is None else spec.camera.value)
+    if spec is None or kind_of not in ("mavlink", "both") or camera == "none":
         return []
     if camera == "keep":
         return [_want("camera configured", params, ("CAM1_TYPE", "CAM_TRIGG_TYPE"), 1, ok=lambda v: v != 0)]

@@ -626,7 +626,9 @@ def test_refused_arm_exits_2_and_keeps_the_logs(tmp_path):
     task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
     rundir = tmp_path / "run"
     code, _out, err = fly_on_new_sim(task, rundir, "--quiet", refuse_arming=True)
-    assert code == 2 and "refused to arm" in err
+    # retried with back-off until the deadline, then the autopilot's own reason
+    assert code == 2 and "never became armable" in err and "PreArm: simulator set to refuse arming" in err
+    assert "arming refused" in err and "try 2" in err
     assert (rundir / "flight.tlog").stat().st_size > 0
     assert any(e.get("label") == "takeoff" for e in events(rundir))
 
@@ -635,6 +637,15 @@ def test_failed_preflight_exits_2_unless_forced(tmp_path):
     task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
     code, _out, err = fly_on_new_sim(task, tmp_path / "run", params={"FS_LONG_ACTN": 0})
     assert code == 2 and "FS_LONG_ACTN = 0" in err and "FS_LONG_ACTN = 1" in err and "--force" in err
+
+
+def test_forced_preflight_says_what_was_forced(tmp_path):
+    task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
+    # refused arming ends the run early: the pre-flight line is what this test reads
+    code, _out, err = fly_on_new_sim(task, tmp_path / "run", "--force", "--quiet", refuse_arming=True,
+                                     params={"FS_LONG_ACTN": 0, "RTL_AUTOLAND": 0})
+    assert "pre-flight (forced): [FAIL] link-loss failsafe" in err
+    assert "pre-flight forced past 2 failed checks" in err and "pre-flight checks passed" not in err
 
 
 @pytest.mark.parametrize("legacy", [True])

@@ -19,15 +19,14 @@ from . import Command
 
 
 def _plan(target: Path):
-    """The plan of a task file (compiled, not synthesised) or of a compiled directory."""
+    """The plan (a runtime.plan.Plan) of a task file (compiled, not synthesised) or of a compiled directory."""
     from iterplan_compiler.errors import TaskError
+    from runtime.plan import Plan
 
     if target.is_dir():
         plans = sorted(target.glob("*.plan.json"))
         if len(plans) != 1:
             raise InputError(f"{target}: expected exactly one NAME.plan.json, found {len(plans)}")
-        from runtime.plan import Plan
-
         return Plan.load(plans[0])
     if not target.exists():
         raise InputError(f"{target}: no such task file or directory")
