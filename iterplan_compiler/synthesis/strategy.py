@@ -58,7 +58,7 @@ def _lazy_targets(game: Game, ranks: Ranks, s: int, j: int, laz: int, max_laz: i
     kept = kept_successors(game, ranks, s, j)
     keep_laz = max_laz if goal else laz
     out: dict[int, tuple[int, bool]] = {}
-    for label, t in game.out[s]:
+    for _label, t in game.out[s]:
         if t in kept:
             choice = (keep_laz, False)
         elif laz > 0 and ranks.r[0][t] != INF:          # controllable, rank-worse, winning
