@@ -130,11 +130,21 @@ def _ms(seconds) -> str:
 @click.option("--minimise", is_flag=True, help="Write the minimal controller (same traces).")
 @click.option("-o", "--output", "out_dir", type=click.Path(file_okay=False), default=".",
               show_default=True, help="Directory for NAME.controller.{json,lts,dot}.")
-def synth(spec, controller_name, backend, mtsa_jar, minimise, out_dir):
+@click.option("--max-states", type=click.IntRange(min=1), default=None, metavar="N",
+              help="State budget of every composition and of the game (default 3000000, or "
+                   "ITERPLAN_MAX_STATES): past it, exit 2 with the size reached.")
+def synth(spec, controller_name, backend, mtsa_jar, minimise, out_dir, max_states=None):
     """Synthesise a controller for SPEC (exit 0 realizable, 1 unrealizable, 2 bad input)."""
+    from iterplan_compiler.budget import max_states as state_budget
+
+    with state_budget(max_states):
+        _synth(spec, controller_name, backend, mtsa_jar, minimise, out_dir)
+
+
+def _synth(spec, controller_name, backend, mtsa_jar, minimise, out_dir) -> None:
     from iterplan_compiler.synthesis.api import solve_composite
     from iterplan_compiler.synthesis.minimise import minimise as minimise_lts
-    from iterplan_compiler.synthesis.output import write_controller_files
+    from iterplan_compiler.synthesis.output import replaced_from_another_spec, write_controller_files
 
     if backend == "mtsa" and Path(spec).suffix.lower() not in YAML_SUFFIXES:
         loaded = _load_for_mtsa(spec)   # MTSA reads the file as it is
@@ -155,6 +165,10 @@ def synth(spec, controller_name, backend, mtsa_jar, minimise, out_dir):
     controller = result.controller
     if controller is not None and minimise:
         controller = minimise_lts(controller, name)
+    stale = replaced_from_another_spec(out_dir, out_name, loaded.sha256)
+    if stale is not None:
+        click.echo(f"warning: replacing {stale}, which was synthesised from another spec "
+                   "(give each spec its own -o DIR to keep both)", err=True)
     written = write_controller_files(result, out_dir, out_name, loaded.sha256, backend, controller)
 
     stats = result.stats or {}

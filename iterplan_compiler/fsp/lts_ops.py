@@ -9,6 +9,8 @@ from __future__ import annotations
 import gc
 from collections import deque
 
+from ..budget import exceeded as budget_exceeded
+from ..budget import limit as state_budget
 from ..lts import ERROR, LTS, TAU
 
 LAZY_BITS = 40   # bits for an on-the-fly component (e.g. a Monitor) in packed states
@@ -90,8 +92,11 @@ def _compose(machines: list[LTS], name: str) -> LTS:
     index = {code0: 0}
     codes = [code0]
     trans: list[dict[str, list[int]]] = []
+    budget = state_budget()
     k = 0
     while k < len(codes):
+        if len(codes) > budget:
+            raise budget_exceeded(f"the composition {name}", len(codes), budget)
         code = codes[k]
         k += 1
         st = [(code >> sh) & mk for sh, mk in decode]

@@ -20,6 +20,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
+from ..budget import exceeded as budget_exceeded
+from ..budget import limit as state_budget
 from ..lts import ERROR, TAU, Formula, SynthesisProblem
 from .errors import SynthesisError
 from .formula import compile_formula, formula_fluents
@@ -182,8 +184,11 @@ def _explore(initial: int, init_val: int, width: int, moves):
     succ: list[list[int]] = []
     is_env: list[bool] = []
     error_id = None
+    budget = state_budget()
     g = 0
     while g < len(plant_state):  # states are numbered in BFS order, so the list is the queue
+        if len(plant_state) > budget:
+            raise budget_exceeded("the game", len(plant_state), budget)
         p, v = plant_state[g], valuation[g]
         g += 1
         edges: list[tuple[str, int]] = []

@@ -138,24 +138,33 @@ def to_dot(lts: LTS, name: str, controllable) -> str:
 
 def write_controller_files(result, out_dir: str | Path, name: str, spec_sha256: str,
                            backend: str | None = None, controller: LTS | None = None) -> list[Path]:
-    """Write NAME.controller.json (always) and .lts/.dot (when there is a controller)."""
-    out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    """Write NAME.controller.json (always) and .lts/.dot (when there is a controller).
+
+    Each file is written whole or not at all (a temporary file renamed); a folder
+    that cannot be written is an ``InputError`` naming the path."""
+    from runtime.atomic import ensure_dir, write_text_atomic
+
+    out_dir = ensure_dir(out_dir)
     if controller is not None:
         from dataclasses import replace
 
         result = replace(result, controller=controller)
     doc = result_document(result, spec_sha256, backend)
-    written = []
-    path = out_dir / f"{name}.controller.json"
-    path.write_text(dump_document(doc))
-    written.append(path)
+    written = [write_text_atomic(out_dir / f"{name}.controller.json", dump_document(doc))]
     if result.controller is not None:
-        path = out_dir / f"{name}.controller.lts"
-        path.write_text(f"// controller {name} ({doc['backend']}), spec sha256 {spec_sha256}\n"
-                        + to_fsp(result.controller, name))
-        written.append(path)
-        path = out_dir / f"{name}.controller.dot"
-        path.write_text(to_dot(result.controller, name, result.controllable))
-        written.append(path)
+        written.append(write_text_atomic(out_dir / f"{name}.controller.lts",
+                                         f"// controller {name} ({doc['backend']}), spec sha256 {spec_sha256}\n"
+                                         + to_fsp(result.controller, name)))
+        written.append(write_text_atomic(out_dir / f"{name}.controller.dot",
+                                         to_dot(result.controller, name, result.controllable)))
     return written
+
+
+def replaced_from_another_spec(out_dir: str | Path, name: str, spec_sha256: str) -> Path | None:
+    """The NAME.controller.json in ``out_dir`` that a write would replace, if another spec made it."""
+    path = Path(out_dir) / f"{name}.controller.json"
+    try:
+        made_from = json.loads(path.read_text(encoding="utf-8")).get("spec_sha256")
+    except (OSError, ValueError, AttributeError):
+        return None
+    return path if made_from not in (None, spec_sha256) else None
