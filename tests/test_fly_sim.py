@@ -734,3 +734,24 @@ def test_no_fly_region_becomes_a_fence_exclusion(tmp_path):
     polys = json.loads((rundir / "fence.plan").read_text())["geoFence"]["polygons"]
     assert [p["inclusion"] for p in polys] == [True, False]
     assert sorted(cells(labels(rundir, "arrived"))) == sorted(PATROL_CELLS)
+
+
+def test_a_fault_during_the_landing_is_reported_not_dropped(tmp_path):
+    # The landing is the safe state, so a battery failsafe that starts while landing cannot abort
+    # anything; the operator must still hear of it.
+    task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
+    rundir = tmp_path / "run"
+    sim = start_sim()
+    # the plan has ended ("end" in the log) and the aircraft is on its way down
+    watcher = when(lambda: any("end" in e for e in events(rundir)) and not sim.autopilot.on_ground,
+                   lambda: sim.force_low_battery(True), timeout=300.0)
+    try:
+        code, out, err = run_fly([str(task), "--connect", f"udpout:127.0.0.1:{sim.port}", "-o", str(rundir),
+                                  "--quiet"])
+        on_ground = sim.autopilot.on_ground
+    finally:
+        watcher.join(5)
+        sim.stop()
+    assert code == 0, out + err
+    assert on_ground
+    assert "aircraft: landed (during the landing: " in out and "battery" in out, out + err
