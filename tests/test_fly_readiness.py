@@ -101,6 +101,15 @@ def test_a_tcp_peer_that_is_not_mavlink_is_one_clear_error(tmp_path):
     def answer():
         conn, _ = server.accept()
         conn.sendall(b"SSH-2.0-OpenSSH_9.2\r\n")
+        # hang up our side (FIN), then drain until the client goes: closing with its heartbeats
+        # unread would reset the connection instead, and a reset may drop the banner in flight
+        conn.shutdown(socket.SHUT_WR)
+        conn.settimeout(30)
+        try:
+            while conn.recv(4096):
+                pass
+        except OSError:
+            pass
         conn.close()
     t = threading.Thread(target=answer, daemon=True)
     t.start()
@@ -172,3 +181,32 @@ def test_sim_vehicle_is_stock_and_configured_passes_the_preflight(tmp_path):
             assert "pre-flight checks passed" in err
         else:
             assert "RTL_AUTOLAND = 0" in err and "FS_LONG_ACTN = 0" in err
+
+
+def test_a_tcp_peer_that_resets_the_connection_is_the_same_clear_error(tmp_path):
+    """A peer that hangs up with our heartbeats unread resets the connection (RST), not closes it."""
+    import socket
+    import struct
+    import threading
+    import time
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(1)
+
+    def answer():
+        conn, _ = server.accept()
+        time.sleep(0.5)  # the client's heartbeats arrive and stay unread
+        conn.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))  # close = RST
+        conn.close()
+    t = threading.Thread(target=answer, daemon=True)
+    t.start()
+    task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
+    try:
+        code, out, err = run_fly([str(task), "--connect", f"tcp:127.0.0.1:{server.getsockname()[1]}",
+                                  "-o", str(tmp_path / "run"), "--quiet", "--heartbeat-timeout", "30"])
+    finally:
+        server.close()
+    assert code == 2, out + err
+    assert "the peer closed the connection before any MAVLink heartbeat" in err, err
+    assert "Traceback" not in err and (out + err).count("\n") < 10

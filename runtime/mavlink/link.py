@@ -108,16 +108,21 @@ class Link:
         wall0 = time.monotonic()
         while True:
             if self.peer_closed:
-                raise ConnectError(f"{self.connect_string}: the peer closed the connection before any MAVLink "
-                                   f"heartbeat{self._junk()}: is it a MAVLink port (SITL: tcp:127.0.0.1:5760)?")
+                raise self._closed_before_heartbeat()
             if time.monotonic() - wall0 > timeout:
                 raise ConnectError(f"no heartbeat from a vehicle in {timeout:g} s{self._junk()}: check the "
                                    "connection string, the cable or the vehicle's MAVLink port")
-            self.send_heartbeat(time.monotonic())
+            try:
+                self.send_heartbeat(time.monotonic())
+            except (ConnectionResetError, BrokenPipeError, ConnectionAbortedError):
+                raise self._closed_before_heartbeat() from None
             self.conn.select(0.2)
             for _ in range(200):
                 try:
                     msg = self.conn.recv_msg()
+                except (ConnectionResetError, BrokenPipeError, ConnectionAbortedError):
+                    # a peer that hangs up with data unread resets rather than closes: the same answer
+                    raise self._closed_before_heartbeat() from None
                 except (OSError, ConnectionError) as err:
                     raise ConnectError(f"link error: {err}") from None
                 if msg is None:
@@ -131,6 +136,10 @@ class Link:
                     self.conn.target_system, self.conn.target_component = self.sysid, self.compid
                     self.last_rx_wall = time.monotonic()
                     return msg
+
+    def _closed_before_heartbeat(self) -> ConnectError:
+        return ConnectError(f"{self.connect_string}: the peer closed the connection before any MAVLink "
+                            f"heartbeat{self._junk()}: is it a MAVLink port (SITL: tcp:127.0.0.1:5760)?")
 
     def _junk(self) -> str:
         return f" (it sent {self.bad_bytes} bytes that are not MAVLink)" if self.bad_bytes else ""
