@@ -89,8 +89,8 @@ def test_a_transient_arming_refusal_is_retried(tmp_path):
     assert len(tries) == 2 and tries[1] - tries[0] > 0.5   # backed off (1 s of vehicle time as fly saw it)
 
 
-def test_a_tcp_peer_that_is_not_mavlink_is_one_clear_error(tmp_path):
-    """A TCP server that answers with text and hangs up: one error line, well within the heartbeat timeout."""
+def fly_against_tcp_peer(tmp_path, handler) -> tuple[int, str, str]:
+    """``iterplan fly`` connected to a one-connection TCP server on loopback that runs ``handler(conn)``."""
     import socket
     import threading
 
@@ -98,8 +98,24 @@ def test_a_tcp_peer_that_is_not_mavlink_is_one_clear_error(tmp_path):
     server.bind(("127.0.0.1", 0))
     server.listen(1)
 
-    def answer():
+    def serve():
         conn, _ = server.accept()
+        handler(conn)
+        conn.close()
+    threading.Thread(target=serve, daemon=True).start()
+    task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
+    try:
+        return run_fly([str(task), "--connect", f"tcp:127.0.0.1:{server.getsockname()[1]}",
+                        "-o", str(tmp_path / "run"), "--quiet", "--heartbeat-timeout", "30"])
+    finally:
+        server.close()
+
+
+def test_a_tcp_peer_that_is_not_mavlink_is_one_clear_error(tmp_path):
+    """A TCP server that answers with text and hangs up: one error line, well within the heartbeat timeout."""
+    import socket
+
+    def answer(conn):
         conn.sendall(b"SSH-2.0-OpenSSH_9.2\r\n")
         # hang up our side (FIN), then drain until the client goes: closing with its heartbeats
         # unread would reset the connection instead, and a reset may drop the banner in flight
@@ -110,20 +126,27 @@ def test_a_tcp_peer_that_is_not_mavlink_is_one_clear_error(tmp_path):
                 pass
         except OSError:
             pass
-        conn.close()
-    t = threading.Thread(target=answer, daemon=True)
-    t.start()
-    task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
-    try:
-        code, out, err = run_fly([str(task), "--connect", f"tcp:127.0.0.1:{server.getsockname()[1]}",
-                                  "-o", str(tmp_path / "run"), "--quiet", "--heartbeat-timeout", "30"])
-    finally:
-        server.close()
+    code, out, err = fly_against_tcp_peer(tmp_path, answer)
     assert code == 2
     # (not "no heartbeat in 30 s": the closed peer is seen at once)
     assert "the peer closed the connection before any MAVLink heartbeat" in err
     assert "bytes that are not MAVLink" in err
     assert "EOF on TCP socket" not in out + err and (out + err).count("\n") < 10
+
+
+def test_a_tcp_peer_that_resets_the_connection_is_the_same_clear_error(tmp_path):
+    """A peer that hangs up with our heartbeats unread resets the connection (RST), not closes it."""
+    import socket
+    import struct
+    import time
+
+    def reset(conn):
+        time.sleep(0.5)  # the client's heartbeats arrive and stay unread
+        conn.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))  # close = RST
+    code, out, err = fly_against_tcp_peer(tmp_path, reset)
+    assert code == 2, out + err
+    assert "the peer closed the connection before any MAVLink heartbeat" in err, err
+    assert "Traceback" not in err and (out + err).count("\n") < 10
 
 
 def test_sim_resume_takes_off_again_and_finishes(tmp_path):
@@ -181,32 +204,3 @@ def test_sim_vehicle_is_stock_and_configured_passes_the_preflight(tmp_path):
             assert "pre-flight checks passed" in err
         else:
             assert "RTL_AUTOLAND = 0" in err and "FS_LONG_ACTN = 0" in err
-
-
-def test_a_tcp_peer_that_resets_the_connection_is_the_same_clear_error(tmp_path):
-    """A peer that hangs up with our heartbeats unread resets the connection (RST), not closes it."""
-    import socket
-    import struct
-    import threading
-    import time
-
-    server = socket.socket()
-    server.bind(("127.0.0.1", 0))
-    server.listen(1)
-
-    def answer():
-        conn, _ = server.accept()
-        time.sleep(0.5)  # the client's heartbeats arrive and stay unread
-        conn.setsockopt(socket.SOL_SOCKET, socket.SO_LINGER, struct.pack("ii", 1, 0))  # close = RST
-        conn.close()
-    t = threading.Thread(target=answer, daemon=True)
-    t.start()
-    task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
-    try:
-        code, out, err = run_fly([str(task), "--connect", f"tcp:127.0.0.1:{server.getsockname()[1]}",
-                                  "-o", str(tmp_path / "run"), "--quiet", "--heartbeat-timeout", "30"])
-    finally:
-        server.close()
-    assert code == 2, out + err
-    assert "the peer closed the connection before any MAVLink heartbeat" in err, err
-    assert "Traceback" not in err and (out + err).count("\n") < 10

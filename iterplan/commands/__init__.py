@@ -51,3 +51,15 @@ class Command(click.Command):
         with exit_codes():
             return super().invoke(ctx)
 
+
+def load_for_run(target, rundir, controller_file=None, allow_hooks: bool = False):
+    """(plan, controller) for ``sim`` and ``fly``, the loader's notes on stderr.
+
+    A target that cannot be run is the loader's ``PrepareError``, an
+    ``InputError``: exit code 2 through the mapping above."""
+    from iterplan.loader import load_mission
+
+    plan, controller, notes = load_mission(target, rundir, controller_file, allow_hooks)
+    for n in notes:
+        click.echo(n, err=True)
+    return plan, controller

@@ -29,7 +29,7 @@ from iterplan.progress import Progress
 from iterplan.simulators.arduplane.params import CONFIGURED
 from runtime.errors import InputError, MissionError
 
-from . import Command
+from . import Command, load_for_run
 
 # Parameters of the built-in simulator for --sim: a plane set up as `iterplan setup`
 # leaves it (failsafes on, RTL_AUTOLAND, polygon fence), so that the pre-flight checks
@@ -80,7 +80,7 @@ def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, se
         rundir = resume_dir
     name = target.stem if target.is_file() else target.name
     rundir = rundir or Path("runs") / name
-    plan, controller = _load(target, rundir, InputError, controller_file, allow_hooks)
+    plan, controller = load_for_run(target, rundir, controller_file, allow_hooks)
 
     from runtime import journal as journal_mod
     from runtime.flight import SetupFailed, fly_plan
@@ -156,18 +156,6 @@ def _report(flight, rundir: Path) -> None:
                "fence.plan, journal.json")
     if result.outcome.reason in ("violation", "error"):
         raise MissionError(result.outcome.message)
-
-
-def _load(target: Path, rundir: Path, InputError, controller_file=None, allow_hooks=False):
-    from iterplan.loader import PrepareError, load_mission
-
-    try:
-        plan, controller, notes = load_mission(target, rundir, controller_file, allow_hooks)
-    except PrepareError as err:
-        raise InputError(str(err)) from None
-    for n in notes:
-        click.echo(n, err=True)
-    return plan, controller
 
 
 def _start_sim(plan, speedup: float):

@@ -8,9 +8,9 @@ from pathlib import Path
 import click
 
 from iterplan.options import CPU_SCALE
-from runtime.errors import InputError, MissionError
+from runtime.errors import MissionError
 
-from . import Command
+from . import Command, load_for_run
 
 
 def parse_until(value: str) -> float | None:
@@ -46,17 +46,10 @@ def parse_until(value: str) -> float | None:
 def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet, controller_file=None,
         allow_hooks=False) -> None:
     """Simulate a mission of TASK.yaml (or a compiled DIR) in accelerated time."""
-    from iterplan.loader import PrepareError, load_mission
-
     limit = parse_until(until)
     name = target.stem if target.is_file() else target.name
     rundir = rundir or Path("runs") / name
-    try:
-        plan, controller, notes = load_mission(target, rundir, controller_file, allow_hooks)
-    except PrepareError as err:
-        raise InputError(str(err)) from None
-    for n in notes:
-        click.echo(n, err=True)
+    plan, controller = load_for_run(target, rundir, controller_file, allow_hooks)
     from iterplan.progress import Progress
     from iterplan.simulators.kinematic import KinematicError, KinematicVehicle
     from runtime.mission import run_mission
