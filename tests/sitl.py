@@ -1,7 +1,7 @@
 """Real ArduPlane SITL for the tests: start one instance, talk to it on loopback, kill it.
 
 ``$ITERPLAN_SITL`` names the directory holding ArduPilot's ``start`` script (``.ci/run`` sets it
-when ``../shared/sitl`` exists); without it the SITL tests skip and say why.
+when the shared SITL folder exists beside the repository); without it the SITL tests skip and say why.
 
 Each :class:`Sitl` runs on its own ``--instance`` number and a fresh ``--workdir``. Where the
 kernel lets us (``unshare -n`` and ``nsenter``, as root), it runs in a network namespace of its

@@ -26,6 +26,7 @@ from iterplan.simulators.arduplane import ArduPlaneSimulator
 from runtime.controller import Controller, Monitor
 
 from conftest import TASKS
+from small_tasks import ORDERED
 
 SPEEDUP = 25.0
 LOITER, GUIDED, RTL = 12, 15, 11
@@ -78,22 +79,6 @@ parameters:
 """
 COVER_CELLS = {(2, 3), (2, 4), (2, 5), (3, 4)}
 
-ORDERED = """
-pattern: ordered_patrol
-name: ordered_small
-workspace:
-  grid: {origin: {lat: -35.3650, lon: 149.1630}, cell_size: 50, rows: 10, cols: 10, heading: 90}
-parameters:
-  locations: [[2, 2], [7, 4], [4, 8]]
-actions:
-  take_photo: {camera: mavlink}
-vehicle:
-  speed: 17
-  min_turn_radius: 50
-  altitude: 100
-  home: {lat: -35.3650, lon: 149.1630, heading: 90}
-iterator: {sorter: distance, arrival: free}
-"""
 
 FIND_NEMO = """
 pattern: find_nemo

@@ -3,7 +3,7 @@
 Set ``ITERPLAN_MTSA_CORPUS`` to the extracted ``maven-root/mtsa/src/test`` directory of
 ``iTaku3/mtsa_waseda`` (docs/mtsa-corpus.md says how); ``ITERPLAN_MTSA_CORPUS_MATCH``
 optionally limits the run to files whose path contains that text. The whole corpus
-takes about ten minutes on one core. verdicts.json is a copy of shared/mtsa-corpus/.
+takes about ten minutes on one core. verdicts.json is a copy of the shared MTSA corpus verdicts.
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ the faults the built-in simulator tests cover (runtime killed and resumed, pilot
 loss, low battery). Each test starts its own SITL (tests/sitl.py: own instance, own work directory,
 own network namespace where possible, loopback only) and kills it afterwards.
 
-Skipped without $ITERPLAN_SITL (.ci/run sets it when ../shared/sitl exists). Tests marked
+Skipped without $ITERPLAN_SITL (.ci/run sets it when the shared SITL folder exists beside the repository). Tests marked
 xfail fail today because of the MAVLink vehicle code or a task (issue 10, items 6-7); the
 reason names the item. Nothing here asserts how fast anything is.
 """
