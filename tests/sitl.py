@@ -25,6 +25,8 @@ import threading
 import time
 from pathlib import Path
 
+from lossy_link import new_parser
+
 ENV = "ITERPLAN_SITL"
 CLONE_NEWNET = 0x40000000
 
@@ -422,12 +424,15 @@ class TcpRelay:
     """A TCP relay client <-> SITL's SERIAL0 that can drop everything for a while (a radio link loss).
 
     ``port`` is where ``iterplan fly --connect tcp:127.0.0.1:PORT`` goes; while ``cut`` is set,
-    bytes both ways are read and thrown away, as a radio out of range loses them.
+    bytes both ways are read and thrown away, as a radio out of range loses them. With a
+    ``mangler`` (tests/lossy_link.py) the stream is cut into MAVLink frames and the mangler drops
+    or repeats chosen ones, both ways.
     """
 
-    def __init__(self, sitl: Sitl):
+    def __init__(self, sitl: Sitl, mangler=None):
         self.sitl = sitl
         self.cut = False
+        self.mangler = mangler
         self._stop = threading.Event()
 
         def listen():
@@ -455,6 +460,8 @@ class TcpRelay:
             return
         up = self.sitl.in_netns(lambda: socket.create_connection(("127.0.0.1", self.sitl.port), timeout=10))
         pairs = {client: up, up: client}
+        direction = {client: "up", up: "down"}
+        parsers = {client: new_parser(), up: new_parser()}
         try:
             while not self._stop.is_set():
                 ready, _, _ = select.select(list(pairs), [], [], 0.05)
@@ -462,7 +469,9 @@ class TcpRelay:
                     data = s.recv(65536)
                     if not data:
                         return
-                    if not self.cut:
+                    if self.mangler is not None:
+                        data = self.mangler.forward(parsers[s], data, direction[s])
+                    if not self.cut and data:
                         pairs[s].sendall(data)
         except OSError:
             return

@@ -22,8 +22,11 @@ from pathlib import Path
 import pytest
 import yaml
 
+from iterplan_compiler.compile import compile_task_file
+
 import sitl as sitl_mod
 from conftest import TASKS, iterplan_exe
+from lossy_link import Mangler
 
 pytestmark = pytest.mark.skipif(sitl_mod.skip_reason() is not None, reason=sitl_mod.skip_reason() or "")
 
@@ -386,6 +389,30 @@ def test_link_loss_is_survived(start_sitl, companion, tmp_path):
     assert "link lost" in err and "link restored" in err
     assert RTL in modes                              # the autopilot's own failsafe took over meanwhile
     assert summary(rundir)["locations_processed"] == 49
+
+
+PROBE = Path(__file__).with_name("transfer_probe.py")
+
+
+def test_mission_protocol_survives_drops_and_duplicates(start_sitl, tmp_path):
+    """The fence and the mission, uploaded and read back through a link that drops every 4th and
+    repeats every 3rd mission-protocol message each way (tests/lossy_link.py)."""
+    task = task_path("fire_patrol")
+    s = start_sitl(task)
+    _, plan = compile_task_file(task).write(tmp_path)
+    mangler = Mangler()
+    relay = sitl_mod.TcpRelay(s, mangler)
+    try:
+        r = s.run([sys.executable, PROBE, f"tcp:127.0.0.1:{relay.port}", plan, tmp_path / "run"], timeout=300)
+    finally:
+        relay.close()
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = json.loads(r.stdout.splitlines()[-1])
+    assert out["fence"] == out["uploaded"]
+    assert out["mission"][1:] == [22, 178, 17, 189, 16, 16, 21]   # TAKEOFF, CHANGE_SPEED, LOITER_UNLIM, ...
+    for direction in ("up", "down"):
+        assert mangler.total(mangler.dropped, direction) > 0, mangler.dropped
+        assert mangler.total(mangler.duplicated, direction) > 0, mangler.duplicated
 
 
 def test_low_battery_returns_and_lands(start_sitl, companion, tmp_path):

@@ -9,16 +9,15 @@ import math
 import time
 
 from .errors import CommandNotAcknowledged, ConnectError
-from .modes import mavlink, mission_result_name
+from .modes import mavlink
 
-_LIST_NAMES = {0: "mission", 1: "fence", 2: "rally points"}
 # metres from home to the loiter that ends the take-off: NAV_TAKEOFF climbs to 100 m in
 # about 10 s at 17-22 m/s (docs/flying.md), straight along the aircraft's heading
 CLIMB_OUT = 300.0
 
 
 class VehicleSetup:
-    """Parameters, mission-protocol uploads, the landing approach."""
+    """Parameters, the fence and the take-off and landing mission (uploaded by ``MissionTransfer``)."""
 
     def fetch_params(self, timeout: float = 60.0) -> dict[str, float]:
         """Every parameter (PARAM_REQUEST_LIST, missing ones re-requested by index)."""
@@ -61,47 +60,6 @@ class VehicleSetup:
                 return
             raise CommandNotAcknowledged(f"the autopilot kept {name} = {self.params[name]:g} (asked {value:g})")
         raise CommandNotAcknowledged(f"no echo of PARAM_SET {name} after {cfg.retries} tries")
-
-    def upload(self, items: list[tuple], mission_type: int = mavlink.MAV_MISSION_TYPE_MISSION) -> None:
-        """Upload mission-protocol items (frame, command, p1, p2, p3, p4, lat, lon, z)."""
-        what = _LIST_NAMES.get(mission_type, "list")
-        link = self.link
-        self._mission_inbox.clear()
-        self._uploading = True
-        try:
-            for _attempt in range(self.config.retries):
-                link.mav.mission_count_send(link.sysid, link.compid, len(items), mission_type)
-                if self._serve_upload(items, mission_type, what):
-                    return
-            raise CommandNotAcknowledged(f"the {what} upload got no answer after {self.config.retries} tries")
-        finally:
-            self._uploading = False
-
-    def _serve_upload(self, items: list[tuple], mission_type: int, what: str) -> bool:
-        """Answer the autopilot's item requests until its MISSION_ACK (True) or a silence (False)."""
-        link = self.link
-        vt0, wall0 = link.tboot, time.monotonic()
-        while True:
-            self._pump(0.02)
-            self._raise_fault()
-            if not self._mission_inbox:
-                if self._timed_out(vt0, wall0, self.config.ack_timeout):
-                    return False
-                continue
-            m = self._mission_inbox.popleft()
-            if getattr(m, "mission_type", mission_type) != mission_type:
-                continue
-            vt0, wall0 = link.tboot, time.monotonic()
-            if m.get_type() == "MISSION_ACK":
-                if m.type == mavlink.MAV_MISSION_ACCEPTED:
-                    return True
-                raise CommandNotAcknowledged(f"the autopilot refused the {what} upload "
-                                             f"({mission_result_name(m.type)})")
-            if not 0 <= m.seq < len(items):
-                continue
-            frame, cmd, p1, p2, p3, p4, lat, lon, z = items[m.seq]
-            link.mav.mission_item_int_send(link.sysid, link.compid, m.seq, frame, cmd, 0, 1, p1, p2, p3, p4,
-                                           round(lat * 1e7), round(lon * 1e7), float(z), mission_type)
 
     def upload_fence(self, fence) -> None:
         """Upload the geofence's polygons (mission_type FENCE), then FENCE_ENABLE = 1."""

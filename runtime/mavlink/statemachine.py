@@ -51,6 +51,9 @@ class FlightStateMachine:
             "MISSION_REQUEST_INT": self._on_mission_msg,
             "MISSION_REQUEST": self._on_mission_msg,
             "MISSION_ACK": self._on_mission_msg,
+            "MISSION_COUNT": self._on_mission_msg,
+            "MISSION_ITEM_INT": self._on_mission_msg,
+            "MISSION_ITEM": self._on_mission_msg,
             "MISSION_CURRENT": self._on_mission_current,
             "HOME_POSITION": self._on_home,
             "GPS_GLOBAL_ORIGIN": self._on_origin,
@@ -283,7 +286,7 @@ class FlightStateMachine:
             self._param_seen.add(m.param_index)
 
     def _on_mission_msg(self, m) -> None:
-        if self._uploading:
+        if self._transferring:
             self._mission_inbox.append(m)
 
     def _on_command_ack(self, m) -> None:

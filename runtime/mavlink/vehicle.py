@@ -10,7 +10,8 @@ hybrid layer did on the onboard computer. Its parts:
     guidance.py      the carrot and the steering (pure functions)
     steering.py      sending the guided targets
     statemachine.py  the flight's phases (phases.py), mode changes, link loss, failsafes, battery
-    setup.py         parameters, fence and mission uploads
+    setup.py         parameters, the fence, the take-off and landing mission
+    transfer.py      the mission protocol: uploads and read-backs over a lossy link
 
 How each capability maps onto ArduPlane (observed on a 4.7-dev SITL)::
 
@@ -58,6 +59,7 @@ from .readiness import Readiness
 from .setup import VehicleSetup
 from .statemachine import FlightStateMachine
 from .steering import Steering
+from .transfer import MissionTransfer
 
 _VTOL_TYPES = {19, 20, 21, 22, 23, 24, 25}
 _COPTER_TYPES = {2, 3, 4, 13, 14, 15, 29, 35}
@@ -81,7 +83,7 @@ def check_autopilot(hb) -> None:
     raise NotAPlane(f"the vehicle is not a fixed-wing (MAV_TYPE {hb.type}): iterplan flies ArduPlane")
 
 
-class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, Readiness):
+class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, MissionTransfer, Readiness):
     """An ArduPlane behind the runtime's vehicle interface (see the module docstring).
 
     ``connect``: a connection string (``parse_connection``). ``plan``: the plan
@@ -155,7 +157,7 @@ class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, Readiness):
         self._param_count = 0
         self._param_seen: set[int] = set()
         self._mission_inbox: deque = deque()
-        self._uploading = False
+        self._transferring = False
         self._have_position = False
         self._origin: tuple[float, float] | None = None   # GPS_GLOBAL_ORIGIN
         self._origin_text = False          # "EKF3 IMU0 origin set"

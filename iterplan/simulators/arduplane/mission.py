@@ -134,6 +134,9 @@ class MissionProtocol:
             self._start_upload(msg)
         elif kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
             self._receive_item(msg)
+        elif kind in ("MISSION_REQUEST_LIST", "MISSION_REQUEST_INT", "MISSION_REQUEST") and self._uploading(msg):
+            # as ArduPilot: no download of a list while it is being uploaded
+            self._ack(msg, mavlink.MAV_MISSION_DENIED, getattr(msg, "mission_type", MISSION))
         elif kind == "MISSION_REQUEST_LIST":
             mtype = getattr(msg, "mission_type", MISSION)
             if mtype not in self.lists:
@@ -175,6 +178,9 @@ class MissionProtocol:
 
     # ---------------------------------------------------------------- upload
 
+    def _uploading(self, msg) -> bool:
+        return self._up is not None and self._up["type"] == getattr(msg, "mission_type", MISSION)
+
     def _start_upload(self, msg) -> None:
         mtype = getattr(msg, "mission_type", MISSION)
         if mtype not in self.lists:
@@ -203,7 +209,9 @@ class MissionProtocol:
             self._ack(msg, mavlink.MAV_MISSION_DENIED, mtype)  # no upload under way
             return
         if msg.seq != len(up["items"]):
-            return  # duplicate or out of order: the retry timer asks again
+            # as ArduPilot: a duplicate or out-of-order item is answered, the upload goes on
+            self._ack(msg, mavlink.MAV_MISSION_INVALID_SEQUENCE, mtype)
+            return
         up["items"].append(MissionItem.from_msg(msg))
         up["last_rx"] = self.clock()
         if len(up["items"]) < up["count"]:
