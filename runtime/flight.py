@@ -90,6 +90,8 @@ def fly_plan(plan: Plan, controller, vehicle: FlightVehicle, rundir: Path, *, fo
         for c in forced:
             status(f"pre-flight (forced): {c}")
         vehicle.upload_fence(fence)
+        if snapshot is None and vehicle.armed:
+            vehicle.wait_disarmed()   # just landed: ArduPlane disarms by itself
         if not vehicle.armed:
             vehicle.prepare_mission()
         elif snapshot is None:

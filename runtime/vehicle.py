@@ -157,6 +157,9 @@ class FlightVehicle(ResumableVehicle, Protocol):
     def prepare_mission(self) -> None:
         """Upload the take-off and landing mission."""
 
+    def wait_disarmed(self) -> bool:
+        """If armed on the ground after a landing, wait for the autopilot's disarm; True if disarmed."""
+
     def return_home(self) -> None:
         """After the plan: bring the aircraft home as the plan says."""
 

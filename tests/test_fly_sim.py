@@ -354,6 +354,22 @@ def stay_checks(rundir: Path, sensor: str) -> list[tuple[dict, dict]]:
     return pairs
 
 
+def test_a_second_flight_on_the_same_aircraft_arms_and_finishes(tmp_path):
+    """After a landing the autopilot's current item is in the landing sequence (ArduPlane then refuses
+    to arm); the next ``fly`` moves it to the take-off and flies again."""
+    task = write_task(tmp_path, ORDERED, "ordered_small")
+    sim = start_sim()
+    try:
+        for n in (1, 2):
+            code, out, err = run_fly([str(task), "--connect", f"udpout:127.0.0.1:{sim.port}", "-o",
+                                      str(tmp_path / f"run{n}"), "--quiet"])
+            assert code == 0, f"flight {n}: {out}{err}"
+            assert sim.autopilot.in_landing_sequence   # it landed through DO_LAND_START
+    finally:
+        sim.stop()
+    assert json.loads((tmp_path / "run2" / "summary.json").read_text())["outcome"] == "done"
+
+
 def test_search_and_map_flies_to_completion(tmp_path):
     rundir = tmp_path / "run"
     code, out, err = run_fly([str(TASKS / "search_and_map.yaml"), "--sim", "--speedup", str(SPEEDUP), "-o", str(rundir),

@@ -27,6 +27,7 @@ from iterplan_compiler.compile import compile_task_file
 import sitl as sitl_mod
 from conftest import TASKS, iterplan_exe
 from lossy_link import Mangler
+from small_tasks import ORDERED
 
 pytestmark = pytest.mark.skipif(sitl_mod.skip_reason() is not None, reason=sitl_mod.skip_reason() or "")
 
@@ -389,6 +390,32 @@ def test_link_loss_is_survived(start_sitl, companion, tmp_path):
     assert "link lost" in err and "link restored" in err
     assert RTL in modes                              # the autopilot's own failsafe took over meanwhile
     assert summary(rundir)["locations_processed"] == 49
+
+
+def test_a_second_flight_after_landing_takes_off_on_the_landing_heading(start_sitl, tmp_path):
+    """Fly, land, fly again on the same aircraft: it now faces the way it landed (west here, away from
+    the task), its mission's current item is in the landing sequence, and the second take-off must
+    still arm, stay inside the fence and finish."""
+    task = tmp_path / "ordered_small.yaml"
+    task.write_text(ORDERED)
+    s = start_sitl(task)
+    setup_vehicle(s, task)
+    for n in (1, 2):
+        rundir = tmp_path / f"run{n}"
+        r = iterplan(s, *fly_args(s, task, rundir))
+        assert r.returncode == 0, f"flight {n}: " + r.stderr[-3000:]
+        assert summary(rundir)["outcome"] == "done"
+        assert "fence" not in summary(rundir).get("landing", ""), summary(rundir)
+        assert "breach" not in r.stderr, r.stderr[-3000:]
+        west = climb_out_westward(rundir)
+        assert west > 150.0 if n == 2 else west < -150.0, west   # flight 1 took off east, flight 2 west
+
+
+def climb_out_westward(rundir: Path) -> float:
+    """Metres the take-off ran west of its start by its 12th track point (negative: east)."""
+    doc = json.loads((rundir / "track.geojson").read_text())
+    line = next(f for f in doc["features"] if f["geometry"]["type"] == "LineString")["geometry"]["coordinates"]
+    return (line[0][0] - line[11][0]) * 111_320.0 * 0.8147   # cos(35.365 deg)
 
 
 PROBE = Path(__file__).with_name("transfer_probe.py")

@@ -9,7 +9,7 @@ import math
 import time
 
 from .errors import CommandNotAcknowledged, ConnectError
-from .modes import mavlink
+from .modes import mavlink, result_name
 
 # metres from home to the loiter that ends the take-off: NAV_TAKEOFF climbs to 100 m in
 # about 10 s at 17-22 m/s (docs/flying.md), straight along the aircraft's heading
@@ -70,6 +70,23 @@ class VehicleSetup:
             self.set_param("FENCE_ENABLE", 1)
         self.geofence = fence
 
+    def wait_disarmed(self) -> bool:
+        """An aircraft armed on the ground has just landed: wait for ArduPlane's own disarm
+        (LAND_DISARMDELAY after the touchdown). True once disarmed; False if it stays armed or flies."""
+        if not self.armed:
+            return True
+        if self._alt > 5.0 or self._groundspeed > 3.0:
+            return False   # flying: nothing to wait for
+        delay = float(self.params.get("LAND_DISARMDELAY", 20.0))
+        self._say(f"the aircraft is armed on the ground: waiting for the autopilot to disarm "
+                  f"(LAND_DISARMDELAY {delay:g} s)")
+        try:
+            self._wait(lambda: not self.armed or self._alt > 5.0, delay + 10.0, "the autopilot's disarm",
+                       setup=True)
+        except ConnectError:
+            return False
+        return not self.armed
+
     def landing_points(self) -> list[tuple[float, float]]:
         """Local (x, y) of the landing approach waypoints, far first, then home."""
         hx, hy = self.home_xy
@@ -121,3 +138,9 @@ class VehicleSetup:
         ]
         self._landing_seq = 4
         self.upload(items, mavlink.MAV_MISSION_TYPE_MISSION)
+        # After a landing the autopilot's current item is still in the landing sequence, and ArduPlane
+        # refuses to arm there ("PreArm: In landing sequence"); a new upload does not move it.
+        result = self.command(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, [1])
+        if result != mavlink.MAV_RESULT_ACCEPTED:
+            raise CommandNotAcknowledged(f"the autopilot would not start its mission at the take-off "
+                                         f"(DO_SET_MISSION_CURRENT 1: {result_name(result)})")

@@ -124,6 +124,7 @@ class Autopilot(CommandsMixin, NavigationMixin, FailsafesMixin, MessagesMixin):
         self.mission = MissionProtocol(self._send, self._home_item, self._mission_changed)
         self.telemetry = Telemetry(self)
         self.mission_current = 0  # MISSION_CURRENT seq
+        self.in_landing_sequence = False  # set by a DO_LAND_START reached; only a set-current clears it
         self._nav: dict = {}  # what the current mission item / mode is doing
         self._guided: dict = {}
         self._guided_radius = 0.0
@@ -433,6 +434,8 @@ class Autopilot(CommandsMixin, NavigationMixin, FailsafesMixin, MessagesMixin):
             return False, "PreArm: GPS 1: Bad fix"
         if self.mode == RTL and not force:
             return False, "Arm: RTL mode not armable"
+        if self.in_landing_sequence and not force and self.params["ARMING_CHECK"] != 0:
+            return False, "PreArm: In landing sequence"
         self.armed = True
         self.battery.below_since = None
         if self.on_ground and math.hypot(*self.east_north) > 1.0:

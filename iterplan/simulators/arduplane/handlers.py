@@ -83,6 +83,7 @@ class MessagesMixin:
         if self._mission_item(seq) is None:
             return False
         self.mission_current = seq
+        self.in_landing_sequence = False   # as AP_Mission.set_current_cmd
         if self.mode == AUTO and not self.on_ground:
             self._start_item(seq)
         else:

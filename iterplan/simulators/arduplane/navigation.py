@@ -65,6 +65,8 @@ class NavigationMixin:
                 self._mission_complete()
                 return
             self.mission_current = seq
+            if item.command == C.MAV_CMD_DO_LAND_START:
+                self.in_landing_sequence = True
             self.text(SEV_INFO, f"Mission: {seq} {CMD_LABELS.get(item.command, '?')}")
             if item.command in NAV_CMDS:
                 self._set_mission_current(seq)
