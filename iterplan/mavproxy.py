@@ -4,12 +4,19 @@
     iterplan start tasks/fire_patrol.yaml [RUNDIR] [--force] [--allow-hooks]
     iterplan pause | resume | status
 
-``start`` adds a MAVProxy output on a free loopback port and runs the same
-runtime as ``iterplan fly`` on a thread of its own, connected to that output:
-MAVProxy forwards the aircraft's messages to it and its commands to the
-aircraft, exactly as for any ground station attached to MAVProxy. So the
-module never blocks MAVProxy's loop: the only work done in MAVProxy's thread is
-parsing a command and setting a flag.
+The first ``start`` adds one MAVProxy output on a free loopback port; every
+flight runs the same runtime as ``iterplan fly`` on a thread of its own,
+connected to that output: MAVProxy forwards the aircraft's messages to it and
+its commands to the aircraft, exactly as for any ground station attached to
+MAVProxy. So the module never blocks MAVProxy's loop: the only work done in
+MAVProxy's thread is parsing a command and setting a flag.
+
+Any number of flights may follow one another in a session, after landings,
+aborts and pauses: each ``start`` begins from a clean status, the runtime
+resets what the previous flight left on the aircraft (the mission's current
+item, the fence, the speed), and each flight ends with a status line of its
+own. ``module unload`` pauses a flight in progress (the aircraft circles),
+stops the runtime's thread and removes the output.
 """
 
 from __future__ import annotations
@@ -42,7 +49,8 @@ class IterplanModule(mp_module.MPModule):
         self.interp = None
         self.state = "idle"
         self.rundir: Path | None = None
-        self.port: int | None = None
+        self.port: int | None = None   # the one output of this module, for every flight
+        self.flights = 0
 
     # ---- commands (MAVProxy's thread: parse and set flags, nothing slow) ----
 
@@ -78,16 +86,28 @@ class IterplanModule(mp_module.MPModule):
         target = Path(args[0]).expanduser()
         self.rundir = Path(args[1]) if len(args) > 1 else Path("runs") / (target.stem if target.is_file()
                                                                            else target.name)
-        self.port = free_udp_port()
-        # MAVProxy sends every message of the aircraft to this output and relays ours back.
-        self.mpstate.functions.process_stdin(f"output add 127.0.0.1:{self.port}")
+        if self.port is None:
+            self.port = free_udp_port()
+            # MAVProxy sends every message of the aircraft to this output and relays ours back.
+            self.mpstate.functions.process_stdin(f"output add 127.0.0.1:{self.port}")
+        self.vehicle, self.interp = None, None   # the status speaks of this flight only
+        self.flights += 1
         self.state = "preparing"
         self.thread = threading.Thread(target=self._run, args=(target, force, allow_hooks), name="iterplan", daemon=True)
         self.thread.start()
 
+    def _warn_heartbeat(self, vehicle) -> None:
+        """MAVProxy's heartbeat is the ground station's: too rare for a fast SITL, the GCS failsafe trips."""
+        from runtime.mavlink.link import heartbeat_advice
+
+        speedup = vehicle.read_param("SIM_SPEEDUP")   # only a SITL has it
+        advice = heartbeat_advice(float(self.mpstate.settings.heartbeat), float(speedup or 1.0))
+        if advice is not None:
+            self._say(f"warning: {advice}")
+
     def status_line(self) -> str:
         """One line: what the runtime is doing."""
-        text = f"iterplan: {self.state}"
+        text = f"iterplan: {self.state}" + (f" (flight {self.flights})" if self.flights else "")
         if self.vehicle is not None and self.interp is not None:
             v, it = self.vehicle, self.interp
             text += (f", mode {v.mode_name}, controller state {it.monitor.state}, "
@@ -119,6 +139,7 @@ class IterplanModule(mp_module.MPModule):
                                           config=MavlinkConfig(source_system=255, source_component=191),
                                           status=self._say)
             self.vehicle.connect()
+            self._warn_heartbeat(self.vehicle)
             self.state = "flying"
 
             def progress(interp):
@@ -130,6 +151,7 @@ class IterplanModule(mp_module.MPModule):
             self.state = f"{flight.result.outcome.reason} ({flight.landing})"
             self._say(f"{s['task']}: {flight.result.outcome.reason} after {s['mission_time'] / 60:.1f} min, "
                       f"{s['photos']} photos; outputs in {self.rundir}")
+            print(self.status_line())
         except (PrepareError, SetupFailed, VehicleSetupError) as err:
             self.state = "not started"
             self._say(f"cannot fly: {err}")
@@ -141,6 +163,15 @@ class IterplanModule(mp_module.MPModule):
                 self.vehicle.close()
 
     def unload(self) -> None:
-        """MAVProxy unloads the module: leave the aircraft circling, not following a stale plan."""
-        if self.vehicle is not None and self.state == "flying":
-            self.vehicle.request_pause()
+        """MAVProxy unloads the module: leave the aircraft circling, not following a stale plan;
+        stop the runtime's thread and remove the output."""
+        vehicle, thread = self.vehicle, self.thread
+        if vehicle is not None and self.state == "flying":
+            vehicle.request_pause()
+        if thread is not None and thread.is_alive():
+            if vehicle is not None:
+                vehicle.request_stop()
+            thread.join(10.0)
+        if self.port is not None:
+            self.mpstate.functions.process_stdin(f"output remove 127.0.0.1:{self.port}")
+            self.port = None

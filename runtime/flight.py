@@ -77,6 +77,10 @@ def fly_plan(plan: Plan, controller, vehicle: FlightVehicle, rundir: Path, *, fo
     check_home(plan, vehicle, use_vehicle_home=use_vehicle_home or snapshot is not None, fence_margin=fence_margin,
                status=status)
     try:
+        if snapshot is None and vehicle.armed:
+            # just landed: ArduPlane disarms by itself; wait, since the take-off's climb-out (and so
+            # the fence that must hold it) is planned along the heading the aircraft has once disarmed
+            vehicle.wait_disarmed()
         keep = vehicle.landing_points() + vehicle.climb_out_points()
         fence = Geofence.from_plan(plan, margin=fence_margin, keep_inside=keep)
         fence.write_qgc(rundir / "fence.plan", home=(*vehicle.latlon(*vehicle.home_xy), 0.0),
@@ -90,8 +94,6 @@ def fly_plan(plan: Plan, controller, vehicle: FlightVehicle, rundir: Path, *, fo
         for c in forced:
             status(f"pre-flight (forced): {c}")
         vehicle.upload_fence(fence)
-        if snapshot is None and vehicle.armed:
-            vehicle.wait_disarmed()   # just landed: ArduPlane disarms by itself
         if not vehicle.armed:
             vehicle.prepare_mission()
         elif snapshot is None:

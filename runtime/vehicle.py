@@ -171,3 +171,6 @@ class FlightVehicle(ResumableVehicle, Protocol):
 
     def request_resume(self) -> None:
         """Ask a paused plan to go on (from any thread)."""
+
+    def request_stop(self) -> None:
+        """Ask the plan to end with the aircraft circling (from any thread); the operator has it."""

@@ -7,6 +7,14 @@ their own answer. A send that ``supersedes`` (a new guided target) makes the
 older outstanding sends of its id stale: they are never retried, raise no
 fault of their own, and expire quietly after one ACK timeout; their ACKs, when
 they come, are still theirs.
+
+How long to wait for an ACK is vehicle time (``ack_timeout``) and at least a wall
+time learned from the link: the retransmission timeout of RFC 6298 (Paxson et al.,
+"Computing TCP's Retransmission Timer"), a smoothed round trip plus four times its
+variation, measured only on sends that were not retried (Karn's rule). Unlike TCP
+it does not double for each retry: an unanswered command must end in the safe state
+within seconds of the aircraft's time, not after a growing wait. A ground station between us and the aircraft (MAVProxy on a busy
+machine) adds round trips of a second; a direct SITL link, milliseconds.
 """
 
 from __future__ import annotations
@@ -45,6 +53,28 @@ def command_sender(mav, target: tuple[int, int], command: int, params, *, use_in
     return send
 
 
+class RetransmitTimer:
+    """RFC 6298's retransmission timeout over wall-clock round trips, never below ``floor``."""
+
+    def __init__(self, floor: float):
+        self.floor = floor
+        self.srtt: float | None = None
+        self.rttvar = 0.0
+
+    def sample(self, rtt: float) -> None:
+        """One measured round trip (wall s) of a send that was not retried."""
+        if self.srtt is None:
+            self.srtt, self.rttvar = rtt, rtt / 2.0
+        else:
+            self.rttvar = 0.75 * self.rttvar + 0.25 * abs(self.srtt - rtt)
+            self.srtt = 0.875 * self.srtt + 0.125 * rtt
+
+    @property
+    def rto(self) -> float:
+        """The wall time to wait for an answer before a retry."""
+        return self.floor if self.srtt is None else max(self.floor, self.srtt + 4.0 * self.rttvar)
+
+
 class Commands:
     """The outstanding commands. ``clock()`` is vehicle time; ``on_fault(err)`` hears critical failures;
     ``say(text)`` the retries."""
@@ -52,6 +82,7 @@ class Commands:
     def __init__(self, clock, *, ack_timeout: float, ack_wall_min: float, retries: int, on_fault, say):
         self.clock = clock
         self.ack_timeout, self.ack_wall_min, self.retries = ack_timeout, ack_wall_min, int(retries)
+        self.timer = RetransmitTimer(ack_wall_min)
         self.on_fault, self.say = on_fault, say
         self._by_id: dict[int, deque[Pending]] = {}
 
@@ -81,6 +112,8 @@ class Commands:
             return None
         pend = queue.popleft()
         pend.result = result
+        if pend.attempts == 1 and not pend.stale:
+            self.timer.sample(time.monotonic() - pend.wall)
         if result in OK_RESULTS:
             return pend
         if pend.on_refused is not None:
@@ -108,8 +141,9 @@ class Commands:
         vt = self.clock()
         for queue in self._by_id.values():
             for p in list(queue):
-                late = (vt - p.vt >= self.ack_timeout and wall - p.wall >= self.ack_wall_min) \
-                    or wall - p.wall >= max(self.ack_timeout, self.ack_wall_min) * 5
+                wall_min = self.timer.rto
+                late = (vt - p.vt >= self.ack_timeout and wall - p.wall >= wall_min) \
+                    or wall - p.wall >= max(self.ack_timeout, wall_min) * 5
                 if not late:
                     continue
                 if p.stale:

@@ -43,5 +43,9 @@ class LinkLost(FlightError):
     """The link stayed down longer than the runtime waits for it."""
 
 
+class OperatorStopped(FlightError):
+    """The operator stopped the runtime (MAVProxy's ``module unload``): the aircraft is left circling."""
+
+
 class GeofenceViolation(FlightError):
     """A guided target would leave the geofence."""

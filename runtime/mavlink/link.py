@@ -14,6 +14,7 @@ autopilot's failsafe.
 
 from __future__ import annotations
 
+import math
 import socket
 import struct
 import threading
@@ -35,6 +36,21 @@ def use_mavlink2(conn) -> None:
     conn.mav = mavlink.MAVLink(conn, srcSystem=conn.source_system, srcComponent=conn.source_component)
     conn.mav.robust_parsing = old.robust_parsing
     conn.WIRE_PROTOCOL_VERSION = "2.0"
+
+
+def heartbeat_advice(rate_hz: float, speedup: float) -> str | None:
+    """A warning when a ground station's heartbeat is too rare in the autopilot's time.
+
+    ArduPlane's GCS failsafe counts heartbeats in its own clock: at a SITL speed-up of 10, a 1 Hz
+    ground station is heard every 10 s of vehicle time, beyond FS_LONG_TIMEOUT (5 s stock), and the
+    failsafe flaps. MAVLink expects a heartbeat at least every second; ask for two.
+    """
+    if rate_hz <= 0 or speedup <= 0 or speedup / rate_hz <= 1.0:
+        return None
+    want = math.ceil(2.0 * speedup)
+    return (f"the ground station's heartbeat ({rate_hz:g} Hz) comes every {speedup / rate_hz:g} s of the "
+            f"autopilot's time at its speed-up of {speedup:g}: its GCS failsafe will trip; "
+            f"set heartbeat {want}")
 
 
 class Link:

@@ -45,6 +45,20 @@ class VehicleSetup:
                     return dict(self.params)
                 raise ConnectError("the vehicle sent no parameters")
 
+    def read_param(self, name: str) -> float | None:
+        """One parameter (PARAM_REQUEST_READ by name, with retries); None if the vehicle has none of it."""
+        if name in self.params:
+            return self.params[name]
+        link = self.link
+        for _attempt in range(self.config.retries):
+            link.mav.param_request_read_send(link.sysid, link.compid, name.encode(), -1)
+            try:
+                self._wait(lambda: name in self.params, self.config.ack_timeout, f"parameter {name}", setup=True)
+            except ConnectError:
+                continue
+            return self.params[name]
+        return None
+
     def set_param(self, name: str, value: float) -> None:
         """PARAM_SET, checked by the autopilot's PARAM_VALUE echo (with retries)."""
         link, cfg = self.link, self.config
@@ -77,7 +91,8 @@ class VehicleSetup:
             return True
         if self._alt > 5.0 or self._groundspeed > 3.0:
             return False   # flying: nothing to wait for
-        delay = float(self.params.get("LAND_DISARMDELAY", 20.0))
+        delay = self.read_param("LAND_DISARMDELAY")
+        delay = 20.0 if delay is None else float(delay)
         self._say(f"the aircraft is armed on the ground: waiting for the autopilot to disarm "
                   f"(LAND_DISARMDELAY {delay:g} s)")
         try:

@@ -23,7 +23,7 @@ import re
 import time
 
 from ..vehicle import Pose, wrap_pi
-from .errors import BatteryLow, GeofenceViolation, LinkLost
+from .errors import BatteryLow, GeofenceViolation, LinkLost, OperatorStopped
 from .modes import AUTO, GUIDED, RTL, TAKEOFF, mavlink, mode_name
 from .phases import GUIDED_PHASES, IN_FLIGHT_PLAN, ON_GROUND, RETURNING, Phase
 
@@ -110,10 +110,21 @@ class FlightStateMachine:
         """Ask a paused plan to go on (from any thread): the current go-to is re-issued."""
         self._operator = "resume"
 
+    def request_stop(self) -> None:
+        """Stop the runtime (from any thread): the aircraft circles where it is, the plan ends."""
+        self._operator = "stop"
+
     def _operator_request(self) -> None:
         # Handled here, on the runtime's own thread, so no other thread touches the guidance state.
         request, self._operator = self._operator, None
-        if request == "pause" and self._paused is None:
+        if request == "stop":
+            if self.phase in IN_FLIGHT_PLAN:
+                p = self._pose
+                self._send_carrot(p.x, p.y, change_mode=self.mode != GUIDED)
+            self._operator_stopped = True
+            self._set_fault(OperatorStopped("stopped by the operator: the aircraft circles where it was; "
+                                            "it is the ground station's now"))
+        elif request == "pause" and self._paused is None:
             self._paused = "operator"
             p = self._pose
             self._send_carrot(p.x, p.y, change_mode=self.mode != GUIDED)

@@ -41,10 +41,11 @@ _POSITIONED = {
 _E7_TOLERANCE = 2   # 1e-7 degrees: what a float32 round trip may move a MISSION_ITEM position
 # answers a download may meet that are not about it: a late ACK, the echo of a duplicate item
 _ECHOES = (mavlink.MAV_MISSION_ACCEPTED, mavlink.MAV_MISSION_INVALID_SEQUENCE)
-# Once items flow, the vehicle re-requests a lost one itself (ArduPilot: after 1 s of its time;
-# the built-in simulator: after 1 s of wall time): wait at least this many wall seconds before
-# taking a silence for a lost transfer, so a re-request can come first.
-_MID_TRANSFER_WALL_S = 1.5
+# The vehicle re-requests a lost item itself (ArduPilot: after 1 s of its time; the built-in
+# simulator: after 1 s of wall time): wait at least this many wall seconds before taking a silence
+# for a lost transfer, so a re-request can come first.
+_PATIENCE_WALL_S = 1.5
+_UPLOAD_TRIES = 5   # whole uploads (MISSION_COUNT again) before giving up
 
 
 @dataclass
@@ -76,7 +77,7 @@ class MissionTransfer:
         what = LIST_NAMES.get(mission_type, "list")
         stats = self.transfer_stats = TransferStats()
         with self._transfer():
-            for attempt in range(self.config.retries):
+            for attempt in range(_UPLOAD_TRIES):
                 if attempt:
                     stats.restarts += 1
                 self.link.mav.mission_count_send(self.link.sysid, self.link.compid, len(items), mission_type)
@@ -95,7 +96,7 @@ class MissionTransfer:
                 if outcome == "accepted":
                     raise CommandNotAcknowledged(f"the {what} read back from the autopilot differs from "
                                                  "the one uploaded")
-            raise CommandNotAcknowledged(f"the {what} upload got no answer after {self.config.retries} tries")
+            raise CommandNotAcknowledged(f"the {what} upload got no answer after {_UPLOAD_TRIES} tries")
 
     def download(self, mission_type: int = mavlink.MAV_MISSION_TYPE_MISSION) -> list[StoredItem]:
         """The list the vehicle holds (MISSION_REQUEST_LIST, then every item)."""
@@ -140,7 +141,9 @@ class MissionTransfer:
         asked: set[int] = set()
         vt0, wall0 = link.tboot, time.monotonic()
         while True:
-            m = self._next_mission_msg(mission_type, vt0, wall0, _MID_TRANSFER_WALL_S if asked else None)
+            # a link busy with other traffic (a ground station fetching every parameter) delays the first
+            # request as much as a later one: the same patience for both
+            m = self._next_mission_msg(mission_type, vt0, wall0, _PATIENCE_WALL_S)
             if m is None:
                 # silence: before any request the count was lost; after the last item, its ACK was
                 return "unsure" if len(items) - 1 in asked else "restart"

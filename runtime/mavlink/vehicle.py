@@ -135,7 +135,8 @@ class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, MissionTransfer
         self._now_offset = 0.0     # mission time carried over by a resume
         self._next_sample = 0.0
         self._paused: str | None = None   # "link", "pilot", "failsafe", "operator", None
-        self._operator: str | None = None  # a pause/resume asked from another thread (MAVProxy)
+        self._operator: str | None = None  # a pause/resume/stop asked from another thread (MAVProxy)
+        self._operator_stopped = False
         self._engaged = False             # GUIDED observed since the current go-to was issued
         self._expect_mode: int | None = None
         self._battery: str | None = None
@@ -236,7 +237,7 @@ class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, MissionTransfer
 
     def _timed_out(self, vt0: float, wall0: float, timeout: float, wall_min: float | None = None) -> bool:
         wall = time.monotonic() - wall0
-        wall_min = self.config.ack_wall_min if wall_min is None else wall_min
+        wall_min = self.commands.timer.rto if wall_min is None else max(wall_min, self.commands.timer.rto)
         return (self.link.tboot - vt0 >= timeout and wall >= wall_min) or wall >= max(timeout, 1.0) * 10
 
     def _wait(self, cond, timeout: float, what: str, setup: bool = False, wall_min: float | None = None) -> None:
@@ -409,6 +410,8 @@ class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, MissionTransfer
         self.messages.append((self.now(), f"safe state: {why}"))
         self.detector, self.carrot = None, None
         self._say(f"safe state: {why}")
+        if self._operator_stopped:
+            return   # the operator took the aircraft: it circles where the runtime left it
         if self.phase in ON_GROUND or self.phase in RETURNING or self.link.conn is None:
             return
         self.phase = Phase.RTL
