@@ -283,6 +283,11 @@ def _latlon_ring_to_xy(grid: Grid, ring) -> Ring:
     return _open(list(zip((float(e) for e in east), (float(n) for n in north))))
 
 
+def region_rings(grid: Grid, region, regions: dict) -> list[Ring]:
+    """Outlines (local metres, open rings) of a region given by name or as a ``Region``."""
+    return _region_rings(grid, region, regions, ())
+
+
 def _region_rings(grid: Grid, region, regions: dict, seen: tuple) -> list[Ring]:
     if isinstance(region, str):
         if region in seen or region not in regions:

@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import MissionError
+from .errors import InputError
 from .iterator import Iterator
 from .motion import arrival_headings, plan_path
 from .plan import About, Binding, BindingKind, IteratorSettings, Plan, Sorter, Words
@@ -73,6 +74,10 @@ class HybridLayer:
         self._cells, self._cols = self.locations.cell, self.locations.grid.cols
         self._last_sense: dict[str, tuple[int, float]] = {}
         self._circling: int | None = None  # the location circled during a stay, if any
+        self.planner = avoiding_planner(self.locations, self.rho, self.words, self.home, v)
+        self._planned = None          # (target, pose, path) planned at has_next, for its go_next
+        self.unreachable: list[list[int]] = []   # [row, col] of locations skipped as unreachable
+        self.on_note = None           # called with the fields of a log note (the mission sets it)
 
     # ---- construction ------------------------------------------------------
 
@@ -129,6 +134,8 @@ class HybridLayer:
     def _iterator(self, op: str, label: str) -> None:
         it = self.iterator
         if op == "has_next":
+            if self.planner is not None:
+                self._drop_unreachable()
             self.events.append("yes_next" if it.has_next() else "no_next")
         elif op == "remove_next":
             it.remove_next()
@@ -185,7 +192,7 @@ class HybridLayer:
         elif op == "go_next":
             self._go_next()
         elif op == "land":
-            v.land()
+            self._land()
         elif op == "loiter":
             v.loiter()
         else:
@@ -198,7 +205,9 @@ class HybridLayer:
         xy = (float(self.locations.x[target]), float(self.locations.y[target]))
         if self.geofence is not None and not self.geofence.contains_xy(*xy):
             raise LayerError(f"refusing go_next: location {self.locations.row_col(target)} is outside the geofence")
-        path = plan_path(self.vehicle.pose(), xy, self.rho, self.arrival, words=self.words)
+        path = self._plan(self.vehicle.pose(), xy, self.arrival)
+        if path is None:
+            raise LayerError(f"no path round the no-fly regions reaches location {self.locations.row_col(target)}")
         self.target = target
         # Leaving: the stay (circling, the sensors' pacing) is over; a later stay anywhere, the
         # same location included, starts afresh.
@@ -214,6 +223,51 @@ class HybridLayer:
         self.stats.sorts += 1
         self.stats.sort_seconds += dt
         self.stats.longest_sort = max(self.stats.longest_sort, dt)
+
+    def _plan(self, pose, xy, arrival):
+        """The motion planner's path (round the no-fly regions when there are some), or None."""
+        if self.planner is None:
+            return plan_path(pose, xy, self.rho, arrival, words=self.words)
+        planned, self._planned = self._planned, None
+        if planned is not None and planned[0] == self.iterator.next and math.dist(
+                planned[1][:2], (pose.x, pose.y)) < 1.0 and abs(planned[1][2] - pose.heading) < 0.01:
+            return planned[2]  # planned at has_next from this pose
+        return self.planner.plan(pose, xy, arrival)
+
+    def _drop_unreachable(self) -> None:
+        """Skip (remove, report) next locations no path round the no-fly regions reaches from here.
+
+        Only locations a static next-location sensor would send the UAV to are planned for
+        (the others are never flown to); the path is kept for the ``go_next`` that follows.
+        """
+        it = self.iterator
+        masks = [m for m in self.next_sensor_masks().values()]
+        while it.next is not None:
+            target = it.next
+            if masks and not any(m[target] for m in masks):
+                return
+            xy = (float(self.locations.x[target]), float(self.locations.y[target]))
+            pose = self.vehicle.pose()
+            path = self.planner.plan(pose, xy, self.arrival)
+            if path is not None:
+                self._planned = (target, (pose.x, pose.y, pose.heading), path)
+                return
+            row, col = self.locations.row_col(target)
+            self.unreachable.append([row, col])
+            if self.on_note is not None:
+                self.on_note(unreachable_location=[row, col], reason="no path round the no-fly regions "
+                             "reaches it (with the arrival heading, leaving room to turn): skipped, never flown")
+            it.remove_next()
+
+    def _land(self) -> None:
+        """Return and land; with no-fly regions, home along a path round them."""
+        if self.planner is None:
+            self.vehicle.land()
+            return
+        path = self.planner.plan(self.vehicle.pose(), self.home[:2], None)
+        if path is None:
+            raise LayerError("no path round the no-fly regions leads home")
+        self.vehicle.land(path)
 
     def record_event(self, label: str) -> None:
         """Note the vehicle events the summary needs."""
@@ -257,6 +311,26 @@ class HybridLayer:
         # This runs for every logged event: plain integer arithmetic, no numpy call.
         r, c = divmod(int(self._cells[index]), self._cols)
         return {"index": int(index), "row": r, "col": c}
+
+
+def avoiding_planner(locations: Locations, rho: float, words: str, home, vehicle_spec):
+    """The planner round the plan's no-fly regions (None without any); a take-off or a landing
+    circle that would cross one is bad input (exit 2), found before anything flies."""
+    nofly = getattr(locations, "nofly", None)
+    if nofly is None or nofly.empty:
+        return None
+    from .avoid import AvoidingPlanner  # shapely only for plans with no-fly regions
+    from .nofly import disc_clear, segment_clear
+
+    x, y, heading = home
+    climb = float(vehicle_spec.altitude) / 5.0 * float(vehicle_spec.speed) + 2.0 * rho
+    if not segment_clear(nofly, x, y, heading, climb):
+        raise InputError(f"the take-off from home along its heading ({climb:.0f} m of climb-out) crosses a "
+                         f"no-fly region ({', '.join(nofly.names)}): expected another home heading")
+    if not disc_clear(nofly, x, y, 1.5 * rho + nofly.clearance):
+        raise InputError(f"the landing circle over home ({1.5 * rho:.0f} m radius) crosses a no-fly region "
+                         f"({', '.join(nofly.names)}): expected home farther from it")
+    return AvoidingPlanner(nofly, rho, words)
 
 
 def heading_bearing(heading: float) -> float:

@@ -88,9 +88,13 @@ def run_mission(plan: Plan, controller: Controller, vehicle, rundir: str | Path,
     start = type(start_pose)(start_pose.x, start_pose.y, start_pose.heading)
     interp = Interpreter(controller, layer, log, cpu_scale=cpu_scale, skip_fast=skip_fast,
                          done=done_condition(plan) if until is None else None, state=state)
+    layer.on_note = lambda **fields: log.note(vehicle.now(), **fields)
     if not hooks.start(interp, log):
         log.note(vehicle.now(), start=plan.name, pattern=plan.pattern, locations=locations.n, seed=seed,
                  cpu_scale=cpu_scale, vehicle=type(vehicle).__name__)
+        if locations.nofly is not None:  # what the no-fly regions took away (runtime.nofly)
+            log.note(vehicle.now(), **nofly_report(locations), reason="in a no-fly region or within the "
+                     f"clearance ({locations.nofly.clearance:.0f} m) of one, or cut off by them: never offered")
 
     def step(it):
         hooks.step(it)
@@ -140,6 +144,7 @@ def summarise(plan, layer, interp, vehicle, locations, start, outcome, wall) -> 
         "longest_sort_seconds": round(layer.stats.longest_sort, 5),
         "sorts": layer.stats.sorts,
         "wall_seconds": round(wall, 3),
+        **nofly_report(locations, layer.planner, layer),
     }
     ideal = ideal_distance(plan, locations, (start.x, start.y), layer.next_sensor_masks())
     if ideal is not None:
@@ -175,11 +180,20 @@ def write_outputs(rundir: Path, plan, layer, vehicle, locations, start, summary)
     write_json(rundir / "track.geojson",
                track_geojson(track, locations.latlon, layer.stats.photos, layer.stats.arrivals, start))
     masks = {name: layer.regions_mask(name) for name in plan.regions} or layer.next_sensor_masks()
-    no_fly = {name: layer.regions_mask(name) for name in plan.no_fly}
+    no_fly = locations.nofly
     track_png(rundir / "track.png", locations, masks, track, layer.stats.photos, start,
               f"{plan.name} ({plan.pattern}): {summary['mission_time'] / 60:.1f} min, "
               f"{summary['photos']} photo{'s' if summary['photos'] != 1 else ''}", no_fly=no_fly)
     write_json(rundir / "summary.json", summary)
+
+
+def nofly_report(locations, planner=None, layer=None) -> dict:
+    """The no-fly counts for the log and the summary (``runtime.nofly.report``); empty without no-fly regions."""
+    if locations.nofly is None:
+        return {}
+    from .nofly import report  # shapely only for plans with no-fly regions
+
+    return report(locations, planner, layer)
 
 
 def minutes(seconds: float) -> str:

@@ -81,8 +81,9 @@ def workspace_outline_xy(g) -> tuple[np.ndarray, np.ndarray]:
 
 
 def track_png(path: Path, locations, masks: dict, track, photos, start, title: str,
-              no_fly: dict | None = None) -> None:
-    """Draw the mission: workspace outline, regions and no-fly regions (cells to scale), the
+              no_fly=None) -> None:
+    """Draw the mission: workspace outline, regions (cells to scale), no-fly regions (a ``NoFlyMap``:
+    the regions, their clearance and margin, the unreachable locations), the
     flown path, photos (stars, or a density for many), the start; the legend outside the data."""
     import matplotlib
 
@@ -107,9 +108,8 @@ def track_png(path: Path, locations, masks: dict, track, photos, start, title: s
     colours = ["tab:orange", "tab:green", "tab:purple", "tab:brown", "tab:pink"]
     for k, (name, mask) in enumerate(masks.items()):
         _draw_cells(ax, locations, mask, cell_pt2, dict(color=colours[k % len(colours)], alpha=0.35, label=name))
-    for name, mask in (no_fly or {}).items():
-        _draw_cells(ax, locations, mask, cell_pt2, dict(color="none", edgecolors="red", hatch="xxx",
-                                                        linewidths=0.5, label=f"no-fly: {name}"))
+    if no_fly is not None:
+        _draw_no_fly(ax, locations, no_fly)
     if track:
         arr = np.array([(x, y) for _, x, y, _, _ in thin(track, MAX_PATH_POINTS)])
         ax.plot(arr[:, 0], arr[:, 1], color="tab:blue", lw=1.0 if len(track) <= MAX_PATH_POINTS else 0.4,
@@ -124,6 +124,26 @@ def track_png(path: Path, locations, masks: dict, track, photos, start, title: s
         save_figure_atomic(fig, path)
     finally:
         plt.close(fig)
+
+
+def _draw_no_fly(ax, locations, nofly) -> None:
+    """No-fly regions (hatched), the clearance no path enters (dashed), the margin the avoiding
+    planner turns about (dotted), and the unreachable locations (crosses)."""
+    from matplotlib.patches import Polygon as Patch
+
+    names = ", ".join(nofly.names)
+    for k, ring in enumerate(nofly.polygons_xy("area")):
+        ax.add_patch(Patch(ring, closed=True, facecolor="none", edgecolor="red", hatch="xxx", lw=0.8,
+                           label=f"no-fly: {names}" if k == 0 else None))
+    for which, style, what in (("keep_out", "--", f"clearance ({nofly.clearance:.0f} m)"),
+                               ("margin", ":", f"turning margin (+{nofly.rho:.0f} m)")):
+        for k, ring in enumerate(nofly.polygons_xy(which)):
+            ax.plot(ring[:, 0], ring[:, 1], color="red", lw=0.7, ls=style, label=what if k == 0 else None)
+    cells = np.asarray(locations.unreachable, dtype=np.int64)
+    if cells.size:
+        r, c = np.divmod(cells, locations.grid.cols)
+        x, y = locations.grid.centres(r, c)
+        ax.scatter(x, y, marker="x", s=25, color="darkred", zorder=5, label=f"unreachable ({cells.size})")
 
 
 def _cell_marker_size(fig, ax, cell_size: float) -> float:

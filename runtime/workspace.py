@@ -51,13 +51,39 @@ class Locations:
         self.cell = np.arange(grid.n_cells, dtype=np.int64) if cell is None else np.asarray(cell, np.int64)
         self.n = int(self.cell.size)
         self.x, self.y = self._centres()
+        # Set by from_plan when the plan has no-fly regions (runtime.nofly).
+        self.no_fly_cells = 0
+        self.unreachable = np.empty(0, dtype=np.int64)
+        self.nofly = None
 
     # ---- construction -------------------------------------------------------
 
     @classmethod
     def from_plan(cls, plan: Plan) -> Locations:
-        """The locations of the plan's workspace, with its regions for region masks."""
-        return cls.from_workspace(plan.workspace, plan.regions)
+        """The locations of the plan's workspace, with its regions for region masks.
+
+        With no-fly regions, the cells in them and the cells no path can reach
+        (``runtime.nofly``) are not locations: ``no_fly_cells`` counts the first,
+        ``unreachable`` holds the cell ids of the second (reported, never offered).
+        """
+        base = cls.from_workspace(plan.workspace, plan.regions)
+        if not plan.no_fly:
+            return base
+        from runtime.nofly import NoFlyMap  # shapely only for plans with no-fly regions
+
+        nofly = NoFlyMap.from_plan(plan)
+        inside = np.zeros(base.n, dtype=bool)
+        for name in plan.no_fly:
+            inside |= base.region_mask(name)
+        unreachable = ~inside & nofly.unreachable(base.x, base.y, home_pose(plan)[:2], _outline(base))
+        keep = ~(inside | unreachable)
+        if not keep.any():
+            raise ValueError("every location of the workspace lies in or next to a no-fly region")
+        out = cls(base.grid, base.cell[keep], base.regions, base.ring)
+        out.no_fly_cells = int(inside.sum())
+        out.unreachable = base.cell[unreachable]
+        out.nofly = nofly
+        return out
 
     @classmethod
     def from_workspace(cls, workspace: Workspace, regions: dict[str, Region] | None = None) -> Locations:
@@ -211,6 +237,17 @@ class Locations:
             sub[ok] = inside[r[ok] - r0, c[ok] - c0]
             mask[a:b] = sub
         return mask
+
+
+def _outline(loc: Locations) -> list[tuple[float, float]]:
+    """The workspace outline in local metres (the grid's rectangle or the polygon's ring)."""
+    g = loc.grid
+    if loc.ring:
+        east, north = g.to_local([p[0] for p in loc.ring], [p[1] for p in loc.ring])
+        return list(zip(np.asarray(east, float).tolist(), np.asarray(north, float).tolist()))
+    u_col, u_row = g.axes()
+    w, h = g.cols * g.cell_size, g.rows * g.cell_size
+    return [tuple(p) for p in (np.zeros(2), u_col * w, u_col * w + u_row * h, u_row * h)]
 
 
 def home_pose(plan: Plan) -> tuple[float, float, float]:

@@ -92,9 +92,10 @@ class KinematicVehicle:
         else:
             self.detector = ArrivalDetector(target, radius)
 
-    def land(self) -> None:
-        """Fly home, then descend; ``landed`` on touchdown."""
-        path = plan_path(self.model.pose, (self.home.x, self.home.y), self.rho, None)
+    def land(self, path=None) -> None:
+        """Fly home (along ``path`` if given: one round no-fly regions), then descend; ``landed`` on touchdown."""
+        if path is None:
+            path = plan_path(self.model.pose, (self.home.x, self.home.y), self.rho, None)
         self.model.follow(path.waypoints)
         self.detector = ArrivalDetector((self.home.x, self.home.y), max(self.rho, 25.0))
         self.phase = KinematicPhase.LANDING
