@@ -177,6 +177,57 @@ def check_cells_inside(src: Located, cells, ws: Workspace, path: tuple) -> None:
         raise src.error(f"cell [{r}, {c}] is outside the workspace ({why})", path + (i,))
 
 
+def check_no_fly(src: Located, doc: dict, workspace: Workspace, regions: dict[str, Region],
+                 visited: dict[tuple, str], cells: dict[tuple, list]) -> list[str]:
+    """Cells in no-fly regions are never offered: warnings saying how many of which visited region
+    are dropped; a visited region entirely no-fly, or a given cell in one, is a located error.
+
+    ``visited``: path in the task -> name of a region a sensor sends the UAV to; ``cells``: path
+    -> [row, col] cells the UAV is sent to (the ordered patrol's locations). The cells are those
+    the runtime drops (``runtime.workspace.Locations.from_plan``): the same region masks.
+    """
+    names = list(doc.get("no_fly") or [])
+    if not names:
+        return []
+    from runtime.workspace import Locations
+
+    loc = Locations.from_workspace(workspace, regions)
+    no_fly = np.zeros(loc.n, dtype=bool)
+    for name in names:
+        no_fly |= loc.region_mask(name)
+    what = ", ".join(f"'{n}'" for n in names)
+    warnings = []
+    for path, region in visited.items():
+        mask = loc.region_mask(region)
+        total, dropped = int(mask.sum()), int((mask & no_fly).sum())
+        if dropped and dropped == total:
+            raise src.error(f"region '{region}' lies entirely in the no-fly region(s) {what}: nothing of it "
+                            "can be visited (expected a region outside them)", ("regions", region))
+        if dropped:
+            line, col = src.where(("regions", region))
+            warnings.append(f"{src.file}:{line}:{col}: warning: {dropped} of the {total} cells of region "
+                            f"'{region}' lie in the no-fly region(s) {what}: they are dropped, never visited")
+    for path, given in cells.items():
+        arr = np.asarray(given, dtype=np.int64).reshape(-1, 2)
+        idx = loc.indices_of_cells(arr[:, 0], arr[:, 1])
+        for i, k in enumerate(idx):
+            if k >= 0 and no_fly[k]:
+                raise src.error(f"cell {list(map(int, arr[i]))} lies in the no-fly region(s) {what}: expected a "
+                                "cell outside them", path + (i,))
+    return warnings
+
+
+def _check_valid_polygon(ring, error) -> None:
+    """A ring must make a valid polygon (no self-intersection, no spike): shapely's validity."""
+    import shapely
+    from shapely.geometry import Polygon
+
+    poly = Polygon([(b, a) for a, b in ring])
+    if not poly.is_valid:
+        why = shapely.is_valid_reason(poly)
+        raise error(f"invalid polygon ({why}): expected a simple ring that does not cross itself")
+
+
 def _check_ring(src: Located, ring, path: tuple) -> None:
     _check_vertex_count(len(ring), lambda m: src.error(m, path))
     if len(ring) < 4:
@@ -185,6 +236,7 @@ def _check_ring(src: Located, ring, path: tuple) -> None:
     if ring[0] != ring[-1]:
         raise src.error("open polygon: expected the last point to repeat the first "
                         f"({list(ring[0])}), got {list(ring[-1])}", path)
+    _check_valid_polygon(ring, lambda m: src.error(m, path))
 
 
 def _geojson_ring(src: Located, rel: str, base: Path, path: tuple) -> list[tuple[float, float]]:
@@ -216,6 +268,7 @@ def _geojson_ring(src: Located, rel: str, base: Path, path: tuple) -> list[tuple
     if len(ring) < 4 or ring[0] != ring[-1]:
         raise TaskError("open polygon: a GeoJSON ring must have at least 4 positions and end where "
                         "it starts", str(file), 1, 1)
+    _check_valid_polygon(ring, lambda m: TaskError(f"{m} (in the GeoJSON file)", str(file), 1, 1))
     return ring
 
 

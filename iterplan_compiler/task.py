@@ -22,7 +22,7 @@ from runtime.plan import Region, Workspace
 from .labels import reserved_labels, sensor_label_names
 from .mtsa_words import KEYWORDS
 from .patterns import Pattern, load_pattern, pattern_names
-from .regions import check_cells_inside, regions_of, workspace_of
+from .regions import check_cells_inside, check_no_fly, regions_of, workspace_of
 from .schema_messages import check_schema, task_schema
 from .yamlsource import Located, load_yaml_file, load_yaml_text
 
@@ -70,6 +70,7 @@ def validate(src: Located, base: Path) -> Task:
     _check_references(src, task)
     _check_labels(src, task)
     _check_pattern_rules(src, task)
+    task.warnings += _check_no_fly(src, task)
     return task
 
 
@@ -115,6 +116,19 @@ def _check_references(src: Located, task: Task) -> None:
         raise src.error("the given sorter needs an 'order': a list of [row, col] cells", ("iterator",))
     if it.get("order"):
         check_cells_inside(src, it["order"], task.workspace, ("iterator", "order"))
+
+
+def _check_no_fly(src: Located, task: Task) -> list[str]:
+    """The regions and cells the UAV is sent to, against the no-fly regions (``regions.check_no_fly``)."""
+    doc = task.doc
+    visited = {("sensors", role, "region"): s["region"] for role, s in (doc.get("sensors") or {}).items()
+               if s.get("about") == "next" and "region" in s}
+    params = doc.get("parameters") or {}
+    cells = {("parameters", key): params[key] for key, sch in
+             (task.pattern.parameters.get("properties") or {}).items() if sch.get("x-cells") and key in params}
+    if (doc.get("iterator") or {}).get("order"):
+        cells[("iterator", "order")] = doc["iterator"]["order"]
+    return check_no_fly(src, doc, task.workspace, task.regions, visited, cells)
 
 
 def _check_labels(src: Located, task: Task) -> None:

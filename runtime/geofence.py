@@ -146,6 +146,9 @@ class Geofence:
         self.exclusions = [_open(r) for r in (exclusions or [])]
         self.workspace = _open(workspace) if workspace else list(self.inclusion)
         self.margin = float(margin)
+        # How far a guided target must keep from an exclusion (contains_disc): the avoiding
+        # planner's clearance (runtime.nofly), which from_plan sets.
+        self.exclusion_clearance = 0.0
         if len(self.inclusion) < 3:
             raise GeofenceError("the inclusion fence needs at least three vertices")
         self._bounds = (min(p[0] for p in self.inclusion), max(p[0] for p in self.inclusion),
@@ -185,7 +188,12 @@ class Geofence:
             if name not in regions:
                 raise GeofenceError(f"no_fly: unknown region '{name}'")
             exclusions += _region_rings(grid, regions[name], regions, ())
-        return cls(grid, inclusion, exclusions, workspace=outline, margin=margin)
+        fence = cls(grid, inclusion, exclusions, workspace=outline, margin=margin)
+        if exclusions:
+            from runtime.nofly import clearance_for  # shapely only for plans with no-fly regions
+
+            fence.exclusion_clearance = 0.5 * clearance_for(rho)
+        return fence
 
     # ---- checks --------------------------------------------------------------
 
@@ -197,10 +205,22 @@ class Geofence:
         return not any(_inside(x, y, r) for r in self.exclusions)
 
     def contains_disc(self, x: float, y: float, r: float) -> bool:
-        """``contains_xy`` for the centre and 8 points round it at ``r`` (a plane circling there)."""
+        """``contains_xy`` for the centre and 8 points round it at ``r`` (a plane circling there)
+        against the inclusion; against the exclusions, at most ``exclusion_clearance`` round it.
+
+        Paths are planned round the no-fly regions with their own clearance (``runtime.avoid``),
+        so a guided target on such a path, a turn radius or two from a region, is where it should
+        be: it must keep the planner's clearance from the region, not a whole circle.
+        """
         if not self.contains_xy(x, y):
             return False
-        return all(self.contains_xy(px, py) for px, py in _circle(x, y, r, 8))
+        ring = _circle(x, y, r, 8)
+        if not all(_inside(px, py, self.inclusion) for px, py in ring):
+            return False
+        if not self.exclusions:
+            return True
+        near = _circle(x, y, min(r, self.exclusion_clearance), 8)
+        return not any(_inside(px, py, e) for e in self.exclusions for px, py in near)
 
     def contains_latlon(self, lat: float, lon: float) -> bool:
         """``contains_xy`` for a lat/lon point."""

@@ -1,0 +1,219 @@
+"""No-fly regions: never offered, never flown into (issue 11).
+
+The compiler drops the cells of no-fly regions (a warning naming region and count), refuses a visited
+region that is entirely no-fly and a polygon that crosses itself; the runtime flies round the regions
+(``runtime.avoid``), skips and reports what no path reaches, and the tracks are checked geometrically:
+no track point inside any no-fly polygon, every cell covered that is not dropped or reported unreachable.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+import shapely
+from shapely.geometry import box
+
+from nofly_tasks import COVER, FIELD, FIELD_GEOJSON, HOME, PATROL, without_no_fly
+from runtime.avoid import AvoidingPlanner
+from runtime.motion import plan_path
+from runtime.nofly import NoFlyMap
+from runtime.plan import Plan
+from runtime.workspace import Locations
+
+
+def _write(tmp_path, text, name="task"):
+    (tmp_path / "field.geojson").write_text(json.dumps(FIELD_GEOJSON))
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(text)
+    return path
+
+
+def _sim(run_cli, tmp_path, text, *extra, name="task"):
+    task = _write(tmp_path, text, name)
+    rundir = tmp_path / f"run_{name}"
+    code, out, err = run_cli("sim", task, "-o", rundir, *extra)
+    return code, out + err, rundir
+
+
+def _track_xy(rundir, plan):
+    grid = plan.workspace.grid
+    track = json.loads((rundir / "track.geojson").read_text())
+    line = next(f for f in track["features"] if f["geometry"]["type"] == "LineString")
+    c = np.asarray(line["geometry"]["coordinates"], dtype=float)
+    x, y = grid.to_local(c[:, 1], c[:, 0])
+    return np.asarray(x), np.asarray(y)
+
+
+def _plan(rundir) -> Plan:
+    return Plan.load(next(rundir.glob("*.plan.json")))
+
+
+def _assert_track_outside(rundir):
+    plan = _plan(rundir)
+    nofly = NoFlyMap.from_plan(plan)
+    x, y = _track_xy(rundir, plan)
+    assert len(x) > 50
+    inside = shapely.contains_xy(nofly.area, x, y)
+    assert not inside.any(), f"{int(inside.sum())} track points inside a no-fly region"
+    return plan
+
+
+def _photo_cells(rundir):
+    return {(e["loc"]["row"], e["loc"]["col"]) for e in map(json.loads, (rundir / "events.jsonl").read_text()
+                                                             .splitlines()) if e.get("label") == "take_photo"}
+
+
+# ---- compile ---------------------------------------------------------------------------------------
+
+
+def test_cells_in_a_no_fly_region_are_dropped_with_a_warning(run_cli, tmp_path):
+    code, out, err = run_cli("validate", _write(tmp_path, COVER))
+    assert code == 0, out + err
+    assert "warning: 6 of the 96 cells of region 'field' lie in the no-fly region(s) 'pond'" in err
+
+
+def test_a_region_entirely_no_fly_is_a_located_error(run_cli, tmp_path):
+    text = COVER.replace("pond: {rect: {rows: [5, 6], cols: [6, 8]}}", "pond: {rect: {rows: [0, 11], cols: [0, 15]}}")
+    code, out, err = run_cli("validate", _write(tmp_path, text))
+    assert code == 2
+    assert "task.yaml:7:" in err and "region 'field' lies entirely in the no-fly region(s) 'pond'" in err
+
+
+def test_a_self_intersecting_polygon_is_a_located_error(run_cli, tmp_path):
+    bow = ("  pond:\n    polygon: [[-35.369, 149.156], [-35.368, 149.157], [-35.369, 149.157], [-35.368, 149.156], "
+           "[-35.369, 149.156]]")
+    text = COVER.replace("  pond: {rect: {rows: [5, 6], cols: [6, 8]}}", bow)
+    code, out, err = run_cli("validate", _write(tmp_path, text))
+    assert code == 2
+    assert "task.yaml:9:" in err and "invalid polygon (Self-intersection" in err and "regions.pond.polygon" in err
+
+
+def test_a_patrol_location_in_a_no_fly_region_is_a_located_error(run_cli, tmp_path):
+    text = """
+pattern: ordered_patrol
+name: op
+workspace:
+  grid: {origin: {lat: -35.3700, lon: 149.1550}, cell_size: 50, rows: 10, cols: 10, heading: 90}
+regions:
+  tower: {rect: {rows: [7, 7], cols: [4, 4]}}
+no_fly: [tower]
+parameters:
+  locations: [[2, 2], [7, 4]]
+actions:
+  take_photo: {camera: mavlink}
+vehicle: {speed: 17, min_turn_radius: 50, altitude: 100, home: {lat: -35.3699, lon: 149.1551, heading: 90}}
+iterator: {sorter: distance, arrival: free}
+"""
+    code, out, err = run_cli("validate", _write(tmp_path, text))
+    assert code == 2
+    assert "cell [7, 4] lies in the no-fly region(s) 'tower'" in err and "parameters.locations[1]" in err
+
+
+# ---- the planner --------------------------------------------------------------------------------------
+
+
+def test_a_clear_way_is_the_plain_dubins_path():
+    planner = AvoidingPlanner(NoFlyMap([box(400, 300, 600, 500)], rho=50), 50)
+    path = planner.plan((0.0, 0.0, 0.0), (800.0, 0.0), None)
+    assert path.length == pytest.approx(plan_path((0.0, 0.0, 0.0), (800.0, 0.0), 50, None).length)
+    assert planner.detours == 0
+
+
+@pytest.mark.parametrize("arrival", [None, 0.0, (math.pi / 2, 3 * math.pi / 2)])
+def test_a_blocked_way_goes_round_and_keeps_out(arrival):
+    nofly = NoFlyMap([box(400, -100, 600, 100)], rho=50)
+    planner = AvoidingPlanner(nofly, 50)
+    path = planner.plan((0.0, 0.0, 0.0), (1000.0, 0.0), arrival)
+    assert path is not None and planner.detours == 1
+    assert nofly.clear(path.waypoints)
+    assert np.allclose(path.waypoints[-1], (1000.0, 0.0))
+    assert path.length > 1000.0   # round the block, not through it
+    steps = np.diff(path.waypoints, axis=0)
+    headings = np.unwrap(np.arctan2(steps[:, 1], steps[:, 0]))
+    turn = np.abs(np.diff(headings)) / np.maximum(np.hypot(*steps[1:].T), 1e-9)
+    assert turn.max() < 1.5 / 50   # curvature within the turn radius (sampled chords)
+
+
+def test_a_target_walled_in_is_unreachable():
+    ring = box(-500, -500, 500, 500).difference(box(-300, -300, 300, 300))
+    nofly = NoFlyMap([ring], rho=50)
+    assert AvoidingPlanner(nofly, 50).plan((-800.0, 0.0, 0.0), (0.0, 0.0), None) is None
+
+
+def test_locations_next_to_and_cut_off_by_no_fly_are_not_offered(tmp_path):
+    from iterplan_compiler.compile import compile_task
+    from iterplan_compiler.task import load_task_file
+
+    plan = compile_task(load_task_file(_write(tmp_path, COVER))).plan
+    loc = Locations.from_plan(plan)
+    assert loc.no_fly_cells == 6 and loc.n == 12 * 16 - 6
+    r, c = np.divmod(loc.cell, 16)
+    assert not ((r >= 5) & (r <= 6) & (c >= 6) & (c <= 8)).any()
+
+
+# ---- missions on the kinematic simulator ------------------------------------------------------------
+
+
+def test_cover_round_a_pond_covers_every_reachable_cell(run_cli, tmp_path):
+    code, out, rundir = _sim(run_cli, tmp_path, COVER)
+    assert code == 0, out
+    _assert_track_outside(rundir)
+    summary = json.loads((rundir / "summary.json").read_text())
+    assert summary["outcome"] == "done" and summary["no_fly_cells_dropped"] == 6
+    skipped = {tuple(c) for c in summary.get("unreachable_skipped", [])}
+    pond = {(r, c) for r in (5, 6) for c in (6, 7, 8)}
+    field = {(r, c) for r in range(2, 10) for c in range(2, 14)}
+    assert _photo_cells(rundir) == field - pond - skipped
+    # only cells right next to the pond, which the arrival along the rows cannot reach, are skipped
+    assert skipped <= {(r, c) for r in (4, 7) for c in (6, 7, 8)}
+    assert summary["unreachable"] == len(skipped)
+    assert any("unreachable_location" in json.loads(line) for line in (rundir / "events.jsonl").read_text()
+               .splitlines()) == bool(skipped)
+
+
+def test_patrol_round_a_wall_between_its_cells(run_cli, tmp_path):
+    code, out, rundir = _sim(run_cli, tmp_path, PATROL, "--until", "900")
+    assert code == 0, out
+    _assert_track_outside(rundir)
+    arrivals = [(e["loc"]["row"], e["loc"]["col"]) for e in map(json.loads, (rundir / "events.jsonl").read_text()
+                .splitlines()) if e.get("label") == "arrived"]
+    assert arrivals.count((3, 2)) >= 4 and arrivals.count((3, 11)) >= 4
+    summary = json.loads((rundir / "summary.json").read_text())
+    assert summary["detours"] > 0 and summary["unreachable"] == 0
+
+
+def test_the_way_home_goes_round_a_block(run_cli, tmp_path):
+    code, out, rundir = _sim(run_cli, tmp_path, HOME)
+    assert code == 0, out
+    plan = _assert_track_outside(rundir)
+    summary = json.loads((rundir / "summary.json").read_text())
+    assert summary["outcome"] == "done"
+    assert _photo_cells(rundir) == {(r, c) for r in (8, 9, 10) for c in (9, 10, 11)}
+    # it landed at home: the last track point is over home
+    x, y = _track_xy(rundir, plan)
+    hx, hy = plan.workspace.grid.to_local(plan.vehicle.home.lat, plan.vehicle.home.lon)
+    assert math.hypot(x[-1] - hx, y[-1] - hy) < 2.5 * plan.vehicle.min_turn_radius
+
+
+def test_irregular_field_with_a_no_fly_hole(run_cli, tmp_path):
+    code, out, rundir = _sim(run_cli, tmp_path, FIELD)
+    assert code == 0, out
+    plan = _assert_track_outside(rundir)
+    summary = json.loads((rundir / "summary.json").read_text())
+    assert summary["outcome"] == "done"
+    loc = Locations.from_plan(plan)
+    offered = {tuple(map(int, divmod(int(c), plan.workspace.grid.cols))) for c in loc.cell}
+    skipped = {tuple(c) for c in summary.get("unreachable_skipped", [])}
+    assert _photo_cells(rundir) == offered - skipped
+    assert summary["no_fly_cells_dropped"] > 0 and summary["photos"] == loc.n - len(skipped)
+
+
+def test_without_the_region_the_same_task_flies_straight(run_cli, tmp_path):
+    # the twin the overhead is measured against: the same cells, the old behaviour
+    code, out, rundir = _sim(run_cli, tmp_path, without_no_fly(HOME), name="free")
+    assert code == 0, out
+    summary = json.loads((rundir / "summary.json").read_text())
+    assert "detours" not in summary and summary["outcome"] == "done"
