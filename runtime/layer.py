@@ -78,6 +78,8 @@ class HybridLayer:
         self._planned = None          # (target, pose, path) planned at has_next, for its go_next
         self.unreachable: list[list[int]] = []   # [row, col] of locations skipped as unreachable
         self.on_note = None           # called with the fields of a log note (the mission sets it)
+        if self.planner is not None and hasattr(vehicle, "avoid"):
+            vehicle.avoid = self.planner  # its own re-plans go round the regions too
 
     # ---- construction ------------------------------------------------------
 
@@ -264,7 +266,11 @@ class HybridLayer:
         if self.planner is None:
             self.vehicle.land()
             return
-        path = self.planner.plan(self.vehicle.pose(), self.home[:2], None)
+        end = self.vehicle.return_point() if hasattr(self.vehicle, "return_point") else self.home[:2]
+        approach = [end, *self.vehicle.landing_points()] if hasattr(self.vehicle, "landing_points") else [end]
+        if not self.planner.nofly.clear(approach):
+            raise LayerError("the landing approach crosses a no-fly region: expected another home heading")
+        path = self.planner.plan(self.vehicle.pose(), end, None)
         if path is None:
             raise LayerError("no path round the no-fly regions leads home")
         self.vehicle.land(path)
