@@ -132,8 +132,9 @@ class AvoidingPlanner:
         self.rho = float(rho)
         self.words = words
         self._graphs: dict[float, VisibilityGraph] = {}
-        self.detours = 0       # paths that had to go round a region
+        self.detours = 0       # paths planned round a region (flown or only ranked)
         self.failures = 0      # targets no path reached
+        self.last_detour = False  # whether the last plan() went round a region
 
     def graph(self, growth: float) -> VisibilityGraph:
         """The visibility graph of ``margin`` pushed out by ``growth`` turn radii more (cached)."""
@@ -146,6 +147,7 @@ class AvoidingPlanner:
 
     def plan(self, pose, target, arrival) -> Path | None:
         """The direct path if clear, else an avoiding one (module docstring), else None."""
+        self.last_detour = False
         direct = plan_path(pose, target, self.rho, arrival, words=self.words)
         if self.nofly.clear(direct.waypoints) and self.can_hold(direct.end_pose):
             return direct
@@ -164,6 +166,7 @@ class AvoidingPlanner:
             self.failures += 1
             return None
         self.detours += 1
+        self.last_detour = True
         best = min(found, key=lambda p: p.length)
         best.fixed_arrival = arrival is not None
         return best
@@ -226,23 +229,19 @@ class AvoidingPlanner:
             origin = point if after is not None else pose
             headings = [math.atan2(ahead[1] - origin[1], ahead[0] - origin[0])]
             headings += [k * math.pi / 4 for k in range(8)]
+        # Lengths first (closed form), then sample and check the shortest candidates only.
         candidates = []
         for h in headings:
+            goal = (float(point[0]), float(point[1]), float(h))
             for word in ref.ALL_WORDS:
-                cand = plan_path(pose, point, self.rho, float(h), words=(word,)) if _has(pose, point, h, word,
-                                                                                        self.rho) else None
-                if cand is not None:
-                    candidates.append(cand)
-        for cand in sorted(candidates, key=lambda c: c.length):
+                length = ref.shortest_path(pose, goal, self.rho, (word,))[0]
+                if math.isfinite(length):
+                    candidates.append((length, word, float(h)))
+        for _, word, h in sorted(candidates):
+            cand = plan_path(pose, point, self.rho, h, words=(word,))
             if ok(cand):
                 return cand
         return None
-
-
-def _has(pose, point, heading, word, rho) -> bool:
-    """True if the Dubins ``word`` exists from ``pose`` to ``point`` with ``heading``."""
-    length, _, _ = ref.shortest_path(pose, (point[0], point[1], float(heading)), rho, (word,))
-    return math.isfinite(length)
 
 
 def _xyh(pose) -> tuple[float, float, float]:

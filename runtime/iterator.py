@@ -40,6 +40,8 @@ lazy order it does not even sort the part of R it skips (see
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from runtime.sorters import MAX_LOCATIONS, IdSorter, LazyOrder, pack_keys
@@ -165,6 +167,43 @@ class Iterator:
         self.done[ids] = True
         self._next = self._order.pop()
         return 1 + len(ids), first, (first if last < 0 else last)
+
+    def best_first(self, cost, bound, limit: int = 64) -> list[int]:
+        """Make the upcoming location of least ``cost`` next, exactly while fewer than ``limit`` are looked at.
+
+        ``bound(id)`` must be a lower bound of ``cost(id)`` that grows along the offer order (the
+        sorter's key: a Dubins length without obstacles, below any flown path's): candidates are
+        taken in offer order until the next one's bound reaches the least cost found (A*-style
+        best-first search with an admissible bound). A cost of inf is a location no path reaches:
+        it is removed (added to Done) and returned. Needs a spatial order (the others keep theirs).
+        """
+        if self._next is None or self._spatial is None:
+            return []
+        unreachable: list[int] = []
+        held: list[int] = []
+        best_id, best = None, math.inf
+        cand = self._next
+        looked = 0
+        while cand is not None:
+            if best_id is not None and (bound(cand) >= best or looked >= limit):
+                held.append(cand)
+                break
+            looked += 1
+            c = cost(cand)
+            if math.isinf(c):
+                unreachable.append(cand)
+                self.done[cand] = True
+            elif c < best:
+                if best_id is not None:
+                    held.append(best_id)
+                best_id, best = cand, c
+            else:
+                held.append(cand)
+            cand = self._order.pop()
+        if held:
+            self._spatial.put_back(held)
+        self._next = best_id if best_id is not None else self._order.pop()
+        return unreachable
 
     # ------------------------------------------------------------------ inspection
 

@@ -74,9 +74,10 @@ class HybridLayer:
         self._cells, self._cols = self.locations.cell, self.locations.grid.cols
         self._last_sense: dict[str, tuple[int, float]] = {}
         self._circling: int | None = None  # the location circled during a stay, if any
-        self.planner = avoiding_planner(self.locations, self.rho, self.words, self.home, v)
-        self._planned = None          # (target, pose, path) planned at has_next, for its go_next
+        self.planner = avoiding_planner(self.locations, self.rho, self.words, self.home, v, vehicle)
         self.unreachable: list[list[int]] = []   # [row, col] of locations skipped as unreachable
+        self.detours_flown = 0        # go_next paths that went round a no-fly region
+        self._costs_pose, self._costs = None, {}   # flown lengths from the sort's pose, by location
         self.on_note = None           # called with the fields of a log note (the mission sets it)
         if self.planner is not None and hasattr(vehicle, "avoid"):
             vehicle.avoid = self.planner  # its own re-plans go round the regions too
@@ -230,36 +231,55 @@ class HybridLayer:
         """The motion planner's path (round the no-fly regions when there are some), or None."""
         if self.planner is None:
             return plan_path(pose, xy, self.rho, arrival, words=self.words)
-        planned, self._planned = self._planned, None
-        if planned is not None and planned[0] == self.iterator.next and math.dist(
-                planned[1][:2], (pose.x, pose.y)) < 1.0 and abs(planned[1][2] - pose.heading) < 0.01:
-            return planned[2]  # planned at has_next from this pose
-        return self.planner.plan(pose, xy, arrival)
+        path = self.planner.plan(pose, xy, arrival)
+        self.detours_flown += int(self.planner.last_detour)
+        return path
 
     def _drop_unreachable(self) -> None:
-        """Skip (remove, report) next locations no path round the no-fly regions reaches from here.
+        """Make next the location the flown path reaches first, skipping (removing, reporting) those
+        no path round the no-fly regions reaches.
 
-        Only locations a static next-location sensor would send the UAV to are planned for
-        (the others are never flown to); the path is kept for the ``go_next`` that follows.
+        With the distance sorter, the upcoming locations are searched best-first by the length of
+        the path the planner flies (``Iterator.best_first``, bounded below by the sorter's Dubins
+        length, which it equals where the way is clear); with the other sorters the order stays and
+        only unreachable locations are skipped. Only locations a static next-location sensor would
+        send the UAV to are planned for: the others are never flown to.
         """
         it = self.iterator
-        masks = [m for m in self.next_sensor_masks().values()]
-        while it.next is not None:
-            target = it.next
-            if masks and not any(m[target] for m in masks):
-                return
-            xy = (float(self.locations.x[target]), float(self.locations.y[target]))
-            pose = self.vehicle.pose()
-            path = self.planner.plan(pose, xy, self.arrival)
-            if path is not None:
-                self._planned = (target, (pose.x, pose.y, pose.heading), path)
-                return
-            row, col = self.locations.row_col(target)
-            self.unreachable.append([row, col])
-            if self.on_note is not None:
-                self.on_note(unreachable_location=[row, col], reason="no path round the no-fly regions "
-                             "reaches it (with the arrival heading, leaving room to turn): skipped, never flown")
+        masks = list(self.next_sensor_masks().values())
+        flown = lambda i: not masks or any(m[i] for m in masks)
+        pose = it.pose if it.pose is not None else self._pose_tuple()
+
+        if self._costs_pose != pose:  # flown lengths hold for one pose: the sort's
+            self._costs_pose, self._costs = pose, {}
+        costs = self._costs
+
+        def cost(i: int) -> float:
+            if not flown(i):
+                return bound(i)
+            if i not in costs:
+                path = self.planner.plan(pose, (float(self.locations.x[i]), float(self.locations.y[i])),
+                                         self.arrival)
+                costs[i] = math.inf if path is None else path.length
+            return costs[i]
+
+        def bound(i: int) -> float:
+            return float(self.sorter.lengths(np.array([i]), pose)[0])
+
+        if self.plan.iterator.sorter is Sorter.DISTANCE:
+            for i in it.best_first(cost, bound):
+                self._report_unreachable(i)
+            return
+        while it.next is not None and flown(it.next) and math.isinf(cost(it.next)):
+            self._report_unreachable(it.next)
             it.remove_next()
+
+    def _report_unreachable(self, i: int) -> None:
+        row, col = self.locations.row_col(i)
+        self.unreachable.append([row, col])
+        if self.on_note is not None:
+            self.on_note(unreachable_location=[row, col], reason="no path round the no-fly regions "
+                         "reaches it (with the arrival heading, leaving room to turn): skipped, never flown")
 
     def _land(self) -> None:
         """Return and land; with no-fly regions, home along a path round them."""
@@ -273,6 +293,7 @@ class HybridLayer:
         path = self.planner.plan(self.vehicle.pose(), end, None)
         if path is None:
             raise LayerError("no path round the no-fly regions leads home")
+        self.detours_flown += int(self.planner.last_detour)
         self.vehicle.land(path)
 
     def record_event(self, label: str) -> None:
@@ -319,14 +340,22 @@ class HybridLayer:
         return {"index": int(index), "row": r, "col": c}
 
 
-def avoiding_planner(locations: Locations, rho: float, words: str, home, vehicle_spec):
+def avoiding_planner(locations: Locations, rho: float, words: str, home, vehicle_spec, vehicle=None):
     """The planner round the plan's no-fly regions (None without any); a take-off or a landing
-    circle that would cross one is bad input (exit 2), found before anything flies."""
+    circle that would cross one is bad input (exit 2), found before anything flies.
+
+    A vehicle that says how far off a path it may fly (``tracking_error``, metres) gets that
+    clearance when it is larger than the plan's (``runtime.nofly.clearance_for``): the locations
+    it then cannot reach are skipped and reported as they come."""
     nofly = getattr(locations, "nofly", None)
     if nofly is None or nofly.empty:
         return None
     from .avoid import AvoidingPlanner  # shapely only for plans with no-fly regions
-    from .nofly import disc_clear, segment_clear
+    from .nofly import NoFlyMap, disc_clear, segment_clear
+
+    error = getattr(vehicle, "tracking_error", None)
+    if error is not None and float(error) > nofly.clearance:
+        nofly = NoFlyMap([nofly.area], rho, float(error), nofly.names)
 
     x, y, heading = home
     climb = float(vehicle_spec.altitude) / 5.0 * float(vehicle_spec.speed) + 2.0 * rho

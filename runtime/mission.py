@@ -180,7 +180,7 @@ def write_outputs(rundir: Path, plan, layer, vehicle, locations, start, summary)
     write_json(rundir / "track.geojson",
                track_geojson(track, locations.latlon, layer.stats.photos, layer.stats.arrivals, start))
     masks = {name: layer.regions_mask(name) for name in plan.regions} or layer.next_sensor_masks()
-    no_fly = locations.nofly
+    no_fly = layer.planner.nofly if layer.planner is not None else locations.nofly
     track_png(rundir / "track.png", locations, masks, track, layer.stats.photos, start,
               f"{plan.name} ({plan.pattern}): {summary['mission_time'] / 60:.1f} min, "
               f"{summary['photos']} photo{'s' if summary['photos'] != 1 else ''}", no_fly=no_fly)

@@ -167,7 +167,8 @@ def report(locations, planner=None, layer=None) -> dict:
         out["unreachable_first"] = [int(r[0]), int(c[0])]
         out["unreachable_last"] = [int(r[-1]), int(c[-1])]
     if planner is not None:
-        out["detours"] = planner.detours
+        out["detours"] = getattr(layer, "detours_flown", 0)
+        out["detour_paths_planned"] = planner.detours
     skipped = getattr(layer, "unreachable", [])
     if skipped:
         out["unreachable"] += len(skipped)

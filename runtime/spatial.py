@@ -365,6 +365,18 @@ class SpatialOrder:
         self._remove(ids)
         return ids, int(ids[-1])
 
+    def put_back(self, ids) -> None:
+        """Popped locations remain again (a caller looked ahead: ``Iterator.best_first``); the order
+        is searched afresh from the same pose, so it stays exact."""
+        ids = np.asarray(ids, dtype=np.int64)
+        ids = ids[~self.alive[ids]]
+        if len(ids) == 0:
+            return
+        self.alive[ids] = True
+        self.count += len(ids)
+        np.add.at(self.live, self.grid.bucket_of(self.x[ids], self.y[ids]), 1)
+        self.repose(self.pose)
+
     def set_remaining(self, ids: np.ndarray, pose) -> None:
         """Exactly ``ids`` remain (a restored run), ordered from ``pose``."""
         self.alive[:] = False

@@ -154,11 +154,14 @@ def test_many_photos_are_a_density_not_a_red_square(cover_layer, tmp_path):
 
 
 def test_no_fly_regions_are_drawn(cover_layer, tmp_path):
+    from shapely.geometry import box
+
+    from runtime.nofly import NoFlyMap
+
     locations, start = cover_layer
-    mask = np.zeros(locations.n, dtype=bool)
-    mask[:200] = True
+    nofly = NoFlyMap([box(200, 200, 500, 400)], rho=50, names=("tower",))
     track_png(tmp_path / "plain.png", locations, {}, [], [], start, "plain")
-    track_png(tmp_path / "nofly.png", locations, {}, [], [], start, "nofly", no_fly={"tower": mask})
+    track_png(tmp_path / "nofly.png", locations, {}, [], [], start, "nofly", no_fly=nofly)
     assert _red_fraction(_image(tmp_path / "plain.png")) == 0.0
     assert _red_fraction(_image(tmp_path / "nofly.png")) > 0.001
 

@@ -108,6 +108,11 @@ class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, Readiness):
         # The hybrid layer's planner round the no-fly regions (runtime.avoid), when the plan has some:
         # re-planned approaches and the way back to the landing go round them too.
         self.avoid = None
+        # How far off a planned path this vehicle may fly (metres): the clearance the planner keeps
+        # from no-fly regions for it. Measured on the built-in simulator: within 2 m on straights and
+        # arcs, up to about 25 m where a path reverses its turn (ArduPlane rolls from one bank to the
+        # other while the guided target moves on).
+        self.tracking_error = 0.6 * spec.rho + 10.0
         hx, hy, hh = spec.home
         self.home_xy, self.home_heading = (hx, hy), hh
         self.home_latlon: tuple[float, float] | None = None
