@@ -84,12 +84,15 @@ class VisibilityGraph:
         hidden = shapely.intersects(keep_out, shapely.linestrings(np.stack([p, self.nodes], axis=1)))
         return np.where(hidden, np.inf, np.hypot(*(self.nodes - np.asarray(point)).T))
 
-    def route(self, start, target, keep_out) -> list[tuple[float, float]] | None:
-        """The shortest polyline start -> corners -> target, as the corners between (None if none)."""
+    def route(self, start, target, keep_out, start_keep_out=None) -> list[tuple[float, float]] | None:
+        """The shortest polyline start -> corners -> target, as the corners between (None if none).
+
+        ``start_keep_out``: what the straights from the start must keep out of (default ``keep_out``;
+        less for a start inside ``keep_out``, which must get out first)."""
         n = len(self.nodes)
         if n == 0:
             return None
-        from_start = self._visible_from(start, keep_out)
+        from_start = self._visible_from(start, keep_out if start_keep_out is None else start_keep_out)
         to_target = self._visible_from(target, keep_out)
         # Dijkstra over the n corners, from the start (n) to the target (n + 1).
         dist = np.full(n + 2, np.inf)
@@ -135,6 +138,7 @@ class AvoidingPlanner:
         self.detours = 0       # paths planned round a region (flown or only ranked)
         self.failures = 0      # targets no path reached
         self.last_detour = False  # whether the last plan() went round a region
+        self._escape = None       # see _escape_area
 
     def graph(self, growth: float) -> VisibilityGraph:
         """The visibility graph of ``margin`` pushed out by ``growth`` turn radii more (cached)."""
@@ -148,15 +152,17 @@ class AvoidingPlanner:
     def plan(self, pose, target, arrival) -> Path | None:
         """The direct path if clear, else an avoiding one (module docstring), else None."""
         self.last_detour = False
-        direct = plan_path(pose, target, self.rho, arrival, words=self.words)
-        if self.nofly.clear(direct.waypoints) and self.can_hold(direct.end_pose):
-            return direct
         start = _xyh(pose)
+        self._escape = self._escape_area(start)
+        direct = plan_path(pose, target, self.rho, arrival, words=self.words)
+        if self._clear(direct.waypoints, first=True) and self.can_hold(direct.end_pose):
+            return direct
         # The straight way may be clear while the turns of the shortest path are not: other
         # words and arrival headings first, then the way round the corners.
-        found = [self._leg(start, tuple(map(float, target)), arrival, None)]
+        found = [self._leg(start, tuple(map(float, target)), arrival, None, first=True)]
         for growth in RETRY_GROWTH:
-            corners = self.graph(growth).route(start[:2], tuple(map(float, target)), self.nofly.keep_out)
+            corners = self.graph(growth).route(start[:2], tuple(map(float, target)), self.nofly.keep_out,
+                                               None if self._escape is None else self._escape[1])
             path = None if corners is None else self._fly(start, corners, target, arrival)
             if path is not None:
                 found.append(path)
@@ -170,6 +176,41 @@ class AvoidingPlanner:
         best = min(found, key=lambda p: p.length)
         best.fixed_arrival = arrival is not None
         return best
+
+    def _escape_area(self, start):
+        """For a start inside ``keep_out`` (tracking error took the plane there): (area it must keep
+        out of until it is out of ``keep_out``, what its first straight must keep out of); else None.
+
+        The plane may not come closer to a region than half the distance it is at; once out of
+        ``keep_out``, it must stay out as every path does."""
+        nf = self.nofly
+        x, y = start[0], start[1]
+        if not bool(nf.in_keep_out(np.array([x]), np.array([y]))[0]):
+            return None
+        d = nf.distance(x, y)
+        if d <= 0.0:
+            return None  # inside a region: nothing to plan from (the fence has it)
+        near = nf.area.buffer(0.5 * d, quad_segs=QUAD_SEGS)
+        shapely.prepare(near)
+        exit_disc = shapely.Point(x, y).buffer(nf.clearance - d + 1.0 + 0.5 * d, quad_segs=QUAD_SEGS)
+        first = shapely.union(near, shapely.difference(nf.keep_out, exit_disc))
+        shapely.prepare(first)
+        return near, first
+
+    def _clear(self, waypoints, first: bool = False) -> bool:
+        """``NoFlyMap.clear``; for the first leg from a start inside ``keep_out``, out of the escape area
+        until the path leaves ``keep_out``, then clear."""
+        if not first or self._escape is None:
+            return self.nofly.clear(waypoints)
+        pts = np.asarray(waypoints, dtype=float).reshape(-1, 2)
+        inside = self.nofly.in_keep_out(pts[:, 0], pts[:, 1])
+        if inside.all():
+            return False
+        k = int(np.argmin(inside))  # the first point out of keep_out
+        near = self._escape[0]
+        if k > 0 and near.intersects(shapely.LineString(pts[:k + 1])):
+            return False
+        return self.nofly.clear(pts[k:])
 
     def can_hold(self, pose) -> bool:
         """True if a plane at ``pose`` can fly on straight (up to two turn radii) and then circle at its
@@ -199,7 +240,7 @@ class AvoidingPlanner:
         for k, point in enumerate(points):
             last = k == len(points) - 1
             after = None if last else points[k + 1]
-            leg = self._leg(pose, point, arrival if last else None, after)
+            leg = self._leg(pose, point, arrival if last else None, after, first=k == 0)
             if leg is None:
                 return None
             legs.append(leg)
@@ -210,12 +251,12 @@ class AvoidingPlanner:
                     word="+".join(leg.word or "-" for leg in legs), start_pose=Pose(*start),
                     end_pose=legs[-1].end_pose, fixed_arrival=arrival is not None)
 
-    def _leg(self, pose, point, arrival, after) -> Path | None:
+    def _leg(self, pose, point, arrival, after, first: bool = False) -> Path | None:
         """One clear leg to ``point``: the direct path, else a fixed heading along the next straight."""
         final = after is None
 
         def ok(path):
-            return self.nofly.clear(path.waypoints) and (not final or self.can_hold(path.end_pose))
+            return self._clear(path.waypoints, first) and (not final or self.can_hold(path.end_pose))
 
         leg = plan_path(pose, point, self.rho, arrival, words=self.words)
         if ok(leg):

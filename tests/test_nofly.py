@@ -217,3 +217,43 @@ def test_without_the_region_the_same_task_flies_straight(run_cli, tmp_path):
     assert code == 0, out
     summary = json.loads((rundir / "summary.json").read_text())
     assert "detours" not in summary and summary["outcome"] == "done"
+
+
+# ---- the sorter: best-first by flown length -------------------------------------------------------------
+
+
+def _iterator(n=400, seed=3):
+    from runtime.iterator import Iterator
+    from runtime.sorters import make_sorter
+
+    rng = np.random.default_rng(seed)
+    x = rng.uniform(0, 2000, n).astype(np.float32)
+    y = rng.uniform(0, 2000, n).astype(np.float32)
+    sorter = make_sorter("distance", x=x, y=y, rho=50.0, arrival_heading=None)
+    return Iterator(n, sorter, (1000.0, 1000.0, 0.0)), sorter
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3])
+def test_best_first_offers_the_least_flown_length_exactly(seed):
+    it, sorter = _iterator(seed=seed)
+    pose = it.pose
+    bound = lambda i: float(sorter.lengths(np.array([i]), pose)[0])
+    rng = np.random.default_rng(seed)
+    penalty = np.where(rng.random(it.n_locations) < 0.3, rng.uniform(0, 800, it.n_locations), 0.0)
+    penalty[rng.random(it.n_locations) < 0.05] = np.inf   # unreachable
+    cost = lambda i: bound(i) + penalty[i]
+    remaining = np.flatnonzero(~it.done)
+    brute = {int(i): cost(int(i)) for i in remaining}
+    unreachable = it.best_first(cost, bound, limit=10**6)
+    finite = {i: c for i, c in brute.items() if np.isfinite(c) and i not in unreachable}
+    assert it.next is not None and brute[it.next] == min(finite.values())
+    assert all(np.isinf(brute[i]) for i in unreachable) and all(it.done[i] for i in unreachable)
+    # the held candidates are back: every other location still remains
+    assert it.remaining_count == it.n_locations - 1 - len(unreachable)
+
+
+def test_best_first_without_penalties_keeps_the_order():
+    it, sorter = _iterator()
+    first = it.next
+    bound = lambda i: float(sorter.lengths(np.array([i]), it.pose)[0])
+    assert it.best_first(bound, bound) == [] and it.next == first
