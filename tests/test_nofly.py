@@ -257,3 +257,36 @@ def test_best_first_without_penalties_keeps_the_order():
     first = it.next
     bound = lambda i: float(sorter.lengths(np.array([i]), it.pose)[0])
     assert it.best_first(bound, bound) == [] and it.next == first
+
+
+# ---- missions on the built-in MAVLink simulator (fly --sim) ------------------------------------------
+
+
+def _fly(run_cli, tmp_path, text, name="task"):
+    task = _write(tmp_path, text, name)
+    rundir = tmp_path / f"fly_{name}"
+    code, out, err = run_cli("fly", task, "--sim", "-o", rundir, "--quiet")
+    return code, out + err, rundir
+
+
+def test_fly_sim_covers_round_a_pond(run_cli, tmp_path):
+    code, out, rundir = _fly(run_cli, tmp_path, COVER)
+    assert code == 0, out
+    _assert_track_outside(rundir)
+    summary = json.loads((rundir / "summary.json").read_text())
+    assert summary["outcome"] == "done"
+    skipped = {tuple(c) for c in summary.get("unreachable_skipped", [])}
+    pond = {(r, c) for r in (5, 6) for c in (6, 7, 8)}
+    field = {(r, c) for r in range(2, 10) for c in range(2, 14)}
+    assert _photo_cells(rundir) == field - pond - skipped
+    # the MAVLink vehicle's larger clearance costs the cells round the pond, not the field
+    assert len(skipped) <= 24
+
+
+def test_fly_sim_goes_home_round_a_block(run_cli, tmp_path):
+    code, out, rundir = _fly(run_cli, tmp_path, HOME)
+    assert code == 0, out
+    _assert_track_outside(rundir)
+    summary = json.loads((rundir / "summary.json").read_text())
+    assert summary["outcome"] == "done" and "aircraft: landed" in out
+    assert _photo_cells(rundir) == {(r, c) for r in (8, 9, 10) for c in (9, 10, 11)}

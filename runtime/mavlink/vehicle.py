@@ -40,6 +40,7 @@ from collections import deque
 from ..motion import ArrivalDetector
 from ..plan import Plan
 from ..vehicle import Pose
+from .avoiding import AvoidingReturn
 from .commands import OK_RESULTS, Commands, command_sender
 from .config import MavlinkConfig, VehicleSpec, camera_hook
 from .errors import (
@@ -81,7 +82,7 @@ def check_autopilot(hb) -> None:
     raise NotAPlane(f"the vehicle is not a fixed-wing (MAV_TYPE {hb.type}): iterplan flies ArduPlane")
 
 
-class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, Readiness):
+class MavlinkVehicle(AvoidingReturn, FlightStateMachine, Steering, VehicleSetup, Readiness):
     """An ArduPlane behind the runtime's vehicle interface (see the module docstring).
 
     ``connect``: a connection string (``parse_connection``). ``plan``: the plan
@@ -105,14 +106,7 @@ class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, Readiness):
         self.status = status or (lambda text: None)
         self.on_tick = None  # called on every pass of the receive loop (a progress display; keep it cheap)
         self.geofence = geofence
-        # The hybrid layer's planner round the no-fly regions (runtime.avoid), when the plan has some:
-        # re-planned approaches and the way back to the landing go round them too.
-        self.avoid = None
-        # How far off a planned path this vehicle may fly (metres): the clearance the planner keeps
-        # from no-fly regions for it. Measured on the built-in simulator: within 2 m on straights and
-        # arcs, up to about 25 m where a path reverses its turn (ArduPlane rolls from one bank to the
-        # other while the guided target moves on).
-        self.tracking_error = 0.6 * spec.rho + 10.0
+        self._init_avoiding(spec.rho)  # no-fly regions (AvoidingReturn)
         hx, hy, hh = spec.home
         self.home_xy, self.home_heading = (hx, hy), hh
         self.home_latlon: tuple[float, float] | None = None
@@ -154,7 +148,6 @@ class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, Readiness):
         self._carrot_along = 0.0
         self._carrot_hold = -1   # heartbeat count at the last refused carrot
         self._carrot_sent_vt = -1e9
-        self._land_on_arrival = False    # flying a path round no-fly regions to the landing (land(path))
 
     def _init_link_state(self) -> None:
         self.mode: int | None = None
@@ -352,25 +345,13 @@ class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, Readiness):
         self.phase = Phase.GO
         self._fly(path)
 
-    def return_point(self) -> tuple[float, float]:
-        """Where a path home round no-fly regions must end: the start of the uploaded landing approach
-        (the autopilot flies on from there), or home when the landing is RTL."""
-        if self.spec.landing == "manual":
-            return self.home_xy
-        return self.landing_points()[0]
-
     def land(self, path=None) -> None:
         """Automatic: the uploaded landing (DO_LAND_START, AUTO); manual: RTL, the pilot lands.
 
         With ``path`` (one round the no-fly regions to ``return_point()``), that path is flown in
         GUIDED first: the autopilot's own way to the landing is a straight line."""
         if path is not None:
-            self.target_xy = (float(path.waypoints[-1][0]), float(path.waypoints[-1][1]))
-            self.radius = max(self.spec.rho, 25.0)
-            self.detector = ArrivalDetector(self.target_xy, self.radius)
-            self.phase = Phase.GO
-            self._land_on_arrival = True
-            self._fly(path)
+            self._return_along(path)
             return
         self._land_on_arrival = False
         self.detector, self.carrot = None, None
@@ -533,24 +514,6 @@ class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, Readiness):
         """``return_home`` then ``wait_landed``."""
         self.return_home()
         return self.wait_landed(timeout)
-
-    def _guide(self, prev: Pose, pose: Pose) -> None:
-        # On the way back round the no-fly regions, arriving is the start of the landing, not a plan event.
-        if self._land_on_arrival and self.detector is not None and self.detector.update(prev, pose):
-            self.land()
-            return
-        super()._guide(prev, pose)
-
-    def _replan(self) -> None:
-        """A fresh path to the current target from where the aircraft is, round the no-fly regions if any."""
-        if self.avoid is None or self.target_xy is None:
-            super()._replan()
-            return
-        path = self.avoid.plan(self._pose, self.target_xy, None)
-        if path is None:
-            self._set_fault(FlightError("no path round the no-fly regions from here to the target"))
-            return
-        self._fly(path)
 
     # ---- journal support --------------------------------------------------------------------------------------------
 
