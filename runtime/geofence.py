@@ -26,6 +26,11 @@ import json
 import math
 from pathlib import Path
 
+import numpy as np
+import shapely
+from shapely.geometry import Polygon
+from shapely.geometry.polygon import orient
+
 from runtime.errors import InputError
 from runtime.geometry import Grid
 from runtime.workspace import grid_of
@@ -42,27 +47,8 @@ class GeofenceError(InputError):
 
 
 def _inside(x: float, y: float, ring: Ring) -> bool:
-    """Even-odd point-in-polygon on an open ring (pure Python: rings are short)."""
-    inside = False
-    n = len(ring)
-    j = n - 1
-    for i in range(n):
-        xi, yi = ring[i]
-        xj, yj = ring[j]
-        if (yi > y) != (yj > y) and x < xi + (y - yi) * (xj - xi) / (yj - yi):
-            inside = not inside
-        j = i
-    return inside
-
-
-def _area(ring: Ring) -> float:
-    """Signed area (positive counter-clockwise)."""
-    s = 0.0
-    for i in range(len(ring)):
-        x1, y1 = ring[i]
-        x2, y2 = ring[(i + 1) % len(ring)]
-        s += x1 * y2 - x2 * y1
-    return 0.5 * s
+    """Point in an open ring (shapely; a point on the boundary is outside)."""
+    return bool(shapely.contains_xy(Polygon(ring), x, y))
 
 
 def _open(ring: Ring) -> Ring:
@@ -73,58 +59,24 @@ def _open(ring: Ring) -> Ring:
 
 
 def buffer_ring(ring: Ring, margin: float) -> Ring:
-    """The ring pushed outwards by ``margin`` metres (mitred corners, miter capped at 2x).
+    """The ring pushed outwards by ``margin`` metres (shapely's mitred buffer, the mitre capped at 2x).
 
-    Exact for convex rings such as the grid's rectangle; for a concave ring it
-    is the usual mitre offset, good enough for a fence margin.
+    Exact for convex rings such as the grid's rectangle; for a concave ring the outer
+    boundary of the mitred offset.
     """
     pts = _open(ring)
     if margin <= 0 or len(pts) < 3:
         return pts
-    ccw = _area(pts) > 0
-    out = []
-    n = len(pts)
-    for i in range(n):
-        px, py = pts[i - 1]
-        cx, cy = pts[i]
-        nx_, ny_ = pts[(i + 1) % n]
-        normals = []
-        for (ax, ay), (bx, by) in (((px, py), (cx, cy)), ((cx, cy), (nx_, ny_))):
-            dx, dy = bx - ax, by - ay
-            d = math.hypot(dx, dy) or 1.0
-            # outward normal: right of the edge for a counter-clockwise ring
-            normals.append((dy / d, -dx / d) if ccw else (-dy / d, dx / d))
-        mx, my = normals[0][0] + normals[1][0], normals[0][1] + normals[1][1]
-        m = math.hypot(mx, my)
-        if m < 1e-9:
-            mx, my, scale = normals[0][0], normals[0][1], margin
-        else:
-            mx, my = mx / m, my / m
-            cos_half = max(0.5, mx * normals[0][0] + my * normals[0][1])
-            scale = margin / cos_half
-        out.append((cx + mx * scale, cy + my * scale))
-    return out
+    grown = Polygon(pts).buffer(margin, join_style="mitre", mitre_limit=2.0)
+    return _open(list(grown.exterior.coords))
 
 
 def convex_hull(points) -> Ring:
-    """Counter-clockwise convex hull (monotone chain)."""
-    pts = sorted({(float(x), float(y)) for x, y in points})
-    if len(pts) < 3:
-        return pts
-
-    def cross(o, a, b):
-        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-
-    lower, upper = [], []
-    for p in pts:
-        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
-            lower.pop()
-        lower.append(p)
-    for p in reversed(pts):
-        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
-            upper.pop()
-        upper.append(p)
-    return lower[:-1] + upper[:-1]
+    """Counter-clockwise convex hull (shapely)."""
+    hull = shapely.MultiPoint([(float(x), float(y)) for x, y in points]).convex_hull
+    if not isinstance(hull, Polygon):
+        return sorted({(float(x), float(y)) for x, y in points})
+    return _open(list(orient(hull, 1.0).exterior.coords))
 
 
 def _circle(x: float, y: float, r: float, n: int = 12) -> Ring:
@@ -153,6 +105,11 @@ class Geofence:
             raise GeofenceError("the inclusion fence needs at least three vertices")
         self._bounds = (min(p[0] for p in self.inclusion), max(p[0] for p in self.inclusion),
                         min(p[1] for p in self.inclusion), max(p[1] for p in self.inclusion))
+        # Prepared shapely geometry: the checks run for every guided target the vehicle sends.
+        self._inclusion = Polygon(self.inclusion)
+        self._exclusion = shapely.union_all([Polygon(r) for r in self.exclusions if len(r) >= 3])
+        shapely.prepare(self._inclusion)
+        shapely.prepare(self._exclusion)
 
     # ---- construction --------------------------------------------------------
 
@@ -200,9 +157,9 @@ class Geofence:
     def contains_xy(self, x: float, y: float) -> bool:
         """True if the point (local metres) may be flown to."""
         x0, x1, y0, y1 = self._bounds
-        if not (x0 <= x <= x1 and y0 <= y <= y1) or not _inside(x, y, self.inclusion):
+        if not (x0 <= x <= x1 and y0 <= y <= y1) or not shapely.contains_xy(self._inclusion, x, y):
             return False
-        return not any(_inside(x, y, r) for r in self.exclusions)
+        return not shapely.contains_xy(self._exclusion, x, y)
 
     def contains_disc(self, x: float, y: float, r: float) -> bool:
         """``contains_xy`` for the centre and 8 points round it at ``r`` (a plane circling there)
@@ -214,13 +171,13 @@ class Geofence:
         """
         if not self.contains_xy(x, y):
             return False
-        ring = _circle(x, y, r, 8)
-        if not all(_inside(px, py, self.inclusion) for px, py in ring):
+        ring = np.asarray(_circle(x, y, r, 8))
+        if not shapely.contains_xy(self._inclusion, ring[:, 0], ring[:, 1]).all():
             return False
         if not self.exclusions:
             return True
-        near = _circle(x, y, min(r, self.exclusion_clearance), 8)
-        return not any(_inside(px, py, e) for e in self.exclusions for px, py in near)
+        near = np.asarray(_circle(x, y, min(r, self.exclusion_clearance), 8))
+        return not shapely.contains_xy(self._exclusion, near[:, 0], near[:, 1]).any()
 
     def contains_latlon(self, lat: float, lon: float) -> bool:
         """``contains_xy`` for a lat/lon point."""
