@@ -269,10 +269,29 @@ def _fly(run_cli, tmp_path, text, name="task"):
     return code, out + err, rundir
 
 
+def _assert_flight_outside(rundir):
+    """Every position the autopilot reported (flight.tlog: after the plan too, the landing included)."""
+    from pymavlink import mavutil
+
+    plan = _plan(rundir)
+    nofly = NoFlyMap.from_plan(plan)
+    log = mavutil.mavlink_connection(str(rundir / "flight.tlog"))
+    lat, lon = [], []
+    while (msg := log.recv_match(type="GLOBAL_POSITION_INT")) is not None:
+        lat.append(msg.lat / 1e7)
+        lon.append(msg.lon / 1e7)
+    log.close()
+    x, y = plan.workspace.grid.to_local(np.array(lat), np.array(lon))
+    assert len(lat) > 100
+    inside = shapely.contains_xy(nofly.area, x, y)
+    assert not inside.any(), f"{int(inside.sum())} reported positions inside a no-fly region"
+
+
 def test_fly_sim_covers_round_a_pond(run_cli, tmp_path):
     code, out, rundir = _fly(run_cli, tmp_path, COVER)
     assert code == 0, out
     _assert_track_outside(rundir)
+    _assert_flight_outside(rundir)
     summary = json.loads((rundir / "summary.json").read_text())
     assert summary["outcome"] == "done"
     skipped = {tuple(c) for c in summary.get("unreachable_skipped", [])}
@@ -287,6 +306,18 @@ def test_fly_sim_goes_home_round_a_block(run_cli, tmp_path):
     code, out, rundir = _fly(run_cli, tmp_path, HOME)
     assert code == 0, out
     _assert_track_outside(rundir)
+    _assert_flight_outside(rundir)
     summary = json.loads((rundir / "summary.json").read_text())
     assert summary["outcome"] == "done" and "aircraft: landed" in out
     assert _photo_cells(rundir) == {(r, c) for r in (8, 9, 10) for c in (9, 10, 11)}
+
+
+def test_fly_sim_patrols_round_a_wall_and_comes_home_round_it(run_cli, tmp_path):
+    # one round of the patrol, then home: ArduPlane's own way home (straight) crosses the wall
+    code, out, rundir = _fly(run_cli, tmp_path, PATROL)
+    assert code == 0, out
+    assert "aircraft: landed" in out
+    _assert_flight_outside(rundir)
+    arrivals = {(e["loc"]["row"], e["loc"]["col"]) for e in map(json.loads, (rundir / "events.jsonl").read_text()
+                .splitlines()) if e.get("label") == "arrived"}
+    assert arrivals == {(3, 2), (3, 11)}

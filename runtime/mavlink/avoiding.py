@@ -46,6 +46,21 @@ class AvoidingReturn:
         self._land_on_arrival = True
         self._fly(path)
 
+    def _path_home(self):
+        """The path round the no-fly regions to ``return_point()`` (None without regions, or none found:
+        then the autopilot's own way)."""
+        if self.avoid is None:
+            return None
+        return self.avoid.plan(self._pose, self.return_point(), None)
+
+    def _wait_return(self, timeout: float) -> None:
+        """While flying the way back round the no-fly regions (``_return_along``), wait for the landing."""
+        vt0 = self.link.tboot
+        while self._land_on_arrival and self.phase is Phase.GO and self.link.tboot - vt0 < timeout:
+            self._pump(0.02)
+            if self._fault is not None:
+                return
+
     def _guide(self, prev: Pose, pose: Pose) -> None:
         # On the way back round the no-fly regions, arriving is the start of the landing, not a plan event.
         if self._land_on_arrival and self.detector is not None and self.detector.update(prev, pose):

@@ -460,7 +460,7 @@ class MavlinkVehicle(AvoidingReturn, FlightStateMachine, Steering, VehicleSetup,
             return
         self._paused = None
         try:
-            self.land()
+            self.land(self._path_home())  # round the no-fly regions, if any (AvoidingReturn)
         except FlightError as err:
             self.safe_state(str(err))
 
@@ -474,6 +474,7 @@ class MavlinkVehicle(AvoidingReturn, FlightStateMachine, Steering, VehicleSetup,
         """
         if self.link.conn is None:
             return "link closed"
+        self._wait_return(timeout)
         if self.phase is Phase.LANDED:
             return "landed"
         if self.phase is Phase.GROUND and not self.armed:
