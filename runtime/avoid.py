@@ -43,6 +43,8 @@ from runtime.vehicle import Pose
 
 # Extra turn radii the corners are pushed out by on a retry (see the module docstring, 3.).
 RETRY_GROWTH = (0.0, 1.0, 2.0)
+# How close to a region a plane that tracking error took into keep_out may come on its way out.
+ESCAPE_METRES = 0.5
 
 
 class VisibilityGraph:
@@ -181,8 +183,8 @@ class AvoidingPlanner:
         """For a start inside ``keep_out`` (tracking error took the plane there): (area it must keep
         out of until it is out of ``keep_out``, what its first straight must keep out of); else None.
 
-        The plane may not come closer to a region than half the distance it is at; once out of
-        ``keep_out``, it must stay out as every path does."""
+        The plane must not come closer to a region than ``ESCAPE_METRES`` (nor than half the distance
+        it is at, when that is less); once out of ``keep_out``, it must stay out as every path does."""
         nf = self.nofly
         x, y = start[0], start[1]
         if not bool(nf.in_keep_out(np.array([x]), np.array([y]))[0]):
@@ -190,9 +192,9 @@ class AvoidingPlanner:
         d = nf.distance(x, y)
         if d <= 0.0:
             return None  # inside a region: nothing to plan from (the fence has it)
-        near = nf.area.buffer(0.5 * d, quad_segs=QUAD_SEGS)
+        near = nf.area.buffer(min(ESCAPE_METRES, 0.5 * d), quad_segs=QUAD_SEGS)
         shapely.prepare(near)
-        exit_disc = shapely.Point(x, y).buffer(nf.clearance - d + 1.0 + 0.5 * d, quad_segs=QUAD_SEGS)
+        exit_disc = shapely.Point(x, y).buffer(nf.clearance + 1.0, quad_segs=QUAD_SEGS)
         first = shapely.union(near, shapely.difference(nf.keep_out, exit_disc))
         shapely.prepare(first)
         return near, first

@@ -1,0 +1,66 @@
+"""No-fly regions on real ArduPlane SITL (ArduPilot's own flight code): the block across the way home and
+the pond inside a cover (``tests/nofly_tasks.py``) set up and flown through the CLI as a user would, every position the autopilot
+reported checked against the no-fly polygon. Skipped without $ITERPLAN_SITL (see tests/test_sitl.py)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import shapely
+
+import sitl as sitl_mod
+from conftest import iterplan_exe
+from nofly_tasks import COVER, HOME
+from runtime.nofly import NoFlyMap
+from runtime.plan import Plan
+
+pytestmark = pytest.mark.skipif(sitl_mod.skip_reason() is not None, reason=sitl_mod.skip_reason() or "")
+
+SPEEDUP = 20.0
+TIMEOUT = 900.0   # wall seconds: a bound, never a measurement
+
+
+# On SITL the carrot guidance misses approaches and strays (issue 10 item 6): near the pond it has taken
+# the plane 24 m from the pond heading into it, from where no turn of its radius keeps out; the runtime
+# then stops (safe state) rather than fly in. Not strict: it passes when the tracking holds.
+POND = pytest.param("cover_pond", COVER, None, marks=pytest.mark.xfail(
+    reason="issue 10 item 6: SITL tracking strays past the 40 m clearance near the pond", strict=False))
+
+
+@pytest.mark.parametrize("name, text, photos", [("cover_home", HOME, 9), POND])
+def test_sitl_flies_round_no_fly_regions(tmp_path, name, text, photos):
+    from pymavlink import mavutil
+
+    from test_sitl import CI_PARAMS, task_home
+
+    task = tmp_path / f"{name}.yaml"
+    task.write_text(text)
+    rundir = tmp_path / "run"
+    s = sitl_mod.Sitl(tmp_path / "sitl", home=task_home(task), speedup=SPEEDUP, params=[CI_PARAMS])
+    try:
+        s.start()
+        r = s.run([iterplan_exe(), "setup", task, "--connect", s.url, "--write", "--reboot"], timeout=120)
+        assert r.returncode == 0, r.stdout + r.stderr
+        r = s.run([iterplan_exe(), "fly", task, "--connect", s.url, "--speedup", SPEEDUP, "-o", rundir, "--quiet"],
+                  timeout=TIMEOUT)
+    finally:
+        s.stop()
+    assert r.returncode == 0, r.stdout + r.stderr
+    summary = json.loads((rundir / "summary.json").read_text())
+    assert summary["outcome"] == "done"
+    # every cell offered is photographed, but those skipped as unreachable (reported)
+    assert summary["photos"] == (photos if photos is not None else 96 - 6 - summary["unreachable"])
+    plan = Plan.load(rundir / f"{name}.plan.json")
+    nofly = NoFlyMap.from_plan(plan)
+    log = mavutil.mavlink_connection(str(rundir / "flight.tlog"))
+    lat, lon = [], []
+    while (msg := log.recv_match(type="GLOBAL_POSITION_INT")) is not None:
+        lat.append(msg.lat / 1e7)
+        lon.append(msg.lon / 1e7)
+    log.close()
+    x, y = plan.workspace.grid.to_local(np.array(lat), np.array(lon))
+    assert len(lat) > 100
+    inside = shapely.contains_xy(nofly.area, x, y)
+    assert not inside.any(), f"{int(inside.sum())} reported positions inside the no-fly block"
