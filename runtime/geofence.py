@@ -15,7 +15,8 @@ Exclusions come from ``plan.no_fly`` (region names): a rect is its outline,
 vertices than one square per cell, the same area), a polygon is its ring, a
 union contributes its members.
 
-Everything is held in the plan's local ENU frame (metres about the grid
+Containment, the buffer and the hull are shapely's (prepared polygons: the vehicle checks
+every guided target it sends). Everything is held in the plan's local ENU frame (metres about the grid
 origin, ``Grid.to_local``) for the hard checks, and converted to lat/lon for
 the MAVLink fence items and QGroundControl's ``.plan`` file.
 """

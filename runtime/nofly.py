@@ -32,10 +32,11 @@ from shapely.ops import unary_union
 
 from runtime.geofence import region_rings
 
-# The tracking error a follower makes about a planned path (metres), as a fraction of the
-# minimum turn radius plus a constant: L1 guidance at the turn rate limit lags by about
-# a tenth of a radius (iterplan.simulators.fixedwing), ArduPlane's L1 on SITL by up to a
-# few tens of metres after a turn reversal; the constant covers GPS noise.
+# The plan's clearance: the tracking error a follower makes about a planned path (metres), as a
+# fraction of the minimum turn radius plus a constant. The kinematic simulator's L1 follower
+# (iterplan.simulators.fixedwing) stays within a few metres of its path; the constant covers
+# position noise. A vehicle that tracks worse says so (``tracking_error``, runtime.mavlink.avoiding)
+# and gets its own, larger clearance from the layer.
 CLEARANCE_RHO = 0.1
 CLEARANCE_METRES = 10.0
 # Circles grown by buffer() are polygons of 4 * QUAD_SEGS sides: few corners for the

@@ -67,8 +67,9 @@ class Vehicle(Protocol):
     def go(self, path, target, radius: float) -> None:
         """Fly ``path``; ``arrived`` when passing within ``radius`` of ``target``."""
 
-    def land(self) -> None:
-        """Return and land; ``landed`` on the ground."""
+    def land(self, path=None) -> None:
+        """Return and land; ``landed`` on the ground. ``path``: a way back round no-fly regions to fly
+        first (``runtime.avoid``), given only when the plan has some."""
 
     def loiter(self) -> None:
         """Circle where the UAV is."""

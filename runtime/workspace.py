@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from runtime.errors import InputError
 from runtime.geometry import Grid, ring_grid_mask, ring_window
 from runtime.plan import Plan, Region, RegionKind, Workspace
 
@@ -78,7 +79,7 @@ class Locations:
         unreachable = ~inside & nofly.unreachable(base.x, base.y, home_pose(plan)[:2], _outline(base))
         keep = ~(inside | unreachable)
         if not keep.any():
-            raise ValueError("every location of the workspace lies in or next to a no-fly region")
+            raise InputError("every location of the workspace lies in, next to or cut off by a no-fly region")
         out = cls(base.grid, base.cell[keep], base.regions, base.ring)
         out.no_fly_cells = int(inside.sum())
         out.unreachable = base.cell[unreachable]

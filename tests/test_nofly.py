@@ -16,12 +16,13 @@ import pytest
 import shapely
 from shapely.geometry import box
 
-from nofly_tasks import COVER, FIELD, FIELD_GEOJSON, HOME, PATROL, without_no_fly
 from runtime.avoid import AvoidingPlanner
 from runtime.motion import plan_path
 from runtime.nofly import NoFlyMap
 from runtime.plan import Plan
 from runtime.workspace import Locations
+
+from nofly_tasks import COVER, FIELD, FIELD_GEOJSON, HOME, PATROL, without_no_fly
 
 
 def _write(tmp_path, text, name="task"):

@@ -10,11 +10,12 @@ import numpy as np
 import pytest
 import shapely
 
+from runtime.nofly import NoFlyMap
+from runtime.plan import Plan
+
 import sitl as sitl_mod
 from conftest import iterplan_exe
 from nofly_tasks import COVER, HOME
-from runtime.nofly import NoFlyMap
-from runtime.plan import Plan
 
 pytestmark = pytest.mark.skipif(sitl_mod.skip_reason() is not None, reason=sitl_mod.skip_reason() or "")
 
