@@ -523,7 +523,8 @@ class MavlinkVehicle(AvoidingReturn, FlightStateMachine, Steering, VehicleSetup,
         return {"phase": self.phase.value, "target": list(self.target_xy) if self.target_xy else None,
                 "radius": self.radius, "armed_detector": self.detector is not None,
                 "centre": list(self._stay_centre) if self._stay_centre else None,
-                "vehicle_time": self.link.tboot, "mission_time": self.now(), "distance": self.distance}
+                "vehicle_time": self.link.tboot, "mission_time": self.now(), "distance": self.distance,
+                "returning": self._land_on_arrival}  # on the way back round no-fly regions (AvoidingReturn)
 
     def restore(self, snap: dict) -> None:
         """Carry on from a journal's snapshot: same mission clock, same go-to, same phase."""
@@ -538,7 +539,9 @@ class MavlinkVehicle(AvoidingReturn, FlightStateMachine, Steering, VehicleSetup,
         if not flying and phase in IN_FLIGHT_PLAN - {Phase.TAKEOFF}:
             self._take_off_again()
             flying = True
-        if phase is Phase.GO and snap.get("target") is not None:
+        if phase is Phase.GO and snap.get("returning"):
+            self.land(self._path_home())
+        elif phase is Phase.GO and snap.get("target") is not None:
             self.target_xy = tuple(snap["target"])
             self.radius = float(snap["radius"])
             self.phase = Phase.GO
