@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import MissionError
+from .errors import InputError
 from .iterator import Iterator
 from .motion import arrival_headings, plan_path
 from .plan import About, Binding, BindingKind, IteratorSettings, Plan, Sorter, Words
@@ -73,6 +74,13 @@ class HybridLayer:
         self._cells, self._cols = self.locations.cell, self.locations.grid.cols
         self._last_sense: dict[str, tuple[int, float]] = {}
         self._circling: int | None = None  # the location circled during a stay, if any
+        self.planner = avoiding_planner(self.locations, self.rho, self.words, self.home, v, vehicle)
+        self.unreachable: list[list[int]] = []   # [row, col] of locations skipped as unreachable
+        self.detours_flown = 0        # go_next paths that went round a no-fly region
+        self._costs_pose, self._costs = None, {}   # flown lengths from the sort's pose, by location
+        self.on_note = None           # called with the fields of a log note (the mission sets it)
+        if self.planner is not None and hasattr(vehicle, "avoid"):
+            vehicle.avoid = self.planner  # its own re-plans go round the regions too
 
     # ---- construction ------------------------------------------------------
 
@@ -129,6 +137,8 @@ class HybridLayer:
     def _iterator(self, op: str, label: str) -> None:
         it = self.iterator
         if op == "has_next":
+            if self.planner is not None:
+                self._drop_unreachable()
             self.events.append("yes_next" if it.has_next() else "no_next")
         elif op == "remove_next":
             it.remove_next()
@@ -185,7 +195,7 @@ class HybridLayer:
         elif op == "go_next":
             self._go_next()
         elif op == "land":
-            v.land()
+            self._land()
         elif op == "loiter":
             v.loiter()
         else:
@@ -198,7 +208,9 @@ class HybridLayer:
         xy = (float(self.locations.x[target]), float(self.locations.y[target]))
         if self.geofence is not None and not self.geofence.contains_xy(*xy):
             raise LayerError(f"refusing go_next: location {self.locations.row_col(target)} is outside the geofence")
-        path = plan_path(self.vehicle.pose(), xy, self.rho, self.arrival, words=self.words)
+        path = self._plan(self.vehicle.pose(), xy, self.arrival)
+        if path is None:
+            raise LayerError(f"no path round the no-fly regions reaches location {self.locations.row_col(target)}")
         self.target = target
         # Leaving: the stay (circling, the sensors' pacing) is over; a later stay anywhere, the
         # same location included, starts afresh.
@@ -214,6 +226,75 @@ class HybridLayer:
         self.stats.sorts += 1
         self.stats.sort_seconds += dt
         self.stats.longest_sort = max(self.stats.longest_sort, dt)
+
+    def _plan(self, pose, xy, arrival):
+        """The motion planner's path (round the no-fly regions when there are some), or None."""
+        if self.planner is None:
+            return plan_path(pose, xy, self.rho, arrival, words=self.words)
+        path = self.planner.plan(pose, xy, arrival)
+        self.detours_flown += int(self.planner.last_detour)
+        return path
+
+    def _drop_unreachable(self) -> None:
+        """Make next the location the flown path reaches first, skipping (removing, reporting) those
+        no path round the no-fly regions reaches.
+
+        With the distance sorter, the upcoming locations are searched best-first by the length of
+        the path the planner flies (``Iterator.best_first``, bounded below by the sorter's Dubins
+        length, which it equals where the way is clear); with the other sorters the order stays and
+        only unreachable locations are skipped. Only locations a static next-location sensor would
+        send the UAV to are planned for: the others are never flown to.
+        """
+        it = self.iterator
+        masks = list(self.next_sensor_masks().values())
+        flown = lambda i: not masks or any(m[i] for m in masks)
+        pose = it.pose if it.pose is not None else self._pose_tuple()
+
+        if self._costs_pose != pose:  # flown lengths hold for one pose: the sort's
+            self._costs_pose, self._costs = pose, {}
+        costs = self._costs
+
+        def cost(i: int) -> float:
+            if not flown(i):
+                return bound(i)
+            if i not in costs:
+                path = self.planner.plan(pose, (float(self.locations.x[i]), float(self.locations.y[i])),
+                                         self.arrival)
+                costs[i] = math.inf if path is None else path.length
+            return costs[i]
+
+        def bound(i: int) -> float:
+            return float(self.sorter.lengths(np.array([i]), pose)[0])
+
+        if self.plan.iterator.sorter is Sorter.DISTANCE:
+            for i in it.best_first(cost, bound):
+                self._report_unreachable(i)
+            return
+        while it.next is not None and flown(it.next) and math.isinf(cost(it.next)):
+            self._report_unreachable(it.next)
+            it.remove_next()
+
+    def _report_unreachable(self, i: int) -> None:
+        row, col = self.locations.row_col(i)
+        self.unreachable.append([row, col])
+        if self.on_note is not None:
+            self.on_note(unreachable_location=[row, col], reason="no path round the no-fly regions "
+                         "reaches it (with the arrival heading, leaving room to turn): skipped, never flown")
+
+    def _land(self) -> None:
+        """Return and land; with no-fly regions, home along a path round them."""
+        if self.planner is None:
+            self.vehicle.land()
+            return
+        end = self.vehicle.return_point() if hasattr(self.vehicle, "return_point") else self.home[:2]
+        approach = [end, *self.vehicle.landing_points()] if hasattr(self.vehicle, "landing_points") else [end]
+        if not self.planner.nofly.clear(approach):
+            raise LayerError("the landing approach crosses a no-fly region: expected another home heading")
+        path = self.planner.plan(self.vehicle.pose(), end, None)
+        if path is None:
+            raise LayerError("no path round the no-fly regions leads home")
+        self.detours_flown += int(self.planner.last_detour)
+        self.vehicle.land(path)
 
     def record_event(self, label: str) -> None:
         """Note the vehicle events the summary needs."""
@@ -257,6 +338,34 @@ class HybridLayer:
         # This runs for every logged event: plain integer arithmetic, no numpy call.
         r, c = divmod(int(self._cells[index]), self._cols)
         return {"index": int(index), "row": r, "col": c}
+
+
+def avoiding_planner(locations: Locations, rho: float, words: str, home, vehicle_spec, vehicle=None):
+    """The planner round the plan's no-fly regions (None without any); a take-off or a landing
+    circle that would cross one is bad input (exit 2), found before anything flies.
+
+    A vehicle that says how far off a path it may fly (``tracking_error``, metres) gets that
+    clearance when it is larger than the plan's (``runtime.nofly.clearance_for``): the locations
+    it then cannot reach are skipped and reported as they come."""
+    nofly = getattr(locations, "nofly", None)
+    if nofly is None or nofly.empty:
+        return None
+    from .avoid import AvoidingPlanner  # shapely only for plans with no-fly regions
+    from .nofly import NoFlyMap, disc_clear, segment_clear
+
+    error = getattr(vehicle, "tracking_error", None)
+    if error is not None and float(error) > nofly.clearance:
+        nofly = NoFlyMap([nofly.area], rho, float(error), nofly.names)
+
+    x, y, heading = home
+    climb = float(vehicle_spec.altitude) / 5.0 * float(vehicle_spec.speed) + 2.0 * rho
+    if not segment_clear(nofly, x, y, heading, climb):
+        raise InputError(f"the take-off from home along its heading ({climb:.0f} m of climb-out) crosses a "
+                         f"no-fly region ({', '.join(nofly.names)}): expected another home heading")
+    if not disc_clear(nofly, x, y, 1.5 * rho + nofly.clearance):
+        raise InputError(f"the landing circle over home ({1.5 * rho:.0f} m radius) crosses a no-fly region "
+                         f"({', '.join(nofly.names)}): expected home farther from it")
+    return AvoidingPlanner(nofly, rho, words)
 
 
 def heading_bearing(heading: float) -> float:

@@ -12,6 +12,7 @@ hybrid layer did on the onboard computer. Its parts:
     statemachine.py  the flight's phases (phases.py), mode changes, link loss, failsafes, battery
     setup.py         parameters, the fence, the take-off and landing mission
     transfer.py      the mission protocol: uploads and read-backs over a lossy link
+    landing.py       waiting for the touchdown, faults during the landing kept
 
 How each capability maps onto ArduPlane (observed on a 4.7-dev SITL)::
 
@@ -41,6 +42,7 @@ from collections import deque
 from ..motion import ArrivalDetector
 from ..plan import Plan
 from ..vehicle import Pose
+from .avoiding import AvoidingReturn
 from .commands import OK_RESULTS, Commands, command_sender
 from .config import MavlinkConfig, VehicleSpec, camera_hook
 from .errors import (
@@ -59,6 +61,7 @@ from .readiness import Readiness
 from .setup import VehicleSetup
 from .statemachine import FlightStateMachine
 from .steering import Steering
+from .landing import LandingWait
 from .transfer import MissionTransfer
 
 _VTOL_TYPES = {19, 20, 21, 22, 23, 24, 25}
@@ -83,7 +86,8 @@ def check_autopilot(hb) -> None:
     raise NotAPlane(f"the vehicle is not a fixed-wing (MAV_TYPE {hb.type}): iterplan flies ArduPlane")
 
 
-class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, MissionTransfer, Readiness):
+class MavlinkVehicle(AvoidingReturn, FlightStateMachine, Steering, VehicleSetup, MissionTransfer, LandingWait,
+                     Readiness):
     """An ArduPlane behind the runtime's vehicle interface (see the module docstring).
 
     ``connect``: a connection string (``parse_connection``). ``plan``: the plan
@@ -107,6 +111,7 @@ class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, MissionTransfer
         self.status = status or (lambda text: None)
         self.on_tick = None  # called on every pass of the receive loop (a progress display; keep it cheap)
         self.geofence = geofence
+        self._init_avoiding(spec.rho)  # no-fly regions (AvoidingReturn)
         hx, hy, hh = spec.home
         self.home_xy, self.home_heading = (hx, hy), hh
         self.home_latlon: tuple[float, float] | None = None
@@ -346,8 +351,15 @@ class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, MissionTransfer
         self.phase = Phase.GO
         self._fly(path)
 
-    def land(self) -> None:
-        """Automatic: the uploaded landing (DO_LAND_START, AUTO); manual: RTL, the pilot lands."""
+    def land(self, path=None) -> None:
+        """Automatic: the uploaded landing (DO_LAND_START, AUTO); manual: RTL, the pilot lands.
+
+        With ``path`` (one round the no-fly regions to ``return_point()``), that path is flown in
+        GUIDED first: the autopilot's own way to the landing is a straight line."""
+        if path is not None:
+            self._return_along(path)
+            return
+        self._land_on_arrival = False
         self.detector, self.carrot = None, None
         self._engaged = False
         self._landing_started_alt = self._alt
@@ -456,55 +468,9 @@ class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, MissionTransfer
             return
         self._paused = None
         try:
-            self.land()
+            self.land(self._path_home())  # round the no-fly regions, if any (AvoidingReturn)
         except FlightError as err:
             self.safe_state(str(err))
-
-    def wait_landed(self, timeout: float = 1800.0) -> str:
-        """Wait (``timeout`` vehicle seconds) for an automatic landing to touch down.
-
-        Returns "landed", "on the ground", "returning (RTL)", "landing timed out" or "link closed".
-        A fault during the landing (battery low, link lost, a fence breach) cannot abort it, since
-        the landing is the safe state, but it is never dropped: the answer ends with
-        "(during the landing: ...)" and ``landing_faults`` lists them.
-        """
-        if self.link.conn is None:
-            return "link closed"
-        if self.phase is Phase.LANDED:
-            return "landed"
-        if self.phase is Phase.GROUND and not self.armed:
-            return "on the ground"
-        if self.phase is not Phase.LANDING:
-            return "returning (RTL)" if self.phase is Phase.RTL else f"still flying ({self.phase})"
-        self.landing_faults = [str(self._fault)] if self._fault is not None else []
-        self._fault = None
-        vt0 = self.link.tboot
-        not_auto_since = None
-        while self.phase is not Phase.LANDED:
-            self._pump(0.02)
-            self._note_landing_fault()
-            if self.mode != AUTO:
-                not_auto_since = self.link.tboot if not_auto_since is None else not_auto_since
-                if self.link.tboot - not_auto_since > 30.0:
-                    return self._with_faults(f"the pilot has it ({self.mode_name})")
-            else:
-                not_auto_since = None
-            if self.link.tboot - vt0 > timeout or (self._link_lost and time.monotonic() - self._lost_since >
-                                                   self.config.link_give_up):
-                return self._with_faults("landing timed out")
-        return self._with_faults("landed")
-
-    def _note_landing_fault(self) -> None:
-        # nothing left to abort (the landing is the safe state), but the operator must hear of it
-        if self._fault is not None:
-            text = str(self._fault)
-            if text not in self.landing_faults:
-                self.landing_faults.append(text)
-                self.status(f"during the landing: {text}")
-            self._fault = None
-
-    def _with_faults(self, how: str) -> str:
-        return f"{how} (during the landing: {'; '.join(self.landing_faults)})" if self.landing_faults else how
 
     def end_flight(self, timeout: float = 1800.0) -> str:
         """``return_home`` then ``wait_landed``."""
@@ -518,7 +484,8 @@ class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, MissionTransfer
         return {"phase": self.phase.value, "target": list(self.target_xy) if self.target_xy else None,
                 "radius": self.radius, "armed_detector": self.detector is not None,
                 "centre": list(self._stay_centre) if self._stay_centre else None,
-                "vehicle_time": self.link.tboot, "mission_time": self.now(), "distance": self.distance}
+                "vehicle_time": self.link.tboot, "mission_time": self.now(), "distance": self.distance,
+                "returning": self._land_on_arrival}  # on the way back round no-fly regions (AvoidingReturn)
 
     def restore(self, snap: dict) -> None:
         """Carry on from a journal's snapshot: same mission clock, same go-to, same phase."""
@@ -533,7 +500,9 @@ class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, MissionTransfer
         if not flying and phase in IN_FLIGHT_PLAN - {Phase.TAKEOFF}:
             self._take_off_again()
             flying = True
-        if phase is Phase.GO and snap.get("target") is not None:
+        if phase is Phase.GO and snap.get("returning"):
+            self.land(self._path_home())
+        elif phase is Phase.GO and snap.get("target") is not None:
             self.target_xy = tuple(snap["target"])
             self.radius = float(snap["radius"])
             self.phase = Phase.GO
