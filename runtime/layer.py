@@ -17,8 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import MissionError
-from .errors import InputError
+from .errors import InputError, MissionError
 from .iterator import Iterator
 from .motion import arrival_headings, plan_path
 from .plan import About, Binding, BindingKind, IteratorSettings, Plan, Sorter, Words

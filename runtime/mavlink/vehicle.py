@@ -54,6 +54,7 @@ from .errors import (
     VehicleSetupError,
 )
 from .guidance import Carrot
+from .landing import LandingWait
 from .link import Link
 from .modes import AUTO, GUIDED, RTL, mavlink, mode_name, result_name
 from .phases import CIRCLING, IN_FLIGHT_PLAN, ON_GROUND, RETURNING, Phase
@@ -61,7 +62,6 @@ from .readiness import Readiness
 from .setup import VehicleSetup
 from .statemachine import FlightStateMachine
 from .steering import Steering
-from .landing import LandingWait
 from .transfer import MissionTransfer
 
 _VTOL_TYPES = {19, 20, 21, 22, 23, 24, 25}
