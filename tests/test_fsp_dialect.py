@@ -222,15 +222,18 @@ def test_names_in_different_tables_coexist():
 
 
 # ------------------------------------------------------------ updatingController
-def test_updating_controller_block_parses_and_is_refused_clearly():
+def test_updating_controller_block_parses_and_is_solved():
     path, _ = vector("updating_controller")
     spec = load_spec_file(path)
     assert spec.composites["UpdCont"].kind == "updatingController"
     assert spec.composites["UpdCont"].update == {"oldController": "EC", "mapping": "EC",
                                                   "oldGoal": "S", "newGoal": "S"}
     assert solve_composite(spec, "Old").verdict == "realizable"   # the rest of the file works
-    with pytest.raises(FspError, match="updatingController UpdCont.*not supported") as info:
-        solve_composite(spec, "UpdCont")
+    result = solve_composite(spec, "UpdCont")   # synthesis/update.py; vectors in test_synthesis_update
+    assert result.realizable and "beginUpdate" in result.controller.alphabet
+    assert any("no reconfigure event" in w for w in result.warnings)
+    with pytest.raises(FspError, match="updatingController UpdCont") as info:
+        spec.synthesis_problem("UpdCont")         # not a controllerSpec game
     assert info.value.line == 6
 
 

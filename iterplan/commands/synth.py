@@ -92,7 +92,8 @@ def _load_text(load_spec, text: str, filename: str):
 
 def _pick(loaded: _Loaded, requested: str | None,
           kinds=("controller", "heuristic", "monolithicDirector")) -> str:
-    """The composite to synthesise: the requested one, else the only controller."""
+    """The composite to synthesise: the requested one, else the only updatingController,
+    else the only controller."""
     composites = loaded.spec.composites
     if requested:
         if requested not in composites:
@@ -101,6 +102,9 @@ def _pick(loaded: _Loaded, requested: str | None,
         return requested
     if loaded.default_controller and loaded.default_controller in composites:
         return loaded.default_controller
+    updates = [n for n, c in composites.items() if c.kind == "updatingController"]
+    if len(updates) == 1:
+        return updates[0]   # the update is what such a file is for; it uses the others
     names = [n for n, c in composites.items() if c.kind in kinds]
     if len(names) == 1:
         return names[0]

@@ -36,11 +36,55 @@ class Problems:
         if comp.kind == "plain":
             raise self._err(comp.tree, f"||{name} is not a controller composite")
         if comp.kind == "updatingController":
-            raise self._err(comp.tree, f"updatingController {name}: MTSA's dynamic controller "
-                                       "update (docs/mtsa-controller-update.md) is not supported by "
-                                       "the builtin engine; the other composites of this file can "
-                                       "be synthesised, and --backend mtsa solves this one")
+            raise self._err(comp.tree, f"updatingController {name} is a dynamic controller "
+                                       "update: solve it with synthesis.update.solve_update "
+                                       "(solve_composite does), not as a controllerSpec game")
         return comp
+
+    def update_references(self, name: str) -> dict[str, str]:
+        """The references of updatingController ``name``, checked: the four of MTSA's
+        ``compose`` must be there, and each must name the right kind of definition."""
+        comp = self.composites.get(name)
+        if comp is None or comp.kind != "updatingController":
+            raise FspError(f"updatingController not defined: {name}", None, None, self.filename)
+        refs = comp.update
+        for key in ("oldController", "mapping", "oldGoal", "newGoal"):
+            if key not in refs:
+                raise self._err(comp.tree, f"updatingController {name}: {key} = Name, expected "
+                                           "(MTSA looks up all four of oldController, mapping, "
+                                           "oldGoal, newGoal)")
+        for key in ("oldController", "mapping"):
+            if refs[key] not in self.composites:
+                raise self._err(comp.tree, f"updatingController {name}: {key} = {refs[key]}: "
+                                           "composite not defined")
+        for key in ("oldGoal", "newGoal"):
+            if refs[key] not in self.controller_specs:
+                raise self._err(comp.tree, f"updatingController {name}: {key} = {refs[key]}: "
+                                           "controllerSpec not defined")
+        if "transition" in refs and refs["transition"] not in self.ltl_properties:
+            raise self._err(comp.tree, f"updatingController {name}: transition = "
+                                       f"{refs['transition']}: ltl_property not defined")
+        return dict(refs)
+
+    def property_state_formula(self, prop: str, update: str):
+        """The body of ``ltl_property prop`` with its leading []s removed, as MTSA's
+        update goals read it; it must then be a state formula (no X, U, W, <>)."""
+        where = self.composites[update].tree
+        if prop not in self.ltl_properties:
+            raise self._err(where, f"updatingController {update}: safety item {prop} is not an "
+                                   "ltl_property (the update reads only ltl_property bodies)")
+        tree = self.ltl_properties[prop]
+        body = [c for c in tree.children[1:]
+                if not (isinstance(c, Tree) and c.data in ("params", "alph_ext"))][-1]
+        formula = self._expander().expand(body, {})
+        while formula[0] == "G":
+            formula = formula[1]
+        op = temporal_operator(formula)
+        if op:
+            raise self._err(tree, f"ltl_property {prop} used by updatingController {update}: "
+                                  f"{OPERATOR_TEXT[op]} is not supported in an update goal (MTSA "
+                                  "reads a state formula after removing the leading [])")
+        return formula
 
     def environment_alphabet(self, name: str, resolve: Resolver | None = None) -> frozenset[str]:
         """Alphabet of the body of composite ``name`` (no safety automata)."""

@@ -182,8 +182,11 @@ def solve_composite(spec, name: str, cache: dict | None = None) -> SynthesisResu
     kind = composite.kind
     prefixes = set(getattr(composite, "prefixes", ()) or ())
     if kind == "updatingController":
-        spec.synthesis_problem(name)  # refuses, located at the block
-        raise SynthesisError(f"{name}: updatingController is not supported")
+        from .update import solve_update
+
+        result = solve_update(spec, name, lambda sub: _resolved(spec, name, sub, cache))
+        cache[name] = result
+        return result
     if kind in ("controller", "heuristic", "monolithicDirector"):
         problem = spec.synthesis_problem(name)
         if problem.marking is not None:
@@ -204,10 +207,7 @@ def solve_composite(spec, name: str, cache: dict | None = None) -> SynthesisResu
     elif kind in ("plain", "starenv", "plant", "controlled_det"):
 
         def resolve(controller_name: str) -> LTS:
-            sub = solve_composite(spec, controller_name, cache)
-            if sub.controller is None:
-                raise SynthesisError(f"{name} uses {controller_name}, which is {sub.verdict}")
-            return sub.controller
+            return _resolved(spec, name, controller_name, cache)
 
         started = time.perf_counter()
         lts = spec.compose(name, resolve)
@@ -221,3 +221,11 @@ def solve_composite(spec, name: str, cache: dict | None = None) -> SynthesisResu
         raise SynthesisError(f"composite {name}: unknown kind {kind!r}")
     cache[name] = result
     return result
+
+
+def _resolved(spec, name: str, controller_name: str, cache: dict) -> LTS:
+    """The controller of ``controller_name``, used by composite ``name``."""
+    sub = solve_composite(spec, controller_name, cache)
+    if sub.controller is None:
+        raise SynthesisError(f"{name} uses {controller_name}, which is {sub.verdict}")
+    return sub.controller
