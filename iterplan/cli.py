@@ -28,6 +28,8 @@ from .commands import exit_codes
 # name -> (module, attribute, short help). The short help is what `iterplan
 # --help` shows; it is the first line of the command's docstring.
 COMMANDS: dict[str, tuple[str, str, str]] = {
+    "adapt": ("iterplan.commands.adapt", "adapt",
+              "Switch the mission running in RUNDIR to NEW_TASK.yaml without landing."),
     "check": ("iterplan.commands.synth", "check",
               "Verify CONTROLLER.json against SPEC (exit 0 passes, 1 fails, 2 bad input)."),
     "compile": ("iterplan.commands.compile", "compile_cmd",

@@ -327,6 +327,12 @@ class _JournalHooks(Hooks):
     def step(self, interp) -> None:
         self.journal.maybe_save(interp, self.log_path)
 
+    def switched(self, interp, plan: Plan, record: dict) -> None:
+        """An adapt switch (runtime.adapt): from now on the journal is the new plan's; this
+        save is the switch's commit point (a resume then loads the new mission)."""
+        self.plan = self.journal.plan = plan
+        self.journal.save(interp, self.log_path)
+
     def done(self, outcome) -> None:
         if self.on_done is not None:
             self.on_done(outcome)
@@ -354,6 +360,10 @@ def run_flight(plan: Plan, controller: Controller, vehicle: ResumableVehicle, ru
         with open(log_path, "r+b") as fh:
             fh.truncate(min(int(resume.doc.get("log_bytes", 0)), log_path.stat().st_size))
     hooks = _JournalHooks(rundir, plan, vehicle, resume, on_done)
+    from .adapt import Adapter
+
+    adapter = Adapter(rundir, seed=seed, skip_fast=skip_fast)   # `iterplan adapt` requests
+    adapter.on_switch.append(hooks.switched)
     return run_mission(plan, controller, vehicle, rundir, seed=seed, progress=progress, skip_fast=skip_fast,
                        locations=locations, geofence=geofence, on_photo=vehicle.photo_taken,
-                       state=resume.state if resume is not None else None, hooks=hooks)
+                       state=resume.state if resume is not None else None, hooks=hooks, adapter=adapter)

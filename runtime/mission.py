@@ -67,8 +67,11 @@ class Hooks:
 def run_mission(plan: Plan, controller: Controller, vehicle, rundir: str | Path, *, seed: int | None = None,
                 until: float | None = None, cpu_scale: float = 1.0, progress=None, skip_fast: bool = True,
                 locations: Locations | None = None, geofence=None, on_photo=None, state: int | None = None,
-                hooks: Hooks | None = None) -> RunResult:
-    """Run the plan on ``vehicle`` and write the run's outputs into ``rundir``."""
+                hooks: Hooks | None = None, adapter=None) -> RunResult:
+    """Run the plan on ``vehicle`` and write the run's outputs into ``rundir``.
+
+    ``adapter`` (runtime.adapt.Adapter) may switch the mission to another plan between
+    two steps; the outputs then describe the plan running at the end."""
     rundir = Path(rundir)
     check_match(plan, controller)
     if state is not None and not 0 <= state < len(controller.out):
@@ -92,7 +95,12 @@ def run_mission(plan: Plan, controller: Controller, vehicle, rundir: str | Path,
         log.note(vehicle.now(), start=plan.name, pattern=plan.pattern, locations=locations.n, seed=seed,
                  cpu_scale=cpu_scale, vehicle=type(vehicle).__name__)
 
+    if adapter is not None:
+        adapter.start(plan)
+
     def step(it):
+        if adapter is not None:
+            adapter.poll(it)
         hooks.step(it)
         if progress is not None:
             progress(it)
@@ -107,14 +115,20 @@ def run_mission(plan: Plan, controller: Controller, vehicle, rundir: str | Path,
         vehicle.safe_state(str(err))
         log.error(vehicle.now(), str(err), interp.monitor.state)
         outcome = Outcome("error", str(err), interp.monitor.state)
+    finally:
+        if adapter is not None:
+            adapter.stop()
     wall = time.perf_counter() - wall0
+    layer, plan = interp.layer, interp.layer.plan   # an adapted run ends in the new plan
     hooks.done(outcome)
     log.note(vehicle.now(), end=outcome.reason, message=outcome.message, state=outcome.state)
     log.close()
     vehicle.finish()
-    summary = summarise(plan, layer, interp, vehicle, locations, start, outcome, wall)
+    summary = summarise(plan, layer, interp, vehicle, layer.locations, start, outcome, wall)
+    if adapter is not None and adapter.switches:
+        summary["adaptations"] = adapter.switches
     hooks.end(interp, outcome, summary)
-    write_outputs(rundir, plan, layer, vehicle, locations, start, summary)
+    write_outputs(rundir, plan, layer, vehicle, layer.locations, start, summary)
     return RunResult(outcome, summary, rundir)
 
 

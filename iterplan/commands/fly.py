@@ -80,6 +80,8 @@ def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, se
         rundir = resume_dir
     name = target.stem if target.is_file() else target.name
     rundir = rundir or Path("runs") / name
+    if resume_dir is not None:
+        target = _adapted_target(resume_dir, target)
     plan, controller = load_for_run(target, rundir, controller_file, allow_hooks)
 
     from runtime import journal as journal_mod
@@ -143,6 +145,24 @@ def fly(target: Path, connect, sim, speedup, baud, rundir, resume_dir, force, se
             vehicle.close()
         if simulator is not None:
             simulator.stop()
+
+
+def _adapted_target(rundir: Path, target: Path) -> Path:
+    """The mission the journal of RUNDIR is for: TARGET, or the folder of the mission
+    ``iterplan adapt`` switched to (runtime.adapt), whose plan the journal names."""
+    import json
+
+    from runtime.adapt import resumed_mission_dir
+
+    try:
+        sha = json.loads((rundir / "journal.json").read_text()).get("spec_sha256")
+    except (OSError, ValueError, AttributeError):
+        return target   # journal_mod.load says what is wrong with it
+    folder = resumed_mission_dir(rundir, sha) if isinstance(sha, str) else None
+    if folder is None:
+        return target
+    click.echo(f"resuming the adapted mission in {folder} (switched from {target})", err=True)
+    return folder
 
 
 def _report(flight, rundir: Path) -> None:

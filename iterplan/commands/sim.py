@@ -43,8 +43,11 @@ def parse_until(value: str) -> float | None:
               help="Run this controller file (minimised, MTSA-made, ...); it is checked against the spec first.")
 @click.option("--allow-hooks", is_flag=True, help="Import the task's hooks (module:function): they run "
               "arbitrary Python, from the task's folder first.")
+@click.option("--pace", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Run at most this many times faster than real time (for `iterplan adapt` on a "
+                   "running sim); default: as fast as it computes.")
 def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet, controller_file=None,
-        allow_hooks=False) -> None:
+        allow_hooks=False, pace=None) -> None:
     """Simulate a mission of TASK.yaml (or a compiled DIR) in accelerated time."""
     limit = parse_until(until)
     name = target.stem if target.is_file() else target.name
@@ -60,9 +63,13 @@ def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet, controller
     v = plan.vehicle
     vehicle = KinematicVehicle(Pose(*home_pose(plan)), float(v.speed), float(v.min_turn_radius), float(v.altitude))
     progress = Progress.for_sim(locations.n, quiet)
+    from runtime.adapt import Adapter
+
+    adapter = Adapter(rundir, seed=seed, skip_fast=not no_skip)   # `iterplan adapt RUNDIR ...`
     try:
         result = run_mission(plan, controller, vehicle, rundir, seed=seed, until=limit, cpu_scale=cpu_scale,
-                             progress=progress, skip_fast=not no_skip, locations=locations)
+                             progress=_paced(progress, pace), skip_fast=not no_skip, locations=locations,
+                             adapter=adapter)
     except KinematicError as err:
         progress.close()
         raise MissionError(str(err)) from None
@@ -76,5 +83,25 @@ def sim(target: Path, seed, until, cpu_scale, no_skip, rundir, quiet, controller
                    f"({s['ideal_method']}): overhead {s['overhead_percent']:.1f}%")
     click.echo(f"  runtime CPU {s['runtime_cpu_seconds']:.3f} s, longest sort {s['longest_sort_seconds'] * 1000:.1f} ms;"
                f" wrote {rundir}/events.jsonl, track.geojson, track.png, summary.json")
+    for a in s.get("adaptations", []):
+        click.echo(f"  adapted: {a['from_plan']} -> {a['plan']} at {a['t']:.0f} s ({a['when']}, "
+                   f"{a['distance_since_request']:.0f} m after the request was seen)")
     if result.outcome.reason in ("violation", "error"):
         raise MissionError(result.outcome.message)
+
+
+def _paced(progress, pace: float | None):
+    """``progress`` that first sleeps so that mission time runs at most ``pace`` x real time."""
+    if pace is None:
+        return progress
+    import time
+
+    wall0 = time.monotonic()
+
+    def paced(interp):
+        ahead = interp.vehicle.now() / pace - (time.monotonic() - wall0)
+        if ahead > 0:
+            time.sleep(min(ahead, 1.0))
+        progress(interp)
+
+    return paced

@@ -1,0 +1,373 @@
+"""Changing the mission in flight: the runtime's side of ``iterplan adapt``.
+
+``iterplan adapt RUNDIR NEW_TASK.yaml`` compiles and checks the new task, writes
+its plan and controller into ``RUNDIR/adapt/N/`` and then, as the commit of the
+request, ``RUNDIR/adapt/request-N.json``. The running ``sim`` or ``fly`` looks
+for requests between two interpreter steps (``Adapter.poll``) and switches when
+the request's switch point comes (docs/adapt.md):
+
+- a point is *quiet* when no event is pending (layer or vehicle), the UAV is
+  airborne (take-off done), not on a leg (every ``go_next`` has its arrival) and
+  the controller offers only moves with no obligation on the current location
+  (iterator moves, ``go_next``, ``land``, sensors about the next location): never
+  in the middle of take-off or landing, never between an arrival and the work the
+  old plan owes that location;
+- ``asap``: the first quiet point; ``after_location``: the first quiet point where
+  the old controller is back at its loop head (``has_next``); ``after_round``: the
+  same, once the old iterator's round has ended (a ``no_next`` taken since the
+  request was seen).
+
+The switch (MTSA's update phases, docs/mtsa-controller-update.md: ``beginUpdate``
+is the request, ``stopOldSpec``/``reconfigure``/``startNewSpec`` happen together at
+the switch point): a new hybrid layer for the new plan (sensors, actions, iterator),
+the Done set and target maps carried over when the task says so and the workspace is
+the same, and the new controller started in its airborne state (its initial state
+followed along ``takeoff``/``airborne``). The old controller runs unchanged up to the
+switch, so its safety holds up to there; from the switch on, the new controller runs
+in one of its own (winning) states.
+
+The journal is the commit point of a switch in ``fly``: it is saved for the new plan
+before the request is marked switched (``switched-N.json``); a runtime killed in
+between resumes in the new mission (``resumed_mission_dir``) and marks it then.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from .atomic import write_text_atomic
+from .controller import Controller, Monitor
+from .errors import InputError, IterplanError
+from .plan import About, BindingKind, Plan
+
+ADAPT_DIR = "adapt"
+REQUEST_FORMAT = "iterplan-adapt/1"
+WHEN = ("asap", "after_location", "after_round")
+CARRY = ("done", "target_map", "photos")
+_FREE_CAPABILITIES = ("go_next", "land", "loiter")
+_ENTRY_OPS = ("takeoff", "takeoff_done")
+
+
+class AdaptError(InputError):
+    """A request that cannot be applied (exit 2 for the command that finds it)."""
+
+
+@dataclass
+class Request:
+    """One ``request-N.json``: the new mission's folder and how to switch to it."""
+
+    n: int
+    path: Path
+    doc: dict
+    plan: Plan | None = None
+    controller: Controller | None = None
+    seen_at: float | None = None        # mission time the runtime first saw it
+    seen_wall: float | None = None
+    seen_distance: float = 0.0
+    rounds_at_seen: int = 0
+
+    @property
+    def when(self) -> str:
+        return self.doc.get("when", "after_location")
+
+    @property
+    def carry(self) -> set[str]:
+        return set(self.doc.get("carry_over") or ())
+
+
+def adapt_dir(rundir) -> Path:
+    """Where requests, their missions and the running marker live."""
+    return Path(rundir) / ADAPT_DIR
+
+
+def pending_requests(rundir) -> list[Path]:
+    """The requests not yet switched, oldest first."""
+    folder = adapt_dir(rundir)
+    if not folder.is_dir():
+        return []
+    found = []
+    for p in folder.glob("request-*.json"):
+        try:
+            found.append((int(p.stem.split("-")[1]), p))
+        except ValueError:
+            continue
+    return [p for _, p in sorted(found)]
+
+
+def next_request_number(rundir) -> int:
+    """One more than every request or mission folder so far."""
+    folder = adapt_dir(rundir)
+    used = [0]
+    if folder.is_dir():
+        for p in folder.iterdir():
+            stem = p.name.split(".")[0]
+            tail = stem.split("-")[-1]
+            if tail.isdigit():
+                used.append(int(tail))
+    return max(used) + 1
+
+
+def running_runtime(rundir) -> dict | None:
+    """The running marker of RUNDIR if its process is alive, else None."""
+    path = adapt_dir(rundir) / "running.json"
+    try:
+        doc = json.loads(path.read_text())
+        os.kill(int(doc["pid"]), 0)
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return doc
+
+
+def switched_records(rundir) -> list[dict]:
+    """Every ``switched-N.json`` of RUNDIR, in order."""
+    folder = adapt_dir(rundir)
+    out = []
+    for p in sorted(folder.glob("switched-*.json"), key=lambda p: int(p.stem.split("-")[1])) \
+            if folder.is_dir() else ():
+        out.append(json.loads(p.read_text()))
+    return out
+
+
+def resumed_mission_dir(rundir, journal_sha: str) -> Path | None:
+    """The adapted mission folder whose plan the journal was saved for (``fly --resume``),
+    or None when the journal is the original mission's."""
+    folder = adapt_dir(rundir)
+    if not folder.is_dir() or not journal_sha:
+        return None
+    for p in sorted(folder.glob("*-*.json")):
+        if not p.name.startswith(("request-", "switched-")):
+            continue
+        doc = json.loads(p.read_text())
+        if doc.get("spec_sha256") == journal_sha:
+            return folder / doc["dir"]
+    return None
+
+
+def entry_state(plan: Plan, controller: Controller) -> int:
+    """The new controller's state once airborne: its initial state followed along the
+    take-off labels (``takeoff``, ``airborne``); the UAV is already in the air."""
+    state = controller.initial
+    for _ in range(4):
+        moves = [a for a in controller.out[state]
+                 if plan.labels.get(a) is not None and plan.labels[a].op in _ENTRY_OPS]
+        if not moves:
+            break
+        state = controller.out[state][moves[0]]
+    if any(plan.labels.get(a) is not None and plan.labels[a].op in _ENTRY_OPS
+           for a in controller.out[state]):
+        raise AdaptError(f"plan {plan.name}: no airborne state after take-off in its controller")
+    return state
+
+
+def check_compatible(old: Plan, new: Plan) -> None:
+    """The new plan must fly in the running plan's local frame (same grid origin)."""
+    a, b = old.workspace.grid, new.workspace.grid
+    if (a.lat0, a.lon0) != (b.lat0, b.lon0):
+        raise AdaptError(f"the new task's grid origin ({b.lat0}, {b.lon0}) is not the running "
+                         f"mission's ({a.lat0}, {a.lon0}): a mission can only be switched to one "
+                         "in the same local frame")
+
+
+def _offered_ok(interp) -> tuple[bool, bool]:
+    """(no obligation on the current location, at the loop head) for the current state."""
+    labels = interp.layer.labels
+    offered = [a for a in interp.controller.out[interp.monitor.state]
+               if a in interp.controller.controllable]
+    if not offered:
+        return False, False
+    head = False
+    for a in offered:
+        b = labels.get(a)
+        if b is None:
+            return False, False
+        if b.kind is BindingKind.ITERATOR:
+            head = head or b.op == "has_next"
+        elif b.kind is BindingKind.CAPABILITY and b.op in _FREE_CAPABILITIES:
+            pass
+        elif b.kind is BindingKind.SENSOR and b.about is About.NEXT:
+            pass
+        else:
+            return False, False
+    return True, head
+
+
+def quiet(interp) -> bool:
+    """Nothing pending, airborne, not on a leg, not done (see the module docstring)."""
+    layer, v = interp.layer, interp.vehicle
+    return (not layer.events and not v.events and layer.takeoff_time is not None and not layer.done
+            and layer.stats.go_next == len(layer.stats.arrivals))
+
+
+def _rounds(interp) -> int:
+    labels = interp.layer.labels
+    return sum(c for a, c in interp.counts.items()
+               if labels.get(a) is not None and labels[a].op == "no_next")
+
+
+@dataclass
+class Adapter:
+    """Watches RUNDIR for adapt requests and switches the running mission at their point."""
+
+    rundir: Path
+    seed: int | None = None
+    skip_fast: bool = True
+    poll_every: float = 0.05
+    on_switch: list = field(default_factory=list)   # callbacks (interp, plan, record)
+    switches: list = field(default_factory=list)
+    _last_poll: float = 0.0
+    _request: Request | None = None
+
+    def start(self, plan: Plan) -> None:
+        """Write the running marker (the command checks a runtime is there to switch)."""
+        folder = adapt_dir(self.rundir)
+        folder.mkdir(parents=True, exist_ok=True)
+        write_text_atomic(folder / "running.json", json.dumps(
+            {"pid": os.getpid(), "plan": plan.name, "spec_sha256": plan.spec_sha256,
+             "started": time.time()}) + "\n")
+        for p in pending_requests(self.rundir):   # switched before a kill: committed by the journal
+            doc = json.loads(p.read_text())
+            if doc.get("spec_sha256") == plan.spec_sha256:
+                self._mark_switched(p, doc, {"resumed": True})
+
+    def stop(self) -> None:
+        """Remove the running marker."""
+        try:
+            (adapt_dir(self.rundir) / "running.json").unlink()
+        except OSError:
+            pass
+
+    def poll(self, interp) -> None:
+        """Between two steps: pick up a request, and switch when its point has come."""
+        now = time.monotonic()
+        if self._request is None:
+            if now - self._last_poll < self.poll_every:
+                return
+            self._last_poll = now
+            paths = pending_requests(self.rundir)
+            if not paths:
+                return
+            try:
+                self._request = self._load(paths[0], interp)
+            except (IterplanError, OSError, ValueError, KeyError, TypeError) as err:
+                self._reject(paths[0], interp, str(err))
+                return
+        req = self._request
+        if not quiet(interp):
+            return
+        free, head = _offered_ok(interp)
+        if not free:
+            return
+        if req.when in ("after_location", "after_round") and not head:
+            return
+        if req.when == "after_round" and _rounds(interp) <= req.rounds_at_seen:
+            return
+        try:
+            staged = self._stage(interp, req)
+        except (IterplanError, OSError, ValueError, KeyError) as err:
+            # never without a controller: the old mission goes on untouched
+            self._request = None
+            self._reject(req.path, interp, str(err))
+            return
+        self._commit(interp, req, *staged)
+
+    def _reject(self, path: Path, interp, why: str) -> None:
+        interp.log.note(interp.vehicle.now(), adapt_rejected=path.name, reason=why)
+        target = path.with_name(path.name.replace("request-", "rejected-"))
+        try:
+            doc = json.loads(path.read_text())
+        except (OSError, ValueError):
+            doc = {}
+        write_text_atomic(target, json.dumps({**doc, "rejected": why}, indent=1) + "\n")
+        try:
+            path.unlink()
+        except OSError:
+            pass
+
+    def _load(self, path: Path, interp) -> Request:
+        doc = json.loads(path.read_text())
+        n = int(path.stem.split("-")[1])
+        folder = adapt_dir(self.rundir) / doc["dir"]
+        plan = Plan.load(folder / f"{doc['plan']}.plan.json")
+        controller = Controller.load(folder / f"{doc['plan']}.controller.json")
+        v = interp.vehicle
+        return Request(n, path, doc, plan, controller, v.now(), time.monotonic(),
+                       float(getattr(v, "distance", 0.0)), _rounds(interp))
+
+    def _stage(self, interp, req: Request):
+        """The new layer (carry-over applied) and entry state; the running mission untouched."""
+        from .layer import HybridLayer
+        from .workspace import Locations
+
+        old = interp.layer
+        plan, controller = req.plan, req.controller
+        check_compatible(old.plan, plan)
+        same = plan.workspace == old.plan.workspace
+        locations = Locations.from_plan(plan)   # the new plan's regions
+        layer = HybridLayer(plan, old.vehicle, seed=self.seed, locations=locations,
+                            geofence=old.geofence, on_photo=old.on_photo)
+        layer.takeoff_time, layer.stats, layer.target = old.takeoff_time, old.stats, old.target
+        carried = []
+        if same and "done" in req.carry:
+            p = old.vehicle.pose()
+            layer.iterator.restore(old.iterator.done.copy(), None, (p.x, p.y, p.heading))
+            carried.append("done")
+        if same and "target_map" in req.carry:
+            for name, s in old.sensors.items():
+                t = layer.sensors.get(name)
+                if hasattr(s, "target_map") and hasattr(t, "target_map"):
+                    for i in s.target_map.seen.nonzero()[0]:
+                        t.target_map.add(int(i))
+                    carried.append(f"target_map:{name}")
+        return layer, entry_state(plan, controller), carried
+
+    def _commit(self, interp, req: Request, layer, entry: int, carried: list[str]) -> None:
+        """Swap the layer and controller of the running interpreter for the staged ones."""
+        from .mission import done_condition
+
+        old, plan, controller = interp.layer, req.plan, req.controller
+        before = interp.monitor.state
+        interp.layer, interp.controller = layer, controller
+        interp.monitor = Monitor(controller, entry)
+        interp._mask_cache = {}
+        if self.skip_fast:
+            from .interpreter import choose
+            from .skip import find_skip_loops
+            interp.loops = find_skip_loops(controller, layer.labels, choose)
+        else:
+            interp.loops = {}
+        base = dict(interp.counts)
+        done = done_condition(plan)
+        interp.done = lambda label, counts: done(label, {k: v - base.get(k, 0)
+                                                         for k, v in counts.items()})
+        v = interp.vehicle
+        p = v.pose()
+        record = {
+            "n": req.n, "plan": plan.name, "spec_sha256": plan.spec_sha256, "dir": req.doc["dir"],
+            "when": req.when, "carry_over": carried, "t": round(v.now(), 3),
+            "requested_t": round(req.seen_at, 3), "x": p.x, "y": p.y,
+            "location": old.location_info(old.target), "old_state": before, "new_state": entry,
+            "from_plan": old.plan.name,
+            "distance_since_request": round(float(getattr(v, "distance", 0.0)) - req.seen_distance, 1),
+            "wall_since_request": round(time.monotonic() - req.seen_wall, 4),
+            "requested_wall": req.doc.get("requested"), "switched_wall": time.time(),
+        }
+        interp.log.note(v.now(), switched=plan.name, from_plan=old.plan.name, when=req.when,
+                        state=entry, old_state=before, location=record["location"],
+                        carry_over=carried)
+        for callback in self.on_switch:   # the journal saves the new mission: the commit point
+            callback(interp, plan, record)
+        self._mark_switched(req.path, req.doc, record)
+        self.switches.append(record)
+        self._request = None
+
+    def _mark_switched(self, path: Path, doc: dict, record: dict) -> None:
+        target = path.with_name(path.name.replace("request-", "switched-"))
+        write_text_atomic(target, json.dumps({**doc, "switched": record}, indent=1) + "\n")
+        try:
+            path.unlink()
+        except OSError:
+            pass
