@@ -32,14 +32,13 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from iterplan_compiler.lts import LTS, Fluent
-from runtime.adapt import (AdaptError, adapt_dir, check_compatible, entry_state, next_request_number,
-                           running_runtime, switched_records, WHEN)
+from iterplan_compiler.lts import LTS, Fluent, Goal
+from runtime.adapt import (WHEN, adapt_dir, check_compatible, entry_state, next_request_number,
+                           pending_requests, running_runtime, switched_records)
 from runtime.atomic import write_text_atomic
 from runtime.errors import InputError, UnrealizableError
 from runtime.plan import About, BindingKind, Plan
 
-COUNT_CAP = 200_000     # after_round: largest counted mapping (states x (locations + 1))
 _FREE_CAPS = ("go_next", "land", "loiter")
 
 
@@ -195,57 +194,65 @@ def _lts(controller, name: str, prefix: str = "", drop=frozenset(), idle: bool =
     return LTS(name, alphabet, trans, controller.initial)
 
 
-def _mapping(old_plan, old, new_plan, new, when: str) -> LTS:
-    """Old controller (no landing) + reconfigure at the switch points -> new controller."""
+def _mapping(old_plan, old, new_plan, new, when: str) -> tuple[LTS, LTS]:
+    """(E||C, mapping): the old controller, and the old controller without its landing
+    plus reconfigure at the switch points into the new controller."""
     landing = frozenset(a for a in old.alphabet
                         if old_plan.labels.get(a) is not None and old_plan.labels[a].op == "land")
     switch = switch_states(old_plan, old, when)
+    running = _lts(old, "running", idle=True)
     old_lts = _lts(old, "old", drop=landing)
     new_lts = _lts(new, "new", prefix="new_", idle=True)
     entry = entry_state(new_plan, new)
     if when == "after_round":
-        return _counted(old_plan, old_lts, switch, new_lts, entry)
+        running, keys = _counted(old_plan, running)
+        old_lts, keys = _counted(old_plan, old_lts)
+        switch = {i for i, (s, last_no, _) in enumerate(keys) if last_no and s in switch}
     k = old_lts.n_states
     trans = [dict(r) for r in old_lts.trans] + [{a: [k + t for t in ts] for a, ts in r.items()}
                                                 for r in new_lts.trans]
     for s in switch:
         trans[s]["reconfigure"] = [k + entry]
-    return LTS("mapping", old_lts.alphabet | new_lts.alphabet | {"reconfigure"}, trans, old_lts.initial)
+    mapping = LTS("mapping", old_lts.alphabet | new_lts.alphabet | {"reconfigure"}, trans,
+                  old_lts.initial)
+    return running, mapping
 
 
-def _counted(old_plan, old_lts: LTS, switch, new_lts: LTS, entry: int) -> LTS:
-    """after_round: states (s, round ended, yes_next answers in this round <= N)."""
-    n = old_plan.workspace.locations
+def _counted(old_plan, lts: LTS) -> tuple[LTS, list]:
+    """after_round: states (s, the last iterator answer was no_next); the same product for
+    E||C and the mapping keeps the beginUpdate link one to one."""
     ops = {a: old_plan.labels[a].op if old_plan.labels.get(a) is not None else None
-           for a in old_lts.alphabet}
-    if old_lts.n_states * 2 * (n + 1) > COUNT_CAP:
-        raise AdaptError(f"after_round: the running plan has {n} locations; the transition check "
-                         f"counts the iterator's answers up to {COUNT_CAP} states: use after_location")
-    index, trans, queue = {}, [], []
+           for a in lts.alphabet}
+    index, keys, trans, queue = {}, [], [], []
 
     def sid(key):
         if key not in index:
-            index[key] = len(trans)
+            index[key] = len(keys)
+            keys.append(key)
             trans.append({})
             queue.append(key)
         return index[key]
 
-    sid((old_lts.initial, False, 0))
+    sid((lts.initial, False, 0))
     while queue:
-        s, ended, yes = key = queue.pop()
+        key = queue.pop()
+        s, last_no, _ = key
         row = trans[index[key]]
-        for a, ts in old_lts.trans[s].items():
+        for a, ts in lts.trans[s].items():
             op = ops.get(a)
-            if op == "yes_next" and yes >= n:
-                continue    # R is finite: a round answers yes_next at most N times
-            nxt = (ts[0], ended or op == "no_next", 0 if op == "no_next" else yes + (op == "yes_next"))
-            row[a] = [sid(nxt)]
-    k = len(trans)
-    for (s, ended, _), i in index.items():
-        if ended and s in switch:
-            trans[i]["reconfigure"] = [k + entry]
-    trans += [{a: [k + t for t in ts] for a, ts in r.items()} for r in new_lts.trans]
-    return LTS("mapping", old_lts.alphabet | new_lts.alphabet | {"reconfigure"}, trans, 0)
+            row[a] = [sid((ts[0], op == "no_next" or (last_no and op != "yes_next"), 0))]
+    return LTS(lts.name, lts.alphabet, trans, 0), keys
+
+
+def _round_ends(old_plan, old) -> tuple[Goal, Fluent]:
+    """The assumption []<>(the last iterator answer was no_next): every round of the old
+    iterator ends, as R is finite (an extension of MTSA's update, which assumes only
+    <>beginUpdate)."""
+    ops = {a: old_plan.labels[a].op if old_plan.labels.get(a) is not None else None
+           for a in old.alphabet}
+    fluent = Fluent("RoundEnded", frozenset(a for a, o in ops.items() if o == "no_next"),
+                    frozenset(a for a, o in ops.items() if o == "yes_next"))
+    return Goal("ROUND_ENDS", ("fluent", fluent.name)), fluent
 
 
 def check_transition(old_plan: Plan, old, new_plan: Plan, new, when: str):
@@ -255,8 +262,7 @@ def check_transition(old_plan: Plan, old, new_plan: Plan, new, when: str):
 
     if when not in WHEN:
         raise InputError(f"adapt.when: expected one of {', '.join(WHEN)}, got {when!r}")
-    running = _lts(old, "running", idle=True)
-    mapping = _mapping(old_plan, old, new_plan, new, when)
+    running, mapping = _mapping(old_plan, old, new_plan, new, when)
     controllable = frozenset(old.controllable) | {"new_" + a for a in new.controllable} | \
         {"stopOldSpec", "startNewSpec", "reconfigure"}
     fluents = {"StopOldSpec": Fluent("StopOldSpec", frozenset({"stopOldSpec"}), frozenset({"beginUpdate"})),
@@ -266,6 +272,10 @@ def check_transition(old_plan: Plan, old, new_plan: Plan, new, when: str):
                         [("OLD_LAYER", ("not", ("fluent", "Reconfigured")))],
                         [("NEW_LAYER", ("fluent", "Reconfigured"))], None, controllable, [], fluents, [])
     problem, sizes = update_problem(parts)
+    if when == "after_round":
+        goal, fluent = _round_ends(old_plan, old)
+        problem.assumptions.append(goal)
+        problem.fluents[fluent.name] = fluent
     result = solve(problem)
     result.stats.update(sizes)
     return result
@@ -275,6 +285,10 @@ def request(rundir: Path, task: Path) -> dict:
     """The whole of ``iterplan adapt``: returns what it wrote and measured."""
     t0 = time.perf_counter()
     state = check_running(rundir)
+    waiting = pending_requests(rundir)
+    if waiting:
+        raise InputError(f"{waiting[0]}: a switch is already requested and not yet made; "
+                         "adapt again once it has switched")
     old_plan, old = current_mission(rundir)
     staged = None
     try:
@@ -286,9 +300,12 @@ def request(rundir: Path, task: Path) -> dict:
         result = check_transition(old_plan, old, staged.plan, staged.controller, staged.when)
         t2 = time.perf_counter()
         if not result.realizable:
+            play = result.counterplay.format() if result.counterplay is not None else "?"
             raise UnrealizableError(f"the transition from {old_plan.name} to {staged.plan.name} "
                                     f"(when: {staged.when}) cannot be assured: cannot guarantee "
-                                    f"{result.failing_goal}; the running mission goes on untouched")
+                                    f"{result.failing_goal}; the world can keep the old mission "
+                                    f"from every switch point: {play} ([controller moves]); the "
+                                    "running mission goes on untouched")
     except BaseException:
         if staged is not None:
             shutil.rmtree(staged.folder, ignore_errors=True)

@@ -14,8 +14,7 @@ the request's switch point comes (docs/adapt.md):
   old plan owes that location;
 - ``asap``: the first quiet point; ``after_location``: the first quiet point where
   the old controller is back at its loop head (``has_next``); ``after_round``: the
-  same, once the old iterator's round has ended (a ``no_next`` taken since the
-  request was seen).
+  same, when the old iterator's last answer was ``no_next`` (its round has ended).
 
 The switch (MTSA's update phases, docs/mtsa-controller-update.md: ``beginUpdate``
 is the request, ``stopOldSpec``/``reconfigure``/``startNewSpec`` happen together at
@@ -68,7 +67,6 @@ class Request:
     seen_at: float | None = None        # mission time the runtime first saw it
     seen_wall: float | None = None
     seen_distance: float = 0.0
-    rounds_at_seen: int = 0
 
     @property
     def when(self) -> str:
@@ -202,10 +200,17 @@ def quiet(interp) -> bool:
             and layer.stats.go_next == len(layer.stats.arrivals))
 
 
-def _rounds(interp) -> int:
+def _answers(interp) -> tuple[int, int]:
+    """(no_next, yes_next) answers taken so far, whatever the plan's labels are called."""
     labels = interp.layer.labels
-    return sum(c for a, c in interp.counts.items()
-               if labels.get(a) is not None and labels[a].op == "no_next")
+    no = yes = 0
+    for a, c in interp.counts.items():
+        b = labels.get(a)
+        if b is not None and b.op == "no_next":
+            no += c
+        elif b is not None and b.op == "yes_next":
+            yes += c
+    return no, yes
 
 
 @dataclass
@@ -220,6 +225,8 @@ class Adapter:
     switches: list = field(default_factory=list)
     _last_poll: float = 0.0
     _request: Request | None = None
+    _answers: tuple[int, int] = (0, 0)
+    _round_ended: bool = False     # the last iterator answer was no_next
 
     def start(self, plan: Plan) -> None:
         """Write the running marker (the command checks a runtime is there to switch)."""
@@ -242,6 +249,11 @@ class Adapter:
 
     def poll(self, interp) -> None:
         """Between two steps: pick up a request, and switch when its point has come."""
+        answers = _answers(interp)
+        if answers != self._answers:
+            no_more, yes_more = (a - b for a, b in zip(answers, self._answers))
+            self._round_ended = no_more > 0 and yes_more == 0 or (self._round_ended and not yes_more)
+            self._answers = answers
         now = time.monotonic()
         if self._request is None:
             if now - self._last_poll < self.poll_every:
@@ -263,7 +275,7 @@ class Adapter:
             return
         if req.when in ("after_location", "after_round") and not head:
             return
-        if req.when == "after_round" and _rounds(interp) <= req.rounds_at_seen:
+        if req.when == "after_round" and not self._round_ended:
             return
         try:
             staged = self._stage(interp, req)
@@ -295,7 +307,7 @@ class Adapter:
         controller = Controller.load(folder / f"{doc['plan']}.controller.json")
         v = interp.vehicle
         return Request(n, path, doc, plan, controller, v.now(), time.monotonic(),
-                       float(getattr(v, "distance", 0.0)), _rounds(interp))
+                       float(getattr(v, "distance", 0.0)))
 
     def _stage(self, interp, req: Request):
         """The new layer (carry-over applied) and entry state; the running mission untouched."""
@@ -313,7 +325,11 @@ class Adapter:
         carried = []
         if same and "done" in req.carry:
             p = old.vehicle.pose()
-            layer.iterator.restore(old.iterator.done.copy(), None, (p.x, p.y, p.heading))
+            it = layer.iterator
+            it.restore(old.iterator.done.copy(), None, (p.x, p.y, p.heading))
+            # restore() keeps the next it is given; a carried-over Done set starts the new
+            # iterator at the first of R, as reset() does (the Iterator's own order).
+            it._next = it._order.pop()
             carried.append("done")
         if same and "target_map" in req.carry:
             for name, s in old.sensors.items():

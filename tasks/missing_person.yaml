@@ -24,7 +24,7 @@ sensors:
       cells: [[2, 4]]             # the person, at E5
       initially_present: true
       disappear_rate: 0.01        # in sight for 100 s on average (walks under the trees)
-      appear_rate: 0.05           # back in sight after 20 s on average
+      appear_rate: 0.5            # back in sight after 2 s on average
       seed: 3
 actions:
   take_photo: {camera: mavlink}   # the red-jacket camera
