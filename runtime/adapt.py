@@ -67,6 +67,8 @@ class Request:
     seen_at: float | None = None        # mission time the runtime first saw it
     seen_wall: float | None = None
     seen_distance: float = 0.0
+    seen_xy: tuple[float, float] | None = None
+    command_t: float | None = None      # mission time when the command committed the request
 
     @property
     def when(self) -> str:
@@ -200,6 +202,34 @@ def quiet(interp) -> bool:
             and layer.stats.go_next == len(layer.stats.arrivals))
 
 
+def _mission_time_at(wall, before: tuple[float, float], after: tuple[float, float]) -> float | None:
+    """Mission time at wall time ``wall`` (the command's), interpolated between the runtime's
+    clock readings around it: the runtime only looks between two steps (after a leg)."""
+    if not isinstance(wall, (int, float)) or not before[0]:
+        return None
+    (w0, m0), (w1, m1) = before, after
+    if wall <= w0 or w1 <= w0:
+        return m0 if wall <= w0 else m1
+    return m0 + (min(wall, w1) - w0) / (w1 - w0) * (m1 - m0)
+
+
+def _flown_since(track, t0: float | None, pose) -> float | None:
+    """Metres flown from mission time ``t0`` to now, along the vehicle's sampled track."""
+    if t0 is None:
+        return None
+    pts = [(pose.x, pose.y)]
+    for t, x, y, *_ in reversed(track):
+        pts.append((x, y))
+        if t <= t0:
+            break
+    return round(sum(((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2) ** 0.5 for a, b in zip(pts, pts[1:])), 1)
+
+
+def _regions(layer) -> tuple:
+    """(plan name, locations, region masks) of a layer, for adapt.png."""
+    return (layer.plan.name, layer.locations, {n: layer.regions_mask(n) for n in layer.plan.regions})
+
+
 def _answers(interp) -> tuple[int, int]:
     """(no_next, yes_next) answers taken so far, whatever the plan's labels are called."""
     labels = interp.layer.labels
@@ -225,7 +255,9 @@ class Adapter:
     switches: list = field(default_factory=list)
     _last_poll: float = 0.0
     _request: Request | None = None
+    plans: list = field(default_factory=list)        # (name, Locations, region masks) as they ran
     _answers: tuple[int, int] = (0, 0)
+    _clock: tuple[float, float] = (0.0, 0.0)    # (wall, mission) at the previous step
     _round_ended: bool = False     # the last iterator answer was no_next
 
     def start(self, plan: Plan) -> None:
@@ -254,6 +286,8 @@ class Adapter:
             no_more, yes_more = (a - b for a, b in zip(answers, self._answers))
             self._round_ended = no_more > 0 and yes_more == 0 or (self._round_ended and not yes_more)
             self._answers = answers
+        clock = self._clock
+        self._clock = (time.time(), interp.vehicle.now())
         now = time.monotonic()
         if self._request is None:
             if now - self._last_poll < self.poll_every:
@@ -264,6 +298,8 @@ class Adapter:
                 return
             try:
                 self._request = self._load(paths[0], interp)
+                self._request.command_t = _mission_time_at(self._request.doc.get("requested"),
+                                                           clock, self._clock)
             except (IterplanError, OSError, ValueError, KeyError, TypeError) as err:
                 self._reject(paths[0], interp, str(err))
                 return
@@ -306,8 +342,9 @@ class Adapter:
         plan = Plan.load(folder / f"{doc['plan']}.plan.json")
         controller = Controller.load(folder / f"{doc['plan']}.controller.json")
         v = interp.vehicle
+        p = v.pose()
         return Request(n, path, doc, plan, controller, v.now(), time.monotonic(),
-                       float(getattr(v, "distance", 0.0)))
+                       float(getattr(v, "distance", 0.0)), (p.x, p.y))
 
     def _stage(self, interp, req: Request):
         """The new layer (carry-over applied) and entry state; the running mission untouched."""
@@ -345,6 +382,9 @@ class Adapter:
         from .mission import done_condition
 
         old, plan, controller = interp.layer, req.plan, req.controller
+        if not self.plans:
+            self.plans.append(_regions(old))
+        self.plans.append(_regions(layer))
         before = interp.monitor.state
         interp.layer, interp.controller = layer, controller
         interp.monitor = Monitor(controller, entry)
@@ -364,10 +404,12 @@ class Adapter:
         record = {
             "n": req.n, "plan": plan.name, "spec_sha256": plan.spec_sha256, "dir": req.doc["dir"],
             "when": req.when, "carry_over": carried, "t": round(v.now(), 3),
-            "requested_t": round(req.seen_at, 3), "x": p.x, "y": p.y,
+            "requested_t": round(req.seen_at, 3), "requested_xy": list(req.seen_xy), "x": p.x, "y": p.y,
             "location": old.location_info(old.target), "old_state": before, "new_state": entry,
             "from_plan": old.plan.name,
             "distance_since_request": round(float(getattr(v, "distance", 0.0)) - req.seen_distance, 1),
+            "command_t": None if req.command_t is None else round(req.command_t, 3),
+            "distance_since_command": _flown_since(getattr(v, "track", ()), req.command_t, p),
             "wall_since_request": round(time.monotonic() - req.seen_wall, 4),
             "requested_wall": req.doc.get("requested"), "switched_wall": time.time(),
         }

@@ -129,6 +129,11 @@ def run_mission(plan: Plan, controller: Controller, vehicle, rundir: str | Path,
         summary["adaptations"] = adapter.switches
     hooks.end(interp, outcome, summary)
     write_outputs(rundir, plan, layer, vehicle, layer.locations, start, summary)
+    if adapter is not None and adapter.switches:
+        from .adapt_picture import adapt_png
+
+        adapt_png(rundir / "adapt.png", adapter.plans, vehicle.track, adapter.switches, start,
+                  " -> ".join(p[0] for p in adapter.plans) + f": {summary['mission_time'] / 60:.1f} min")
     return RunResult(outcome, summary, rundir)
 
 
