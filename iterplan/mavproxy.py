@@ -3,6 +3,7 @@
     module load iterplan
     iterplan start tasks/fire_patrol.yaml [RUNDIR] [--force] [--allow-hooks]
     iterplan pause | resume | status
+    iterplan adapt NEW_TASK.yaml        (switch the flying mission, docs/adapt.md)
 
 ``start`` adds a MAVProxy output on a free loopback port and runs the same
 runtime as ``iterplan fly`` on a thread of its own, connected to that output:
@@ -20,7 +21,8 @@ from pathlib import Path
 
 from MAVProxy.modules.lib import mp_module
 
-USAGE = "usage: iterplan <start TASK.yaml|DIR [RUNDIR] [--force] [--allow-hooks] | pause | resume | status>"
+USAGE = ("usage: iterplan <start TASK.yaml|DIR [RUNDIR] [--force] [--allow-hooks] | pause | resume | status "
+         "| adapt NEW_TASK.yaml>")
 
 
 def free_udp_port() -> int:
@@ -36,7 +38,7 @@ class IterplanModule(mp_module.MPModule):
     def __init__(self, mpstate):
         super().__init__(mpstate, "iterplan", "iterator-based mission plans (iterplan)", public=True)
         self.add_command("iterplan", self.cmd_iterplan, "iterplan mission runtime",
-                         ["<start|pause|resume|status>", "start (FILENAME)"])
+                         ["<start|pause|resume|status|adapt>", "start (FILENAME)", "adapt (FILENAME)"])
         self.thread: threading.Thread | None = None
         self.vehicle = None
         self.interp = None
@@ -62,6 +64,8 @@ class IterplanModule(mp_module.MPModule):
             print(f"iterplan: {verb} requested")
         elif verb == "status":
             print(self.status_line())
+        elif verb == "adapt":
+            self.adapt(rest)
         else:
             print(USAGE)
 
@@ -84,6 +88,30 @@ class IterplanModule(mp_module.MPModule):
         self.state = "preparing"
         self.thread = threading.Thread(target=self._run, args=(target, force, allow_hooks), name="iterplan", daemon=True)
         self.thread.start()
+
+    def adapt(self, args) -> None:
+        """``iterplan adapt NEW_TASK.yaml``: as ``iterplan adapt RUNDIR NEW_TASK.yaml`` on the
+        mission flying; compiling and synthesising run on a thread of their own."""
+        if len(args) != 1:
+            print(USAGE)
+            return
+        if self.rundir is None or self.thread is None or not self.thread.is_alive():
+            print(f"iterplan: no mission to adapt ({self.state})")
+            return
+        threading.Thread(target=self._adapt, args=(Path(args[0]).expanduser(),), name="iterplan-adapt",
+                         daemon=True).start()
+
+    def _adapt(self, task: Path) -> None:
+        from iterplan.adaptation import request
+        from runtime.errors import IterplanError
+
+        try:
+            doc = request(self.rundir, task)
+        except IterplanError as err:
+            self._say(f"adapt refused (exit {err.exit_code}): {err}; the mission goes on untouched")
+            return
+        self._say(f"adapt: {doc['from_plan']} -> {doc['plan']} requested ({doc['when']}, "
+                  f"{doc['timings']['adapt_total'] * 1000:.0f} ms); switching at the next such point")
 
     def status_line(self) -> str:
         """One line: what the runtime is doing."""

@@ -357,3 +357,34 @@ def test_fly_killed_after_the_switch_resumes_in_the_new_mission(tmp_path):
     after = _events(rundir)[_switch_index(_events(rundir)) + 1:]
     arrived = [_cell(e) for e in after if e.get("label") == "arrived"]
     assert set(arrived) >= ROI and len(arrived) == len(set(arrived))   # nothing lost, nothing twice
+
+
+def test_mavproxy_adapt_command(tmp_path):
+    """``iterplan adapt NEW_TASK.yaml`` inside a real MAVProxy (skipped without MAVProxy)."""
+    pytest.importorskip("MAVProxy")
+    import shutil
+
+    mavproxy = shutil.which("mavproxy.py", path=str(Path(sys.executable).parent)) or shutil.which("mavproxy.py")
+    if mavproxy is None:
+        pytest.skip("mavproxy.py is not installed")
+    from test_fly_sim import start_sim
+
+    sim = start_sim(speedup=10.0)
+    rundir = tmp_path / "run"
+    proc = subprocess.Popen([mavproxy, f"--master=udpout:127.0.0.1:{sim.port}", f"--state-basedir={tmp_path}",
+                             f"--cmd=module load iterplan; iterplan start {FIRE} {rundir}"],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            cwd=tmp_path)
+    try:
+        assert _wait_for(lambda: _arrivals(rundir) >= 2, 180, proc)
+        proc.stdin.write(f"iterplan adapt {MISSING}\n")
+        proc.stdin.flush()
+        assert _wait_for(lambda: (rundir / "summary.json").exists(), 300, proc)
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+        sim.stop()
+    _check_adapted(rundir, json.loads((rundir / "summary.json").read_text()))
