@@ -10,7 +10,7 @@ synthesis of the new task, the transition check (the updatingController game), a
 whole request (folder checks, staging, the request file).
 
 Table 2 (live): ``iterplan sim tasks/fire_patrol.yaml --pace P`` in a child process, and
-``iterplan adapt RUN tasks/missing_person.yaml`` as a second child once the patrol has arrived
+``iterplan adapt RUN tasks/adapt/missing_person.yaml`` as a second child once the patrol has arrived
 at two locations: the command's own wall time (a fresh process: start-up and imports
 included), the wall time from launching the command to the runtime's switch
 (``switched_wall`` of ``switched-1.json``), and the mission time and distance the UAV flew
@@ -43,11 +43,12 @@ from runtime.adapt import Adapter  # noqa: E402
 from runtime.plan import Plan  # noqa: E402
 
 TASKS = REPO / "tasks"
+MISSING = TASKS / "adapt" / "missing_person.yaml"
 ITERPLAN = [sys.executable, "-c", "from iterplan.cli import main; main()"]
 
 
 def _target(tmp: Path, when: str) -> Path:
-    text = (TASKS / "missing_person.yaml").read_text().replace("when: after_location", f"when: {when}")
+    text = MISSING.read_text().replace("when: after_location", f"when: {when}")
     path = tmp / f"missing_person_{when}.yaml"
     path.write_text(text)
     return path
@@ -100,8 +101,7 @@ def live(runs: int, pace: float, fly: bool = False) -> None:
                     time.sleep(0.02)
                 t0 = time.time()
                 c0 = time.perf_counter()
-                subprocess.run(ITERPLAN + ["adapt", str(run), str(TASKS / "missing_person.yaml")], check=True,
-                               stdout=subprocess.DEVNULL)
+                subprocess.run(ITERPLAN + ["adapt", str(run), str(MISSING)], check=True, stdout=subprocess.DEVNULL)
                 command = time.perf_counter() - c0
                 switched = run / "adapt" / "switched-1.json"
                 while not switched.exists() and time.monotonic() < deadline:

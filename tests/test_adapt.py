@@ -30,7 +30,7 @@ from conftest import TASKS
 from runtime_helpers import prepared, sim_vehicle
 
 FIRE = TASKS / "fire_patrol.yaml"
-MISSING = TASKS / "missing_person.yaml"
+MISSING = TASKS / "adapt" / "missing_person.yaml"
 PERSON = (2, 4)
 ROI = {(r, c) for r in range(1, 4) for c in range(3, 6)}
 ITERPLAN = [sys.executable, "-c", "from iterplan.cli import main; main()"]

@@ -8,6 +8,7 @@ import pytest
 from click.testing import CliRunner
 
 import sitl as sitl_mod
+from conftest import TASKS
 from iterplan.commands.adapt import adapt
 from test_sitl import arrived, events, flying, start_sitl, summary, task_path, wait_for  # noqa: F401
 
@@ -23,7 +24,7 @@ def test_patrol_switched_to_the_search_on_sitl(start_sitl, tmp_path):
     proc, _ = flying(s, task, rundir)
     try:
         wait_for(lambda: len(arrived(rundir)) >= 2, what="two arrivals", proc=proc)
-        res = CliRunner().invoke(adapt, [str(rundir), str(task_path("missing_person"))])
+        res = CliRunner().invoke(adapt, [str(rundir), str(TASKS / "adapt" / "missing_person.yaml")])
         assert res.exit_code == 0, res.output
         out, err = proc.communicate(timeout=900)
     finally:
