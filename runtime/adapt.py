@@ -395,10 +395,10 @@ class Adapter:
             interp.loops = find_skip_loops(controller, layer.labels, choose)
         else:
             interp.loops = {}
-        base = dict(interp.counts)
-        done = done_condition(plan)
-        interp.done = lambda label, counts: done(label, {k: v - base.get(k, 0)
-                                                         for k, v in counts.items()})
+        # the new mission counts its own labels (its end condition, the journal's counts)
+        old_counts, interp.counts = interp.counts, {}
+        self._answers = (0, 0)
+        interp.done = done_condition(plan)
         v = interp.vehicle
         p = v.pose()
         record = {
@@ -406,7 +406,7 @@ class Adapter:
             "when": req.when, "carry_over": carried, "t": round(v.now(), 3),
             "requested_t": round(req.seen_at, 3), "requested_xy": list(req.seen_xy), "x": p.x, "y": p.y,
             "location": old.location_info(old.target), "old_state": before, "new_state": entry,
-            "from_plan": old.plan.name,
+            "from_plan": old.plan.name, "old_counts": old_counts,
             "distance_since_request": round(float(getattr(v, "distance", 0.0)) - req.seen_distance, 1),
             "command_t": None if req.command_t is None else round(req.command_t, 3),
             "distance_since_command": _flown_since(getattr(v, "track", ()), req.command_t, p),
