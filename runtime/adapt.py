@@ -263,10 +263,13 @@ class Adapter:
     def start(self, plan: Plan) -> None:
         """Write the running marker (the command checks a runtime is there to switch)."""
         folder = adapt_dir(self.rundir)
-        folder.mkdir(parents=True, exist_ok=True)
-        write_text_atomic(folder / "running.json", json.dumps(
-            {"pid": os.getpid(), "plan": plan.name, "spec_sha256": plan.spec_sha256,
-             "started": time.time()}) + "\n")
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+            write_text_atomic(folder / "running.json", json.dumps(
+                {"pid": os.getpid(), "plan": plan.name, "spec_sha256": plan.spec_sha256,
+                 "started": time.time()}) + "\n")
+        except OSError:
+            return   # the mission flies on, not adaptable (`iterplan adapt` says none runs)
         for p in pending_requests(self.rundir):   # switched before a kill: committed by the journal
             doc = json.loads(p.read_text())
             if doc.get("spec_sha256") == plan.spec_sha256:
@@ -274,8 +277,10 @@ class Adapter:
 
     def stop(self) -> None:
         """Remove the running marker."""
+        folder = adapt_dir(self.rundir)
         try:
-            (adapt_dir(self.rundir) / "running.json").unlink()
+            (folder / "running.json").unlink()
+            folder.rmdir()       # only when empty: a run never adapted leaves no adapt/
         except OSError:
             pass
 
