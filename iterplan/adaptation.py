@@ -107,6 +107,7 @@ def stage(task: Path, rundir: Path) -> Staged:
     from iterplan_compiler.compile import compile_task_file
     from iterplan_compiler.fsp import load_spec
     from iterplan_compiler.synthesis.api import solve
+    from iterplan.loader import plan_hooks
     from iterplan_compiler.synthesis.output import result_document
     from runtime.controller import Controller
 
@@ -117,6 +118,11 @@ def stage(task: Path, rundir: Path) -> Staged:
     spec = load_spec(compiled.spec_text, f"{compiled.name}.lts")
     result = solve(spec.synthesis_problem(compiled.controller_name))
     t2 = time.perf_counter()
+    hooks = plan_hooks(compiled.plan)
+    if hooks:
+        raise InputError(f"{task}: {hooks[0][0]} names a hook ({hooks[0][1]}): `iterplan adapt` does "
+                         "not load hooks into a running mission yet; use the built-in sensors and "
+                         "cameras")
     if not result.realizable:
         raise UnrealizableError(f"{task}: the new task is unrealizable (cannot guarantee "
                                 f"{result.failing_goal}); the running mission goes on untouched")

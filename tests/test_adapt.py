@@ -135,6 +135,17 @@ def test_other_frame_exit_2(tmp_path):
     assert pending_requests(rundir) == []
 
 
+def test_new_task_with_hooks_exit_2(tmp_path):
+    rundir = tmp_path / "run"
+    plan, _ = prepared(FIRE, rundir)
+    Adapter(rundir).start(plan)
+    hooked = _variant(tmp_path, "hooked", **{"take_photo: {camera: mavlink}": "take_photo: {camera: mavlink, "
+                                                                            "hook: 'jacket:snap'}"})
+    res = CliRunner().invoke(adapt, [str(rundir), str(hooked)])
+    assert res.exit_code == 2 and "hook" in res.output, res.output
+    assert pending_requests(rundir) == [] and not (rundir / "adapt" / "1").exists()
+
+
 def test_no_mission_running_exit_2(tmp_path):
     rundir = tmp_path / "run"
     prepared(FIRE, rundir)     # compiled, never run
