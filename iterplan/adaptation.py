@@ -261,8 +261,9 @@ def _round_ends(old_plan, old) -> tuple[Goal, Fluent]:
     return Goal("ROUND_ENDS", ("fluent", fluent.name)), fluent
 
 
-def check_transition(old_plan: Plan, old, new_plan: Plan, new, when: str):
-    """Solve the update problem of the module docstring; the SynthesisResult."""
+def check_transition(old_plan: Plan, old, new_plan: Plan, new, when: str, round_ends: bool = True):
+    """Solve the update problem of the module docstring; the SynthesisResult. ``round_ends``
+    False leaves out after_round's assumption (MTSA's update as it is)."""
     from iterplan_compiler.synthesis.api import solve
     from iterplan_compiler.synthesis.update import UpdateParts, update_problem
 
@@ -278,7 +279,7 @@ def check_transition(old_plan: Plan, old, new_plan: Plan, new, when: str):
                         [("OLD_LAYER", ("not", ("fluent", "Reconfigured")))],
                         [("NEW_LAYER", ("fluent", "Reconfigured"))], None, controllable, [], fluents, [])
     problem, sizes = update_problem(parts)
-    if when == "after_round":
+    if when == "after_round" and round_ends:
         goal, fluent = _round_ends(old_plan, old)
         problem.assumptions.append(goal)
         problem.fluents[fluent.name] = fluent

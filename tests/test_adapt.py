@@ -86,6 +86,9 @@ def test_patrol_to_search_is_assured_for_every_when(tmp_path):
         result = check_transition(*old, *new, when)
         assert result.realizable, (when, result.failing_goal)
         assert "beginUpdate" in result.controller.alphabet
+    # without "every round ends" the world answers yes_next for ever and the round never ends
+    bare = check_transition(*old, *new, "after_round", round_ends=False)
+    assert not bare.realizable and "yes_next" in [s.label for s in bare.counterplay.cycle]
     # asap may switch where after_location may not (before remove_next, after the photo)
     assert switch_states(*old, "after_location") < switch_states(*old, "asap")
 
@@ -328,6 +331,8 @@ def test_fly_sim_switches_when_adapted(tmp_path):
     _check_adapted(rundir, summary)
     journal = json.loads((rundir / "journal.json").read_text())
     assert journal["plan"] == "missing_person" and journal["final"] == "done"
+    [switch] = summary["adaptations"]
+    assert switch["command_t"] <= switch["t"] and switch["distance_since_command"] >= 0
 
 
 def test_fly_killed_after_the_switch_resumes_in_the_new_mission(tmp_path):
