@@ -67,8 +67,11 @@ class Hooks:
 def run_mission(plan: Plan, controller: Controller, vehicle, rundir: str | Path, *, seed: int | None = None,
                 until: float | None = None, cpu_scale: float = 1.0, progress=None, skip_fast: bool = True,
                 locations: Locations | None = None, geofence=None, on_photo=None, state: int | None = None,
-                hooks: Hooks | None = None) -> RunResult:
-    """Run the plan on ``vehicle`` and write the run's outputs into ``rundir``."""
+                hooks: Hooks | None = None, adapter=None) -> RunResult:
+    """Run the plan on ``vehicle`` and write the run's outputs into ``rundir``.
+
+    ``adapter`` (runtime.adapt.Adapter) may switch the mission to another plan between
+    two steps; the outputs then describe the plan running at the end."""
     rundir = Path(rundir)
     check_match(plan, controller)
     if state is not None and not 0 <= state < len(controller.out):
@@ -96,7 +99,12 @@ def run_mission(plan: Plan, controller: Controller, vehicle, rundir: str | Path,
             log.note(vehicle.now(), **nofly_report(locations), reason="in a no-fly region or within the "
                      f"clearance ({locations.nofly.clearance:.0f} m) of one, or cut off by them: never offered")
 
+    if adapter is not None:
+        adapter.start(plan)
+
     def step(it):
+        if adapter is not None:
+            adapter.poll(it)
         hooks.step(it)
         if progress is not None:
             progress(it)
@@ -111,14 +119,25 @@ def run_mission(plan: Plan, controller: Controller, vehicle, rundir: str | Path,
         vehicle.safe_state(str(err))
         log.error(vehicle.now(), str(err), interp.monitor.state)
         outcome = Outcome("error", str(err), interp.monitor.state)
+    finally:
+        if adapter is not None:
+            adapter.stop()
     wall = time.perf_counter() - wall0
+    layer, plan = interp.layer, interp.layer.plan   # an adapted run ends in the new plan
     hooks.done(outcome)
     log.note(vehicle.now(), end=outcome.reason, message=outcome.message, state=outcome.state)
     log.close()
     vehicle.finish()
-    summary = summarise(plan, layer, interp, vehicle, locations, start, outcome, wall)
+    summary = summarise(plan, layer, interp, vehicle, layer.locations, start, outcome, wall)
+    if adapter is not None and adapter.switches:
+        summary["adaptations"] = adapter.switches
     hooks.end(interp, outcome, summary)
-    write_outputs(rundir, plan, layer, vehicle, locations, start, summary)
+    write_outputs(rundir, plan, layer, vehicle, layer.locations, start, summary)
+    if adapter is not None and adapter.switches:
+        from .adapt_picture import adapt_png
+
+        adapt_png(rundir / "adapt.png", adapter.plans, vehicle.track, adapter.switches, start,
+                  " -> ".join(p[0] for p in adapter.plans) + f": {summary['mission_time'] / 60:.1f} min")
     return RunResult(outcome, summary, rundir)
 
 
