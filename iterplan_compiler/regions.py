@@ -197,7 +197,7 @@ def check_no_fly(src: Located, doc: dict, workspace: Workspace, regions: dict[st
         no_fly |= loc.region_mask(name)
     what = ", ".join(f"'{n}'" for n in names)
     warnings = []
-    for path, region in visited.items():
+    for _path, region in visited.items():
         mask = loc.region_mask(region)
         total, dropped = int(mask.sum()), int((mask & no_fly).sum())
         if dropped and dropped == total:

@@ -18,7 +18,7 @@ pytestmark = pytest.mark.skipif(sitl_mod.skip_reason() is not None, reason=sitl_
 ROI = {(r, c) for r in range(1, 4) for c in range(3, 6)}
 
 
-def test_patrol_switched_to_the_search_on_sitl(start_sitl, tmp_path):
+def test_patrol_switched_to_the_search_on_sitl(start_sitl, tmp_path):  # noqa: F811 (the fixture, imported)
     task = task_path("fire_patrol")
     s = start_sitl(task)
     rundir = tmp_path / "run"

@@ -27,7 +27,6 @@ from collections import deque
 from dataclasses import dataclass
 
 from ..lts import LTS, Fluent, Goal, SynthesisProblem
-from .errors import SynthesisError
 
 BEGIN, STOP_OLD, START_NEW, RECONFIGURE = "beginUpdate", "stopOldSpec", "startNewSpec", "reconfigure"
 PHASE_FLUENTS = ("StopOldSpec", "StartNewSpec")
