@@ -10,11 +10,14 @@ from __future__ import annotations
 
 import json
 from importlib import resources
+from typing import TYPE_CHECKING
 
-import jsonschema
-
+from .cache import DiskCache, digest
 from .errors import TaskError
 from .yamlsource import Located
+
+if TYPE_CHECKING:
+    import jsonschema
 
 
 def task_schema() -> dict:
@@ -23,14 +26,28 @@ def task_schema() -> dict:
     return json.loads(text)
 
 
+# Documents found valid before, by the SHA-256 of schema and document: a hit skips jsonschema
+# (and its import, a fifth of a short command's time). Only verdicts of "valid" are kept.
+_VALID = DiskCache("schema-valid", limit=1024)
+
+
 def check_schema(src: Located, schema: dict, instance, prefix: tuple) -> None:
     """Validate ``instance`` (found at ``prefix`` in the document) against ``schema``; raise the
     located TaskError of its most specific problem."""
-    validator = jsonschema.Draft202012Validator(schema)
     if prefix == () and schema.get("title") == "iterplan task":
         instance = compact_bulk_lists(instance)
-    errors = list(validator.iter_errors(instance))
+    try:
+        key = digest(json.dumps(schema, sort_keys=True), json.dumps(instance, sort_keys=True, default=repr))
+    except (TypeError, ValueError, RecursionError):
+        key = None
+    if key is not None and _VALID.get(key) is not None:
+        return
+    import jsonschema
+
+    errors = list(jsonschema.Draft202012Validator(schema).iter_errors(instance))
     if not errors:
+        if key is not None:
+            _VALID.put(key, b"")
         return
     err = min(errors, key=_error_rank)
     raise _schema_error(src, err, prefix)

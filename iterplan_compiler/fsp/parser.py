@@ -41,26 +41,53 @@ def _parser() -> lark.Lark:
                      cache=_cache_file(grammar))
 
 
-def _cache_file(grammar: str) -> str | bool:
-    """``${XDG_CACHE_HOME:-~/.cache}/iterplan/fsp-parser-HASH.lark``, or lark's own temporary file."""
+def _cache_folder() -> str | None:
+    """``${XDG_CACHE_HOME:-~/.cache}/iterplan``, made if need be; None where it cannot be."""
     base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     folder = os.path.join(base, "iterplan")
     try:
         os.makedirs(folder, exist_ok=True)
     except OSError:
+        return None
+    return folder
+
+
+@lru_cache(maxsize=1)
+def _grammar_key() -> str:
+    """What a cached table or tree depends on: the grammar, lark's version and Python's."""
+    text = f"{GRAMMAR.read_text()}{lark.__version__}{sys.version_info[:2]}"
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def _cache_file(grammar: str) -> str | bool:
+    """``.../iterplan/fsp-parser-HASH.lark``, or lark's own temporary file."""
+    folder = _cache_folder()
+    if folder is None:
         return True
     # one file per grammar and version, so that two installs never overwrite each other's
-    key = hashlib.sha256(f"{grammar}{lark.__version__}{sys.version_info[:2]}".encode()).hexdigest()[:16]
-    return os.path.join(folder, f"fsp-parser-{key}.lark")
+    return os.path.join(folder, f"fsp-parser-{_grammar_key()}.lark")
 
 
 def parse(text: str, filename: str = "<spec>") -> lark.Tree:
     """Parse a whole spec; every syntax error becomes an FspError. Labels may contain
-    ``?`` (MTS maybe transitions, see ``mts.py``; ``find_maybe_label`` locates one)."""
+    ``?`` (MTS maybe transitions, see ``mts.py``; ``find_maybe_label`` locates one).
+
+    A spec read before is not parsed again: its tree comes from a cache keyed by the
+    SHA-256 of the text and of the grammar (``trees.py``). Lexing and parsing are most
+    of a short ``iterplan synth``; a task compiled again renders the same text.
+    """
+    from . import trees
+
+    key = trees.key(text, _grammar_key())
+    tree = trees.load(key)
+    if tree is not None:
+        return tree
     try:
-        return _parser().parse(text)
+        tree = _parser().parse(text)
     except UnexpectedInput as exc:
         raise _translate(exc, text, filename) from None
+    trees.store(key, tree)
+    return tree
 
 
 def find_maybe_label(text: str) -> tuple[int, int, str] | None:
