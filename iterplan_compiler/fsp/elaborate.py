@@ -323,8 +323,9 @@ class Elaboration:
         try:
             return Monitor(shown, formula, self.fluents, ext,
                            blocking=is_constraint)
-        except NotSafety:
-            raise self._err(tree, f"LTL constraint must be safety: {name}") from None
+        except NotSafety as exc:
+            why = f" ({exc.args[1]})" if len(exc.args) > 1 else ""
+            raise self._err(tree, f"LTL constraint must be safety: {name}{why}") from None
         except ValueError as exc:
             raise self._err(tree, str(exc)) from None
 

@@ -18,7 +18,19 @@ FALSE = frozenset()
 
 
 class NotSafety(Exception):
-    """The formula has a liveness obligation (an U/<> in negation normal form)."""
+    """The formula is not a safety formula for MTSA (``CompactState.isSafetyOnly`` fails)."""
+
+
+def _check_safety_only(name: str, formula, fluents, extension) -> None:
+    """Raise NotSafety unless MTSA takes this formula with an until as safety
+    (``safety_check.py``); then progression to false is MTSA's automaton."""
+    from .safety_check import TooLargeToCheck, is_safety_only
+    try:
+        ok = is_safety_only(formula, fluents, extension)
+    except TooLargeToCheck:
+        raise NotSafety(name, "its tableau is too large for the safety test") from None
+    if not ok:
+        raise NotSafety(name)
 
 
 def nnf(f, positive: bool = True):
@@ -282,7 +294,7 @@ class Monitor:
         from .fltl import atoms
         g = nnf(formula)
         if has_until(g):
-            raise NotSafety(name)
+            _check_safety_only(name, formula, fluents, extension)
         self.name = name
         self.blocking = blocking
         names = sorted({a[1] for a in atoms(formula) if a[0] == "fluent"})
