@@ -87,6 +87,14 @@ def test_until_the_fluents_never_reach_does_not_count():
         monitor("fluent Q = <q, z>\nltl_property P = [](!(p && Q) || <>r)")
 
 
+def test_action_until_is_decided_at_the_position_of_the_action():
+    # At a's position the action propositions b and c are false, so [](a -> (b U c)) can
+    # only be violated, at once, by a: a safety formula for MTSA ([]!a in effect).
+    m = monitor("ltl_property P = [](a -> (b U c))")
+    assert run(m, ["b", "c", "a"]) == ERROR
+    assert run(m, ["b", "c", "b"]) not in (None, ERROR)
+
+
 SPEC = """
 ENV = (p -> s -> WORK),
 WORK = (b -> ENV %s)+{r}.
