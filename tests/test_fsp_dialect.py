@@ -597,3 +597,26 @@ def test_mts_plant_with_an_ltl_property_in_safety():
     result = solve_composite(spec, "C")
     # heat? leads to ERROR: only the implementations without it can be controlled
     assert result.verdict == "realizable" and result.mts_answer == "some"
+
+
+NONDET_COMPAT = """
+ENV = (a -> P | a -> Q),
+P = (%s -> P),
+Q = (u -> Q).
+fluent Fu = <u, c>
+assert AU = Fu
+controllerSpec G = { assumption = {AU} controllable = {c} }
+checkCompatibility ||K = ENV~{G}.
+"""
+
+
+def test_check_compatibility_plays_on_a_nondeterministic_plant():
+    # The 2013-services-legal / FSE-JOURNAL-Services-v7 class of MTSA's corpus:
+    # checkGRAssumptionsCompatibility builds its game on the plain state graph, every
+    # target of a nondeterministic label a successor (no controlled determinisation).
+    # After `a` the plant may be in P, where the controller can loop on c forever and
+    # so violate []<>Fu: incompatible; with u there instead, compatible.
+    spec = load_spec(NONDET_COMPAT % "c")
+    assert len(spec.process("ENV").trans[0]["a"]) == 2
+    assert solve_composite(spec, "K").verdict == "incompatible"
+    assert solve_composite(load_spec(NONDET_COMPAT % "u"), "K").verdict == "compatible"

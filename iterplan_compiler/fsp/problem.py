@@ -349,6 +349,8 @@ class Problems:
         if lts_ops.has_tau(plant):
             raise self._err(comp.tree, f"the plant of {comp.name} has tau (hidden) moves: "
                                        f"{NONDET_MESSAGE}")
+        if comp.kind == "checkCompatibility":
+            return   # checkGRAssumptionsCompatibility plays on the plain state graph
         if not lts_ops.is_deterministic(plant):
             for s, row in enumerate(plant.trans):
                 for a, t in row.items():

@@ -128,7 +128,7 @@ def check_compatibility(problem: SynthesisProblem) -> SynthesisResult:
     """§6.5: the assumptions are compatible iff with guarantee FALSE every reachable
     game state is losing, i.e. the controller can force an assumption violation nowhere."""
     started = time.perf_counter()
-    game = build_game(replace(problem, guarantees=[]))
+    game = build_game(replace(problem, guarantees=[]), nondeterministic=True)
     game = replace(game, guarantees=[[False] * game.n], guarantee_names=["FALSE"])
     ranks = solve_ranks(game)
     seen = {game.init}

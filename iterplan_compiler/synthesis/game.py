@@ -77,7 +77,7 @@ def goal_fluents(problem: SynthesisProblem) -> list[str]:
     return names
 
 
-def _check_plant(problem: SynthesisProblem) -> None:
+def _check_plant(problem: SynthesisProblem, nondeterministic: bool) -> None:
     plant = problem.plant
     for s, outs in enumerate(plant.trans):
         for label, targets in outs.items():
@@ -86,16 +86,20 @@ def _check_plant(problem: SynthesisProblem) -> None:
                     f"plant of {problem.name} has a tau move at state {s}: MTSA would use "
                     "a partial-information algorithm (not supported)"
                 )
-            if len(targets) != 1:
+            if len(targets) != 1 and not nondeterministic:
                 raise SynthesisError(
                     f"plant of {problem.name} is nondeterministic at state {s} on {label!r}: "
                     "MTSA would use a different algorithm (not supported)"
                 )
 
 
-def build_game(problem: SynthesisProblem) -> Game:
-    """Embed the goal fluents into the plant and partition the game (§4.2, §5.1)."""
-    _check_plant(problem)
+def build_game(problem: SynthesisProblem, nondeterministic: bool = False) -> Game:
+    """Embed the goal fluents into the plant and partition the game (§4.2, §5.1).
+
+    ``nondeterministic`` takes a plant with several targets per label, each a game
+    successor (MTSA's ``GRGameBuilder`` on the plain state graph, as its compatibility
+    check does); the controller is then not built from this game."""
+    _check_plant(problem, nondeterministic)
     plant = problem.plant
     names = goal_fluents(problem)
     fluents = [problem.fluents[f] for f in names]
@@ -107,7 +111,8 @@ def build_game(problem: SynthesisProblem) -> Game:
     moves = []
     free_sorted = sorted(free)
     for p, outs in enumerate(plant.trans):
-        row = [(label, t) for label, (t,) in outs.items()] + [(label, p) for label in free_sorted]
+        row = [(label, t) for label, ts in outs.items() for t in ts] + \
+            [(label, p) for label in free_sorted]
         row.sort()
         moves.append([(label, t, keep_mask[label], set_mask[label], label not in controllable)
                       for label, t in row])
