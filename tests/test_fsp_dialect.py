@@ -436,9 +436,13 @@ def test_bisimilar_to_can_fail():
     assert not bisimilar_to(s, exp["composites"]["P"]["transitions"])
 
 
-def test_v11_nondeterministic_plant_with_nonblocking_is_refused():
-    with pytest.raises(FspError, match="nondeterministic"):
-        solve_composite(load_spec_file(vector("v11")[0]), "C")
+def test_v11_nondeterministic_plant_with_nonblocking_is_mtsas_knowledge_game():
+    # NondetControlProblem (synthesis/knowledge.py): MTSA's own controller, go then ok.
+    path, exp = vector("v11")
+    result = solve_composite(load_spec_file(path), "C")
+    want = exp["composites"]["C"]
+    assert result.verdict == want["verdict"] == "realizable"
+    assert traces_equal(result.controller, want["transitions"])
 
 
 def test_v12_tau_plant_partial_observability():

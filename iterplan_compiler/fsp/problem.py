@@ -91,7 +91,7 @@ class Problems:
         controllable = self._controllable(cspec, plant, warnings) \
             if "controllable" in cspec.entries else frozenset()
         plant, closure = self._legal_plant(comp, cspec, plant, controllable, warnings)
-        self._check_plant(comp, plant)
+        self._check_plant(comp, plant, self._knowledge_path(comp, cspec, plant, lazyness, warnings))
         assumptions = [self._goal(n, w, "assumption") for n, w in self._names(cspec, "assumption")]
         guarantees = [self._goal(n, w, "liveness") for n, w in self._names(cspec, "liveness")]
         guarantees += self._buchi(comp, cspec, assumptions, guarantees, warnings)
@@ -345,11 +345,25 @@ class Problems:
             raise FspError(f"controllerSpec {cspec.name} has no controllable set (MTSA throws a "
                            "NullPointerException)", cspec.line, None, self.filename)
 
-    def _check_plant(self, comp: Composite, plant: LTS) -> None:
+    def _knowledge_path(self, comp: Composite, cspec: ControllerSpec, plant: LTS, lazyness: int,
+                        warnings: list[str]) -> bool:
+        """Does MTSA solve this plant with NondetControlProblem ("Checking for Nonblocking
+        LTS controllers": a nondeterministic, tau-free plant and ``nonblocking``)? Then
+        the solver plays the knowledge game (synthesis/knowledge.py)."""
+        if comp.kind != "controller" or "nonblocking" not in cspec.entries or lazyness \
+                or lts_ops.has_tau(plant) or lts_ops.is_deterministic(plant):
+            return False
+        warnings.append(f"the plant of {comp.name} is nondeterministic and the controllerSpec "
+                        "says nonblocking: solved as MTSA's NondetControlProblem, on the "
+                        "knowledge (subset) game, where the controller keeps a move enabled in "
+                        "every state it may be in")
+        return True
+
+    def _check_plant(self, comp: Composite, plant: LTS, nondeterministic: bool = False) -> None:
         if lts_ops.has_tau(plant):
             raise self._err(comp.tree, f"the plant of {comp.name} has tau (hidden) moves: "
                                        f"{NONDET_MESSAGE}")
-        if comp.kind == "checkCompatibility":
+        if comp.kind == "checkCompatibility" or nondeterministic:
             return   # checkGRAssumptionsCompatibility plays on the plain state graph
         if not lts_ops.is_deterministic(plant):
             for s, row in enumerate(plant.trans):

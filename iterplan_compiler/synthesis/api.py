@@ -13,12 +13,13 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 
-from ..fsp.lts_ops import determinise, hide, renamed
+from ..fsp.lts_ops import determinise, hide, is_deterministic, renamed
 from ..lts import LTS, SynthesisProblem
 from .counterplay import CounterPlay, explain
 from .errors import SynthesisError
 from .game import Game, build_game
 from .gr1 import INF, solve_ranks
+from .knowledge import solve_knowledge
 from .minimise import minimise
 from .nonblocking import solve_nonblocking
 from .strategy import build_controller
@@ -48,12 +49,18 @@ class SynthesisResult:
         return self.verdict == "realizable"
 
 
-def _stats(problem: SynthesisProblem, game: Game, started: float) -> dict:
-    return {
+def _stats(problem: SynthesisProblem, game: Game, started: float,
+           embedded: int | None = None) -> dict:
+    """Sizes and time; on the knowledge path ``game_states`` is the embedded plant's size
+    (MTSA's "Game states") and ``knowledge_states`` the number of subsets."""
+    stats = {
         "plant_states": problem.plant.n_states,
-        "game_states": game.n,
+        "game_states": game.n if embedded is None else embedded,
         "seconds": round(time.perf_counter() - started, 6),
     }
+    if embedded is not None:
+        stats["knowledge_states"] = game.n
+    return stats
 
 
 @contextmanager
@@ -69,25 +76,35 @@ def paused_gc():
             gc.enable()
 
 
-def solve(problem: SynthesisProblem, explain_failure: bool = True) -> SynthesisResult:
-    """Solve the GR(1) problem as MTSA does; build its controller when realizable."""
+def solve(problem: SynthesisProblem, explain_failure: bool = True,
+          knowledge: bool = False) -> SynthesisResult:
+    """Solve the GR(1) problem as MTSA does; build its controller when realizable.
+
+    ``knowledge``: the plant is nondeterministic and MTSA's nonblocking path applies
+    (NondetControlProblem, synthesis/knowledge.py); otherwise a nondeterministic plant
+    is refused."""
     with paused_gc():
-        return _solve(problem, explain_failure)
+        return _solve(problem, explain_failure, knowledge)
 
 
-def _solve(problem: SynthesisProblem, explain_failure: bool) -> SynthesisResult:
+def _solve(problem: SynthesisProblem, explain_failure: bool, knowledge: bool) -> SynthesisResult:
     started = time.perf_counter()
-    game = build_game(problem)
-    ranks = solve_ranks(game.rank_game())
+    embedded = None
+    if knowledge:
+        game, ranks, embedded = solve_knowledge(problem)
+        explain_failure = False     # the counterplay is defined on the GR(1) game
+    else:
+        game = build_game(problem)
+        ranks = solve_ranks(game.rank_game())
     warnings = list(problem.warnings) + _game_warnings(problem, game)
     if ranks.winning(game.init):
         controller, _ = build_controller(game, ranks, problem.name, problem.permissive,
                                          problem.lazyness)
         return SynthesisResult(
             problem.name, "realizable", controller, frozenset(problem.controllable),
-            _stats(problem, game, started), warnings=warnings,
+            _stats(problem, game, started, embedded), warnings=warnings,
         )
-    stats = _stats(problem, game, started)
+    stats = _stats(problem, game, started, embedded)
     play = explain(game.rank_game(), ranks, list(problem.safety_names)) if explain_failure else None
     return SynthesisResult(
         problem.name, "unrealizable", None, frozenset(problem.controllable), stats,
@@ -191,7 +208,9 @@ def solve_composite(spec, name: str, cache: dict | None = None) -> SynthesisResu
         elif problem.star_actions is not None:
             result = solve_mts(problem)
         else:
-            result = solve(problem)
+            # The front end lets a nondeterministic plant through only for MTSA's
+            # nonblocking path (NondetControlProblem): the knowledge game.
+            result = solve(problem, knowledge=not is_deterministic(problem.plant))
         if problem.closure_actions and result.controller is not None:
             hidden = hide(result.controller, sorted(problem.closure_actions))
             result.controller = renamed(determinise(hidden), name)
