@@ -233,13 +233,15 @@ def test_inline_controllable_labels():
     assert prob.controllable == {"go", "back"}
 
 
-def test_nondeterministic_plant_with_nonblocking_is_refused():
+def test_nondeterministic_plant_with_nonblocking_goes_to_the_knowledge_game():
     # Without nonblocking MTSA's controlled determinisation applies (test_fsp_dialect.py);
-    # with it, NondetControlProblem, which iterplan does not implement.
-    with pytest.raises(FspError, match="nondeterministic/partial-information algorithm"):
-        problem("controllerSpec S = { liveness = {G} controllable = {Ctrl} nonblocking }",
+    # with it, NondetControlProblem: the plant stays nondeterministic for the knowledge
+    # game (tests/test_synthesis_knowledge.py).
+    p = problem("controllerSpec S = { liveness = {G} controllable = {Ctrl} nonblocking }",
                 base="set Ctrl = {c, r}\nENV = (y -> c -> r -> ENV | y -> r -> ENV).\n"
                      "fluent AtB = <c, r>\nassert G = AtB\n")
+    assert len(p.plant.trans[p.plant.initial]["y"]) == 2
+    assert any("NondetControlProblem" in w for w in p.warnings)
 
 
 def test_tau_plant_with_nonblocking_is_refused():
