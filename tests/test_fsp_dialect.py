@@ -624,3 +624,27 @@ def test_check_compatibility_plays_on_a_nondeterministic_plant():
     assert len(spec.process("ENV").trans[0]["a"]) == 2
     assert solve_composite(spec, "K").verdict == "incompatible"
     assert solve_composite(load_spec(NONDET_COMPAT % "u"), "K").verdict == "compatible"
+
+
+EVENT_GOAL = """
+ENV = (c -> g -> ENV %s).
+assert G = g
+controllerSpec S = { liveness = {G} controllable = {c, d, g} }
+heuristic ||H = ENV~{S}.
+controller ||C = ENV~{S}.
+"""
+
+
+def test_event_in_a_heuristic_goal_is_mtsas_fluent_over_the_plant_actions():
+    # The AsteriskTest class of MTSA's corpus: FormulaTransformerVisitor makes the event g
+    # the fluent g_a = <{g}, {*}>, and DCS turns * into every other plant action.
+    from iterplan_compiler.lts import Fluent
+    spec = load_spec(EVENT_GOAL % "| d -> ENV")
+    problem = spec.synthesis_problem("H")
+    assert problem.fluents["g_a"] == Fluent("g_a", frozenset({"g"}), frozenset({"c", "d"}), False)
+    assert solve_composite(spec, "H").verdict == "realizable"
+    # An uncontrollable u the environment can repeat forever: g never happens.
+    assert solve_composite(load_spec(EVENT_GOAL % "| u -> ENV"), "H").verdict == "unrealizable"
+    # The GR(1) path of a controller composite refuses the event, as MTSA does.
+    with pytest.raises(FspError, match="may not use events"):
+        solve_composite(spec, "C")

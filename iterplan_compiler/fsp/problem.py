@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from lark import Tree
 
-from ..lts import LTS, Goal, SynthesisProblem
+from ..lts import LTS, Fluent, Goal, SynthesisProblem
 from . import lts_ops, mts
 from .declarations import (
     NONDET_MESSAGE,
@@ -92,8 +92,12 @@ class Problems:
             if "controllable" in cspec.entries else frozenset()
         plant, closure = self._legal_plant(comp, cspec, plant, controllable, warnings)
         self._check_plant(comp, plant, self._knowledge_path(comp, cspec, plant, lazyness, warnings))
-        assumptions = [self._goal(n, w, "assumption") for n, w in self._names(cspec, "assumption")]
-        guarantees = [self._goal(n, w, "liveness") for n, w in self._names(cspec, "liveness")]
+        # DCS reads an event in a heuristic goal as a fluent over the plant's actions.
+        events = plant.alphabet - {"tau"} if comp.kind == "heuristic" else None
+        self._event_fluents = {}
+        assumptions = [self._goal(n, w, "assumption", events)
+                       for n, w in self._names(cspec, "assumption")]
+        guarantees = [self._goal(n, w, "liveness", events) for n, w in self._names(cspec, "liveness")]
         guarantees += self._buchi(comp, cspec, assumptions, guarantees, warnings)
         failures = self._failures(comp, cspec)
         if comp.kind == "checkCompatibility" and failures:
@@ -101,7 +105,7 @@ class Problems:
             # controllable and the failures are dropped (the guarantee is FALSE anyway).
             for g in failures:
                 for fname in _formula_fluents(g.formula):
-                    controllable |= self.fluents[fname].initiating
+                    controllable |= self._fluent(fname).initiating
             failures = []
         marking = self._marking(comp, cspec, assumptions, guarantees, warnings)
         if comp.kind == "heuristic":
@@ -160,7 +164,7 @@ class Problems:
         fluents = {}
         for g in goals:
             for fname in _formula_fluents(g.formula):
-                fluents[fname] = self.fluents[fname]
+                fluents[fname] = self._fluent(fname)
         for fl in fluents.values():
             foreign = sorted((fl.initiating | fl.terminating) - plant.alphabet)
             if foreign:
@@ -261,7 +265,7 @@ class Problems:
         used = set()
         for g in goals:
             for fname in _formula_fluents(g.formula):
-                fl = self.fluents[fname]
+                fl = self._fluent(fname)
                 used |= fl.initiating | fl.terminating
         missing = sorted(used - plant.alphabet - {"tau"})
         if missing:
@@ -412,7 +416,44 @@ class Problems:
                             "(MTSA accepts them silently)")
         return frozenset(labels)
 
-    def _goal(self, name: str, where, key: str) -> Goal:
+    def _fluent(self, name: str) -> Fluent:
+        """A spec fluent, or the fluent of an event in a heuristic goal."""
+        event_fluents = getattr(self, "_event_fluents", None) or {}
+        return event_fluents[name] if name in event_fluents else self.fluents[name]
+
+    def _event_goal(self, name: str, formula, events: frozenset[str]):
+        """``formula`` with each event ``a`` replaced by MTSA's fluent ``a_a`` =
+        <{a}, {*}> initially false (FormulaTransformerVisitor.generateFluentFromEvent),
+        where DCS turns ``*`` into every other action of the plant
+        (FormulaToMarkedLTS.populateAsterisk): ``a_a`` holds right after an ``a``."""
+        def event_fluent(labels: frozenset[str]):
+            if len(labels) != 1:
+                raise self._err(self.asserts[name], f"assert {name}: the action set "
+                                f"{{{', '.join(sorted(labels))}}} in a heuristic goal is not "
+                                "supported by iterplan (MTSA makes one fluent named after the "
+                                "set's text); name one action, or define a fluent")
+            (label,) = labels
+            if label not in events:
+                raise self._err(self.asserts[name], "Assumptions and Guarantees cant include "
+                                "actions that are not permited by the plant (MTSA, heuristic): "
+                                f"{label}")
+            fl = Fluent(f"{label}_a", frozenset([label]), frozenset(events - {label}), False)
+            if self.fluents.get(fl.name, fl) != fl:
+                raise self._err(self.asserts[name], f"assert {name}: the event {label} is the "
+                                f"fluent {fl.name} for MTSA's DCS, which is also a fluent of "
+                                "the spec with another definition")
+            self._event_fluents[fl.name] = fl
+            return ("fluent", fl.name)
+
+        def walk(f):
+            if f[0] == "action":
+                return event_fluent(f[1])
+            if f[0] in ("fluent", "true", "false"):
+                return f
+            return (f[0],) + tuple(walk(g) for g in f[1:])
+        return walk(formula)
+
+    def _goal(self, name: str, where, key: str, events: frozenset[str] | None = None) -> Goal:
         if name in self.fluents and key == "liveness" and name not in self.asserts:
             return Goal(name, ("fluent", name))
         if name not in self.asserts:
@@ -432,6 +473,8 @@ class Problems:
                             "propositional over fluents, the []<> is implicit "
                             "(MTSA: UnsupportedOperationException)")
         actions = sorted(lab for a in atoms(formula) if a[0] == "action" for lab in a[1])
+        if actions and events is not None:
+            return Goal(name, self._event_goal(name, formula, events))
         if actions:
             raise self._err(self.asserts[name],
                             "Liveness goals and assumptions may not use events. Please define a "
