@@ -24,10 +24,9 @@ CONTROLLER_KINDS = ("controller", "heuristic", "checkCompatibility", "monolithic
 TRANSFORM_KINDS = ("starenv", "plant", "controlled_det")
 BUILT_KINDS = ("plain",) + TRANSFORM_KINDS
 SUPPORTED_SPEC_KEYS = ("safety", "assumption", "liveness", "controllable", "nonblocking",
-                       "failure", "marking", "permissive", "buchi", "lazyness")
+                       "failure", "marking", "permissive", "buchi", "lazyness", "disturbances")
 UNSUPPORTED_SPEC_KEYS = ("non_transient", "reachability", "concurrencyFluents",
-                         "activityFluents", "test_latency", "disturbances",
-                         "exceptionHandling", "controlstack")
+                         "activityFluents", "test_latency", "exceptionHandling", "controlstack")
 
 NONDET_MESSAGE = ("MTSA would solve this with its nondeterministic/partial-information "
                   "algorithm, which iterplan does not implement")

@@ -333,7 +333,7 @@ class Problems:
     def _check_spec_keys(self, cspec: ControllerSpec) -> None:
         for key, value in cspec.entries.items():
             if key in SUPPORTED_SPEC_KEYS:
-                continue
+                continue     # disturbances: checked per composite (``disturbances``)
             if key == "concurrencyFluents" and _empty_set(value):
                 # applyLatencyHeuristic prunes only when the list is non-empty (or with
                 # non_transient): an empty list leaves MTSA's GR(1) controller as it is.
@@ -348,6 +348,24 @@ class Problems:
         if "controllable" not in cspec.entries and "marking" not in cspec.entries:
             raise FspError(f"controllerSpec {cspec.name} has no controllable set (MTSA throws a "
                            "NullPointerException)", cspec.line, None, self.filename)
+
+    def disturbances(self, name: str) -> frozenset[str] | None:
+        """controllerSpec ``disturbances = {..}`` of monolithicDirector composite ``name``
+        (MTSA's director must act where only disturbances are uncontrollable), or None.
+        Refused on other composites, whose MTSA solvers do not read it."""
+        comp = self._controller_composite(name)
+        cspec = self.controller_specs[comp.goal]
+        value = cspec.entries.get("disturbances")
+        if value is None:
+            return None
+        line = cspec.entry_lines["disturbances"]
+        if comp.kind != "monolithicDirector":
+            raise FspError(f"the controllerSpec key 'disturbances' is only supported on "
+                           f"monolithicDirector composites (controllerSpec {cspec.name}, "
+                           f"{comp.kind} ||{name})", line, None, self.filename)
+        if not isinstance(value, Tree) or value.data != "set_literal":
+            raise FspError("disturbances = {...} expected", line, None, self.filename)
+        return frozenset(self.scope.set_labels(value, {}))
 
     def _knowledge_path(self, comp: Composite, cspec: ControllerSpec, plant: LTS, lazyness: int,
                         warnings: list[str]) -> bool:

@@ -21,6 +21,7 @@ from .game import Game, build_game
 from .gr1 import INF, solve_ranks
 from .knowledge import solve_knowledge
 from .minimise import minimise
+from .director import solve_director
 from .nonblocking import solve_nonblocking
 from .strategy import build_controller
 
@@ -203,7 +204,10 @@ def solve_composite(spec, name: str, cache: dict | None = None) -> SynthesisResu
         raise SynthesisError(f"{name}: updatingController is not supported")
     if kind in ("controller", "heuristic", "monolithicDirector"):
         problem = spec.synthesis_problem(name)
-        if problem.marking is not None:
+        disturbances = spec.disturbances(name)
+        if problem.marking is not None and disturbances:
+            result = solve_director(problem, disturbances)
+        elif problem.marking is not None:
             result = solve_nonblocking(problem)
         elif problem.star_actions is not None:
             result = solve_mts(problem)
