@@ -38,7 +38,7 @@ def test_builtin_never_gives_another_verdict_than_mtsa():
             assert r.message, f"{r.file} {r.composite}: refused without a message"
     if not MATCH:
         # The figure docs/mtsa-corpus.md reports; it may only go up.
-        assert report.count("same") >= 366, report.table()
+        assert report.count("same") >= 367, report.table()
 
 
 def test_the_comparison_can_tell_a_wrong_verdict(tmp_path):
