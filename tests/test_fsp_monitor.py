@@ -98,7 +98,7 @@ def test_non_safety_formula_is_refused():
     with pytest.raises(FspError, match="LTL constraint must be safety: P"):
         monitor("ltl_property P = [](a -> <>b)")
     with pytest.raises(FspError, match="LTL constraint must be safety: K"):
-        monitor("fluent B = <b, x>\nconstraint K = [](a -> (B U c))", "K")
+        monitor("constraint K = [](a -> (b U c))", "K")
 
 
 def test_negated_until_is_safety():

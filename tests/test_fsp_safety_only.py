@@ -87,12 +87,16 @@ def test_until_the_fluents_never_reach_does_not_count():
         monitor("fluent Q = <q, z>\nltl_property P = [](!(p && Q) || <>r)")
 
 
-def test_action_until_is_decided_at_the_position_of_the_action():
-    # At a's position the action propositions b and c are false, so [](a -> (b U c)) can
-    # only be violated, at once, by a: a safety formula for MTSA ([]!a in effect).
-    m = monitor("ltl_property P = [](a -> (b U c))")
-    assert run(m, ["b", "c", "a"]) == ERROR
-    assert run(m, ["b", "c", "b"]) not in (None, ERROR)
+def test_an_until_pending_on_a_weaker_guard_is_not_safety():
+    # At a's position the action propositions b and c are false, so every violation of
+    # [](a -> (b U c)) is immediate; but MTSA's tableau labels its edges with literals, and
+    # the edge that keeps !b R !c pending needs only a && !c: it is taken on a, and from
+    # there !b R !c is an accepting cycle outside the sink. MTSA refuses the formula.
+    with pytest.raises(FspError, match="LTL constraint must be safety: P"):
+        monitor("ltl_property P = [](a -> (b U c))")
+    # In SWITCH the edges that keep (!b W s) pending after s need s, as the releasing
+    # ones do, and are dropped: safety.
+    assert run(monitor(f"ltl_property P = {SWITCH}"), ["p", "s", "b"]) == ERROR
 
 
 SPEC = """

@@ -14,13 +14,18 @@ The same test on iterplan's own tableau of !phi (Gerth, Peled, Vardi, Wolper, "S
 on-the-fly automatic verification of linear temporal logic", PSTV 1995, by formula
 progression on the DNF obligations of ``monitor.py``):
 
-1. over every valuation of phi's propositions (the level where MTSA's tableau and its
-   reductions work), the clauses of !phi and their successors; an accepting strongly
-   connected component is one with an inner edge and, for each until of !phi, an inner edge
-   that does not postpone it (generalised Buchi acceptance); the empty clause (true) is the
-   sink and does not count;
-2. the clauses the fluents' runs over alpha(phi) reach from !phi (MTSA's composition);
-3. phi is safety-only when no reached clause lies in an accepting component of 1.
+1. the tableau as MTSA's is built, on the propositions themselves: each edge requires a set
+   of literals (its guard) and leads to a clause of obligations; an edge is dropped when
+   another one from the same clause has a subset of its guard, of its obligations and of
+   the untils it postpones (LTL2Buchi's redundancy removal; per concrete valuation this
+   would drop more than MTSA does: in ``[](a -> (b U c))`` the edge that keeps ``!b R !c``
+   pending only needs ``a && !c`` and so survives, and MTSA refuses the formula);
+2. an accepting strongly connected component has an inner edge and, for each until of
+   !phi, an inner edge that does not postpone it (generalised Buchi acceptance); the empty
+   clause (true) is the sink and does not count;
+3. the clauses the fluents' runs over alpha(phi) reach from !phi, an edge taken when the
+   valuation after the event satisfies its guard (MTSA's composition);
+4. phi is safety-only when no reached clause lies in an accepting component of 2.
 
 When it is, the monitor of ``monitor.py`` (progression of phi to false) is MTSA's
 automaton (makeSafety: the sink becomes ERROR): its game sizes are MTSA's on the corpus.
@@ -33,8 +38,6 @@ from itertools import product
 from ..lts import Fluent
 from .monitor import Nodes, monitor_alphabet, nnf
 
-# Beyond this many propositions (2**n valuations per clause) the test is not attempted.
-MAX_PROPOSITIONS = 12
 # Beyond this many tableau edges the test is not attempted (the formula is refused).
 MAX_EDGES = 400_000
 
@@ -44,85 +47,90 @@ class TooLargeToCheck(Exception):
 
 
 class _Tableau:
-    """Successor clauses of !phi's clauses, with the untils each edge postpones."""
+    """The tableau of !phi as MTSA's is built: edges labelled with the literals they
+    require (a guard, a partial valuation), each leading to a clause of obligations and
+    telling which untils it postpones."""
 
     def __init__(self, nodes: Nodes):
         self.nodes = nodes
         self._cache: dict = {}
 
-    def branches(self, n: int, value) -> list[tuple[frozenset, frozenset]]:
-        """(clause, postponed untils) for each way node ``n`` can hold from this position."""
+    def guards(self, n: int) -> list[frozenset]:
+        """The literal sets whose disjunction is propositional node ``n``."""
+        nodes = self.nodes
+        op = nodes.op[n]
+        if op == "lit":
+            return [frozenset([n])]
+        if op == "true":
+            return [frozenset()]
+        if op == "false":
+            return []
+        a, b = nodes.args[n]
+        if op == "or":
+            return self.guards(a) + self.guards(b)
+        return [g | h for g in self.guards(a) for h in self.guards(b)
+                if not nodes.contradictory(g | h)]
+
+    def branches(self, n: int) -> list[tuple[frozenset, frozenset, frozenset]]:
+        """(clause, postponed untils, guard) for each way node ``n`` can hold from here."""
         nodes = self.nodes
         if nodes.prop[n]:
-            return [(frozenset(), frozenset())] if nodes.holds(n, value) else []
+            return [(frozenset(), frozenset(), g) for g in self.guards(n)]
         op, args = nodes.op[n], nodes.args[n]
         if op == "and":
-            return self._conj([self.branches(args[0], value), self.branches(args[1], value)])
+            return self._conj([self.branches(args[0]), self.branches(args[1])])
         if op == "or":
-            return self.branches(args[0], value) + self.branches(args[1], value)
+            return self.branches(args[0]) + self.branches(args[1])
         if op == "X":
-            return [(c, frozenset()) for c in nodes.dnf(args[0])]
+            return [(c, frozenset(), frozenset()) for c in nodes.dnf(args[0])]
         if op == "U":
             # a U b: b now (fulfilled), or a now and a U b again (postponed).
-            later = [(c | {n}, p | {n}) for c, p in self.branches(args[0], value)]
-            return self.branches(args[1], value) + later
+            later = [(c | {n}, p | {n}, g) for c, p, g in self.branches(args[0])]
+            return self.branches(args[1]) + later
         if op == "R":
             # a R b: b now, and either a now (released) or a R b again.
-            return self._conj([self.branches(args[1], value),
-                               self.branches(args[0], value) + [(frozenset([n]), frozenset())]])
+            again = [(frozenset([n]), frozenset(), frozenset())]
+            return self._conj([self.branches(args[1]), self.branches(args[0]) + again])
         raise ValueError(op)
 
-    def _conj(self, parts: list) -> list[tuple[frozenset, frozenset]]:
+    def _conj(self, parts: list) -> list[tuple[frozenset, frozenset, frozenset]]:
         out = []
+        contradictory = self.nodes.contradictory
         for combo in product(*parts):
-            clause = frozenset().union(*(c for c, _ in combo))
-            if not self.nodes.contradictory(clause):
-                out.append((clause, frozenset().union(*(p for _, p in combo))))
+            clause = frozenset().union(*(c for c, _, _ in combo))
+            guard = frozenset().union(*(g for _, _, g in combo))
+            if not contradictory(clause) and not contradictory(guard):
+                out.append((clause, frozenset().union(*(p for _, p, _ in combo)), guard))
         return out
 
-    def successors(self, clause: frozenset, value) -> list[tuple[frozenset, frozenset]]:
-        """Every successor of ``clause`` under the valuation, with its postponed untils."""
-        key = (clause, value.key)
-        hit = self._cache.get(key)
+    def successors(self, clause: frozenset) -> list[tuple[frozenset, frozenset, frozenset]]:
+        """Every edge out of ``clause``: (next clause, postponed untils, guard)."""
+        hit = self._cache.get(clause)
         if hit is None:
-            hit = self._cache[key] = _absorb(self._conj([self.branches(a, value)
-                                                         for a in clause]))
+            hit = self._cache[clause] = _absorb(self._conj([self.branches(a) for a in clause]))
         return hit
 
 
-def _absorb(succs: list[tuple[frozenset, frozenset]]) -> list[tuple[frozenset, frozenset]]:
-    """Drop a successor when another one has a subset of its obligations and of its
-    postponed untils: it accepts every word the dropped one does, no later (the superset
-    reduction of LTL2Buchi, Giannakopoulou and Lerda, FORTE 2002)."""
-    unique = sorted(set(succs), key=lambda s: (len(s[0]), len(s[1])))
-    kept: list[tuple[frozenset, frozenset]] = []
-    for c, p in unique:
-        if not any(kc <= c and kp <= p for kc, kp in kept):
-            kept.append((c, p))
+def _absorb(edges: list) -> list:
+    """Drop an edge when another one is enabled whenever it is (a subset of its guard) and
+    leads to a subset of its obligations postponing a subset of its untils: it accepts
+    every word the dropped one does (the redundancy LTL2Buchi removes: syntactic
+    implication in the tableau, SuperSetReduction; Giannakopoulou and Lerda, FORTE 2002)."""
+    unique = sorted(set(edges), key=lambda e: (len(e[0]) + len(e[1]) + len(e[2])))
+    kept: list = []
+    for c, p, g in unique:
+        if not any(kc <= c and kp <= p and kg <= g for kc, kp, kg in kept):
+            kept.append((c, p, g))
     return kept
-
-
-class _Assignment:
-    """A valuation of the propositions themselves (MTSA's tableau level)."""
-
-    __slots__ = ("key", "_true")
-
-    def __init__(self, true_atoms: frozenset):
-        self._true = true_atoms
-        self.key = ("p", true_atoms)
-
-    def __call__(self, atom) -> bool:
-        return atom in self._true
 
 
 class _FluentValuation:
     """The propositions right after ``event``, given the fluent values."""
 
-    __slots__ = ("key", "_event", "_values", "_index")
+    __slots__ = ("_event", "_values", "_index")
 
     def __init__(self, index, values, event):
         self._index, self._values, self._event = index, values, event
-        self.key = ("f", values, event)
 
     def __call__(self, atom) -> bool:
         if atom[0] == "fluent":
@@ -133,47 +141,37 @@ class _FluentValuation:
 def is_safety_only(formula, fluents: dict[str, Fluent], extension=()) -> bool:
     """MTSA's ``isSafetyOnly`` for the automaton of !formula (see the module docstring).
 
-    Raises TooLargeToCheck when the formula has too many propositions or clauses."""
-    from .fltl import atoms
-    props = sorted(set(atoms(formula)), key=repr)
-    if len(props) > MAX_PROPOSITIONS:
-        raise TooLargeToCheck()
+    Raises TooLargeToCheck when the tableau has too many edges."""
     nodes = Nodes()
     root = nodes.intern(nnf(formula, False))
     tableau = _Tableau(nodes)
     start = list(nodes.dnf(root))
-    accepting = _accepting_clauses(tableau, start, props)
+    accepting = _accepting_clauses(tableau, start)
     if not accepting:
         return True
     return not (_reached_clauses(tableau, start, formula, fluents, extension) & accepting)
 
 
-def _accepting_clauses(tableau: _Tableau, start, props) -> set[frozenset]:
-    """Clauses in accepting components of !phi's tableau over every valuation."""
-    valuations = [_Assignment(frozenset(p for p, bit in zip(props, bits) if bit))
-                  for bits in product((False, True), repeat=len(props))]
-    edges: dict[frozenset, list[tuple[frozenset, frozenset]]] = {}
+def _accepting_clauses(tableau: _Tableau, start) -> set[frozenset]:
+    """Clauses in accepting components of !phi's tableau (every guard allowed)."""
+    edges: dict[frozenset, list[tuple[frozenset, frozenset, frozenset]]] = {}
     todo = list(dict.fromkeys(start))
     count = 0
     while todo:
         c = todo.pop()
         if c in edges:
             continue
-        out = edges[c] = []
-        for v in valuations:
-            for succ in tableau.successors(c, v):
-                out.append(succ)
-                if succ[0] not in edges:
-                    todo.append(succ[0])
-            count += len(out)
-            if count > MAX_EDGES:
-                raise TooLargeToCheck()
+        out = edges[c] = tableau.successors(c)
+        count += len(out)
+        if count > MAX_EDGES:
+            raise TooLargeToCheck()
+        todo.extend(t for t, _, _ in out if t not in edges)
     untils = {a for c in edges for a in c if tableau.nodes.op[a] == "U"}
     result: set[frozenset] = set()
     for scc in _sccs(edges):
         if scc == {frozenset()}:
             continue                      # the sink (true): MTSA's one terminal accepting state
-        inner = [(t, p) for c in scc for t, p in edges[c] if t in scc]
+        inner = [(t, p) for c in scc for t, p, _ in edges[c] if t in scc]
         if not inner:
             continue                      # transient: SCCReduction clears its mark
         if all(any(u not in p for _, p in inner) for u in untils):
@@ -200,7 +198,10 @@ def _reached_clauses(tableau, start, formula, fluents, extension) -> set[frozens
             for i, v in effects[e]:
                 nv[i] = v
             nv = tuple(nv)
-            for succ, _ in tableau.successors(clause, _FluentValuation(index, nv, e)):
+            value = _FluentValuation(index, nv, e)
+            for succ, _, guard in tableau.successors(clause):
+                if not all(tableau.nodes.holds(lit, value) for lit in guard):
+                    continue
                 if (nv, succ) not in seen:
                     seen.add((nv, succ))
                     todo.append((nv, succ))
@@ -220,7 +221,7 @@ def _sccs(edges: dict) -> list[set]:
     for root in edges:
         if root in index:
             continue
-        work = [(root, iter(edges[root]))]
+        work = [(root, iter([t for t, *_ in edges[root]]))]
         index[root] = low[root] = counter
         counter += 1
         stack.append(root)
@@ -228,13 +229,13 @@ def _sccs(edges: dict) -> list[set]:
         while work:
             v, it = work[-1]
             advanced = False
-            for w, _ in it:
+            for w in it:
                 if w not in index:
                     index[w] = low[w] = counter
                     counter += 1
                     stack.append(w)
                     on_stack.add(w)
-                    work.append((w, iter(edges[w])))
+                    work.append((w, iter([t for t, *_ in edges[w]])))
                     advanced = True
                     break
                 if w in on_stack:
