@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 from hypothesis import given
+from test_synthesis_properties import SETTINGS, problems
 
 from iterplan_compiler.fsp import load_spec
 from iterplan_compiler.lts import ERROR
@@ -13,8 +14,6 @@ from iterplan_compiler.synthesis.game import build_game
 from iterplan_compiler.synthesis.gr1 import solve_ranks
 from iterplan_compiler.synthesis.knowledge import build_knowledge_game, solve_knowledge_ranks
 from iterplan_compiler.synthesis.strategy import build_controller
-
-from test_synthesis_properties import SETTINGS, problems
 
 # After `a` the plant is in P or in Q and the controller cannot tell which.
 SPEC = """

@@ -16,12 +16,12 @@ from dataclasses import dataclass, field, replace
 from ..fsp.lts_ops import determinise, hide, is_deterministic, renamed
 from ..lts import LTS, SynthesisProblem
 from .counterplay import CounterPlay, explain
+from .director import solve_director
 from .errors import SynthesisError
 from .game import Game, build_game
 from .gr1 import INF, solve_ranks
 from .knowledge import solve_knowledge
 from .minimise import minimise
-from .director import solve_director
 from .nonblocking import solve_nonblocking
 from .strategy import build_controller
 
