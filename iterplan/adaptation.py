@@ -61,6 +61,19 @@ class Staged:
     when: str
     carry_over: list[str]
     timings: dict
+    hook_path: str | None = None   # the task's folder, where its hooks import from
+
+
+def hook_path_of(rundir: Path, folder: Path) -> str | None:
+    """The folder the hooks of the adapted mission in ``folder`` import from (None: no hooks)."""
+    for p in sorted(adapt_dir(rundir).glob("*-*.json")):
+        try:
+            doc = json.loads(p.read_text())
+        except (OSError, ValueError):
+            continue
+        if adapt_dir(rundir) / str(doc.get("dir")) == folder and doc.get("hook_path"):
+            return doc["hook_path"]
+    return None
 
 
 # ------------------------------------------------------------------------- the run
@@ -108,11 +121,15 @@ def check_running(rundir: Path) -> str:
 
 
 # ------------------------------------------------------------------------ new task
-def stage(task: Path, rundir: Path) -> Staged:
-    """Compile and synthesise ``task`` into RUNDIR/adapt/N/ (exit 2 bad task, 1 unrealizable)."""
+def stage(task: Path, rundir: Path, allow_hooks: bool = False) -> Staged:
+    """Compile and synthesise ``task`` into RUNDIR/adapt/N/ (exit 2 bad task, 1 unrealizable).
+
+    A task whose sensors or actions call hook code needs ``allow_hooks``: its hooks are then
+    imported here first (a hook that does not import is exit 2 before anything is asked of the
+    running mission), and the runtime imports them at the switch from the task's folder."""
     import yaml
 
-    from iterplan.loader import plan_hooks
+    from iterplan.loader import PrepareError, admit_hooks
     from iterplan_compiler.compile import compile_task_file
     from iterplan_compiler.fsp import load_spec
     from iterplan_compiler.synthesis.api import solve
@@ -126,11 +143,10 @@ def stage(task: Path, rundir: Path) -> Staged:
     spec = load_spec(compiled.spec_text, f"{compiled.name}.lts")
     result = solve(spec.synthesis_problem(compiled.controller_name))
     t2 = time.perf_counter()
-    hooks = plan_hooks(compiled.plan)
-    if hooks:
-        raise InputError(f"{task}: {hooks[0][0]} names a hook ({hooks[0][1]}): `iterplan adapt` does "
-                         "not load hooks into a running mission yet; use the built-in sensors and "
-                         "cameras")
+    try:
+        hook_notes = admit_hooks(compiled.plan, task.resolve().parent, allow_hooks)
+    except PrepareError as err:
+        raise InputError(f"{task}: {err}") from None
     if not result.realizable:
         raise UnrealizableError(f"{task}: the new task is unrealizable (cannot guarantee "
                                 f"{result.failing_goal}); the running mission goes on untouched")
@@ -147,7 +163,8 @@ def stage(task: Path, rundir: Path) -> Staged:
     controller = Controller.load(folder / f"{compiled.name}.controller.json")
     return Staged(n, folder, plan, controller, settings.get("when", "after_location"),
                   list(settings.get("carry_over") or []),
-                  {"compile": t1 - t0, "synthesis": t2 - t1})
+                  {"compile": t1 - t0, "synthesis": t2 - t1},
+                  str(task.resolve().parent) if hook_notes else None)
 
 
 # ---------------------------------------------------------------------- transition
@@ -296,7 +313,7 @@ def check_transition(old_plan: Plan, old, new_plan: Plan, new, when: str, round_
     return result
 
 
-def request(rundir: Path, task: Path) -> dict:
+def request(rundir: Path, task: Path, allow_hooks: bool = False) -> dict:
     """The whole of ``iterplan adapt``: returns what it wrote and measured."""
     t0 = time.perf_counter()
     state = check_running(rundir)
@@ -307,7 +324,7 @@ def request(rundir: Path, task: Path) -> dict:
     old_plan, old = current_mission(rundir)
     staged = None
     try:
-        staged = stage(task, rundir)
+        staged = stage(task, rundir, allow_hooks)
         if staged.when not in WHEN:
             raise InputError(f"{task}: adapt.when: expected one of {', '.join(WHEN)}")
         check_compatible(old_plan, staged.plan)
@@ -328,6 +345,7 @@ def request(rundir: Path, task: Path) -> dict:
     doc = {"format": "iterplan-adapt/1", "n": staged.n, "dir": str(staged.n), "plan": staged.plan.name,
            "spec_sha256": staged.plan.spec_sha256, "task": str(task), "when": staged.when,
            "carry_over": staged.carry_over, "from_plan": old_plan.name, "requested": time.time(),
+           "hook_path": staged.hook_path,
            "transition": {"verdict": result.verdict, "controller_states": result.controller.n_states,
                           **{k: v for k, v in result.stats.items() if k != "seconds"}},
            "timings": {**{k: round(v, 4) for k, v in staged.timings.items()},

@@ -3,7 +3,7 @@
     module load iterplan
     iterplan start tasks/fire_patrol.yaml [RUNDIR] [--force] [--allow-hooks]
     iterplan pause | resume | status
-    iterplan adapt NEW_TASK.yaml        (switch the flying mission, docs/adapt.md)
+    iterplan adapt NEW_TASK.yaml [--allow-hooks]   (switch the flying mission, docs/adapt.md)
 
 The first ``start`` adds one MAVProxy output on a free loopback port; every
 flight runs the same runtime as ``iterplan fly`` on a thread of its own,
@@ -112,21 +112,23 @@ class IterplanModule(mp_module.MPModule):
     def adapt(self, args) -> None:
         """``iterplan adapt NEW_TASK.yaml``: as ``iterplan adapt RUNDIR NEW_TASK.yaml`` on the
         mission flying; compiling and synthesising run on a thread of their own."""
+        allow_hooks = "--allow-hooks" in args
+        args = [a for a in args if a != "--allow-hooks"]
         if len(args) != 1:
             print(USAGE)
             return
         if self.rundir is None or self.thread is None or not self.thread.is_alive():
             print(f"iterplan: no mission to adapt ({self.state})")
             return
-        threading.Thread(target=self._adapt, args=(Path(args[0]).expanduser(),), name="iterplan-adapt",
-                         daemon=True).start()
+        threading.Thread(target=self._adapt, args=(Path(args[0]).expanduser(), allow_hooks),
+                         name="iterplan-adapt", daemon=True).start()
 
-    def _adapt(self, task: Path) -> None:
+    def _adapt(self, task: Path, allow_hooks: bool = False) -> None:
         from iterplan.adaptation import request
         from runtime.errors import IterplanError
 
         try:
-            doc = request(self.rundir, task)
+            doc = request(self.rundir, task, allow_hooks=allow_hooks)
         except IterplanError as err:
             self._say(f"adapt refused (exit {err.exit_code}): {err}; the mission goes on untouched")
             return

@@ -33,6 +33,7 @@ between resumes in the new mission (``resumed_mission_dir``) and marks it then.
 from __future__ import annotations
 
 import json
+import sys
 import os
 import time
 from dataclasses import dataclass, field
@@ -359,6 +360,9 @@ class Adapter:
         old = interp.layer
         plan, controller = req.plan, req.controller
         check_compatible(old.plan, plan)
+        hook_path = req.doc.get("hook_path")
+        if hook_path and hook_path not in sys.path:
+            sys.path.insert(0, hook_path)   # `iterplan adapt --allow-hooks` imported them from there
         same = plan.workspace == old.plan.workspace
         locations = Locations.from_plan(plan)   # the new plan's regions
         layer = HybridLayer(plan, old.vehicle, seed=self.seed, locations=locations,

@@ -138,15 +138,81 @@ def test_other_frame_exit_2(tmp_path):
     assert pending_requests(rundir) == []
 
 
-def test_new_task_with_hooks_exit_2(tmp_path):
+JACKET = """
+SEEN = [0]
+
+
+def seen(location):
+    # the red-jacket detector: the person stands at E5 (row 2, column 4), in sight for three looks
+    with open(__file__ + ".calls", "a") as fh:
+        fh.write(f"{location['row']},{location['col']}\\n")
+    if (location["row"], location["col"]) != (2, 4):
+        return False
+    SEEN[0] += 1
+    return SEEN[0] <= 3
+"""
+NEMO_SCENARIO = """    scenario:
+      cells: [[2, 4]]             # the person, at E5
+      initially_present: true
+      disappear_rate: 0.01        # in sight for 100 s on average (walks under the trees)
+      appear_rate: 0.5            # back in sight after 2 s on average
+      seed: 3
+"""
+
+
+def _hooked_task(tmp_path: Path) -> Path:
+    folder = tmp_path / "hooked"
+    folder.mkdir()
+    (folder / "jacket.py").write_text(JACKET)
+    text = MISSING.read_text()
+    assert NEMO_SCENARIO in text
+    path = folder / "missing_person.yaml"
+    path.write_text(text.replace(NEMO_SCENARIO, "    hook: 'jacket:seen'\n"))
+    return path
+
+
+def test_new_task_with_hooks_needs_allow_hooks_exit_2(tmp_path):
     rundir = tmp_path / "run"
     plan, _ = prepared(FIRE, rundir)
     Adapter(rundir).start(plan)
-    hooked = _variant(tmp_path, "hooked", **{"take_photo: {camera: mavlink}": "take_photo: {camera: mavlink, "
-                                                                            "hook: 'jacket:snap'}"})
-    res = CliRunner().invoke(adapt, [str(rundir), str(hooked)])
-    assert res.exit_code == 2 and "hook" in res.output, res.output
+    res = CliRunner().invoke(adapt, [str(rundir), str(_hooked_task(tmp_path))])
+    assert res.exit_code == 2 and "jacket:seen" in res.output and "--allow-hooks" in res.output, res.output
     assert pending_requests(rundir) == [] and not (rundir / "adapt" / "1").exists()
+
+
+def test_a_hook_of_the_new_task_that_does_not_import_is_exit_2(tmp_path):
+    rundir = tmp_path / "run"
+    plan, _ = prepared(FIRE, rundir)
+    Adapter(rundir).start(plan)
+    task = _hooked_task(tmp_path)
+    (task.parent / "jacket.py").write_text("raise ImportError('no camera driver')\n")
+    res = CliRunner().invoke(adapt, [str(rundir), str(task), "--allow-hooks"])
+    assert res.exit_code == 2 and "no camera driver" in res.output, res.output
+    assert pending_requests(rundir) == []
+
+
+def test_a_new_sensor_hook_is_loaded_at_the_switch_and_answers_the_new_mission(tmp_path):
+    task = _hooked_task(tmp_path)
+    rundir = tmp_path / "run"
+    plan, controller = prepared(FIRE, rundir)
+    adapter = Adapter(rundir, poll_every=0.0)
+    answer = {}
+
+    def progress(interp):
+        if not answer and interp.vehicle.now() >= 150.0:
+            answer.update(request(rundir, task, allow_hooks=True))
+
+    result = run_mission(plan, controller, sim_vehicle(plan), rundir, until=1800.0, progress=progress,
+                         adapter=adapter)
+    assert answer["hook_path"] == str(task.parent.resolve())
+    assert result.outcome.reason == "done" and result.summary["task"] == "missing_person"
+    after = _events(rundir)[_switch_index(_events(rundir)) + 1:]
+    calls = [tuple(map(int, line.split(","))) for line in
+             (task.parent / "jacket.py.calls").read_text().splitlines()]
+    assert set(calls) == ROI                  # the detector was asked at every reported cell
+    assert calls.count(PERSON) == 4           # three looks in sight, the fourth not
+    photos = [e for e in after if e.get("label") == "take_photo"]
+    assert photos and all(_cell(e) == PERSON for e in photos)
 
 
 def test_no_mission_running_exit_2(tmp_path):

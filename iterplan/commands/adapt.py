@@ -12,7 +12,10 @@ from . import Command
 @click.command("adapt", cls=Command)
 @click.argument("rundir", metavar="RUNDIR", type=click.Path(file_okay=False, path_type=Path))
 @click.argument("task", metavar="NEW_TASK.yaml", type=click.Path(dir_okay=False, path_type=Path))
-def adapt(rundir: Path, task: Path) -> None:
+@click.option("--allow-hooks", is_flag=True,
+              help="Let the new task's sensors and actions import and run their hook code (arbitrary "
+                   "Python, as `fly --allow-hooks`); it is loaded into the running mission at the switch.")
+def adapt(rundir: Path, task: Path, allow_hooks: bool) -> None:
     """Switch the mission running in RUNDIR to NEW_TASK.yaml without landing.
 
     Compiles and synthesises the new task, checks the transition with MTSA's dynamic
@@ -23,7 +26,7 @@ def adapt(rundir: Path, task: Path) -> None:
     """
     from iterplan.adaptation import request
 
-    doc = request(rundir, task)
+    doc = request(rundir, task, allow_hooks=allow_hooks)
     t = doc["timings"]
     tr = doc["transition"]
     click.echo(f"{doc['from_plan']} -> {doc['plan']}: requested ({doc['when']}, carry over: "

@@ -161,6 +161,12 @@ def _adapted_target(rundir: Path, target: Path) -> Path:
     folder = resumed_mission_dir(rundir, sha) if isinstance(sha, str) else None
     if folder is None:
         return target
+    from iterplan.adaptation import hook_path_of
+    from iterplan.loader import add_hook_path
+
+    hooks = hook_path_of(rundir, folder)
+    if hooks is not None:
+        add_hook_path(Path(hooks))   # the adapted task's hooks import from its own folder
     click.echo(f"resuming the adapted mission in {folder} (switched from {target})", err=True)
     return folder
 
