@@ -33,8 +33,8 @@ between resumes in the new mission (``resumed_mission_dir``) and marks it then.
 from __future__ import annotations
 
 import json
-import sys
 import os
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
