@@ -128,6 +128,9 @@ class Journal:
         else:
             old = None
         stats = layer.stats
+        flush = getattr(interp.log, "flush", None)
+        if flush is not None:  # the log's size below must count every line written so far
+            flush()
         doc = {
             "format": JOURNAL_FORMAT,
             "plan": self.plan.name,

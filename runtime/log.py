@@ -1,31 +1,80 @@
-"""The mission log: one JSON object per line, written and flushed as it happens.
+"""The mission log: one JSON object per line, written as it happens, flushed at least twice a second.
 
 ``events.jsonl`` holds every plan event (time, label, controller states,
 location, pose), bulk skips as one line each (count, first and last location),
-and errors. It is flushed line by line so that a crash or a kill loses nothing.
+and errors.
+
+Flushing: a simulated cover of 10^6 cells writes eight lines per visit, millions
+a minute, and a flush per line (a system call each) was a good part of its time.
+Lines go into the file's buffer and reach the disk when it fills, every
+``FLUSH_EVERY`` seconds (a daemon thread flushes what was written since: a
+burst of events followed by a long wait is on disk within that time too), on
+``flush()`` (the journal flushes before it records the log's size), on
+``close()`` and at interpreter exit. A kill loses at most the last
+``FLUSH_EVERY`` seconds of lines; ``flush_every=0`` flushes every line.
 """
 
 from __future__ import annotations
 
+import atexit
 import json
 import math
+import threading
 from pathlib import Path
+
+#: Most seconds a written line waits in the buffer before it is flushed to the file.
+FLUSH_EVERY = 0.5
+
+# One encoder for every line: json.dumps with separators builds a new JSONEncoder per call.
+_ENCODE = json.JSONEncoder(separators=(",", ":")).encode
 
 
 class EventLog:
     """Append-only JSON-lines log of a mission."""
 
-    def __init__(self, path: str | Path, pose_fn=None):
+    def __init__(self, path: str | Path, pose_fn=None, *, flush_every: float = FLUSH_EVERY):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._fh = open(self.path, "a", encoding="utf-8", buffering=1)  # line-buffered
+        self.flush_every = float(flush_every)
+        self._fh = open(self.path, "a", encoding="utf-8", buffering=1 << 16)
         self.pose_fn = pose_fn
+        self._lock = threading.Lock()
+        self._dirty = False
+        self._error: OSError | None = None   # a failed background flush, raised at the next write
+        self._stop = threading.Event()
+        self._flusher = None
+        if self.flush_every > 0:
+            self._flusher = threading.Thread(target=self._flush_loop, name="events.jsonl flusher", daemon=True)
+            self._flusher.start()
+        atexit.register(self.close)
+
+    def _flush_loop(self) -> None:
+        while not self._stop.wait(self.flush_every):
+            try:
+                self.flush()
+            except OSError as err:  # a full disk: the mission learns it at its next line
+                self._error = err
 
     def _write(self, record: dict) -> None:
         if self.pose_fn is not None:
             record["pose"] = self.pose_fn()
-        self._fh.write(json.dumps(record, separators=(",", ":")) + "\n")
-        self._fh.flush()
+        line = _ENCODE(record) + "\n"
+        with self._lock:
+            if self._error is not None:
+                err, self._error = self._error, None
+                raise err
+            self._fh.write(line)
+            if self._flusher is None:
+                self._fh.flush()
+            else:
+                self._dirty = True
+
+    def flush(self) -> None:
+        """Write what is buffered to the file now."""
+        with self._lock:
+            if self._dirty and not self._fh.closed:
+                self._dirty = False
+                self._fh.flush()
 
     def event(self, t: float, label: str, src: int, dst: int, where: dict | None) -> None:
         """One plan event."""
@@ -45,8 +94,37 @@ class EventLog:
         self._write({"t": round(t, 3), "error": message, "state": state})
 
     def close(self) -> None:
-        """Close the file (it is already flushed)."""
-        self._fh.close()
+        """Flush and close the file (again: nothing)."""
+        self._stop.set()
+        if self._flusher is not None and self._flusher is not threading.current_thread():
+            self._flusher.join()
+        with self._lock:
+            if not self._fh.closed:
+                self._fh.close()
+        atexit.unregister(self.close)
+
+
+class PoseRecorder:
+    """The ``pose`` of each log line, [lat, lon, alt, bearing], computed once per pose.
+
+    Most lines of a step follow one another at the same pose (the plan's
+    instantaneous labels between two vehicle steps), and the lat/lon conversion
+    is most of a line's cost: the last pose's record is kept and reused.
+    """
+
+    def __init__(self, latlon, vehicle):
+        self.latlon = latlon
+        self.vehicle = vehicle
+        self._key = None
+        self._record = None
+
+    def __call__(self) -> list:
+        v = self.vehicle
+        p = v.pose()
+        key = (p.x, p.y, v.altitude, p.heading)
+        if key != self._key:
+            self._key, self._record = key, pose_record(self.latlon, *key)
+        return list(self._record)  # a fresh list: a line's record is never shared
 
 
 def pose_record(latlon, x: float, y: float, alt: float, heading: float) -> list:

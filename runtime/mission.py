@@ -17,7 +17,7 @@ from .controller import Controller
 from .ideal import ideal_distance
 from .interpreter import Interpreter, Outcome
 from .layer import HybridLayer, LayerError
-from .log import EventLog, pose_record
+from .log import EventLog, PoseRecorder
 from .outputs import track_geojson, track_png, write_json
 from .plan import Ideal, Plan, PlanError
 from .sensors import SensorError
@@ -79,9 +79,7 @@ def run_mission(plan: Plan, controller: Controller, vehicle, rundir: str | Path,
     locations = locations or Locations.from_plan(plan)
     layer = HybridLayer(plan, vehicle, seed=seed, locations=locations, geofence=geofence, on_photo=on_photo)
     try:
-        log = EventLog(rundir / "events.jsonl",
-                       lambda: pose_record(locations.latlon, vehicle.pose().x, vehicle.pose().y,
-                                           vehicle.altitude, vehicle.pose().heading))
+        log = EventLog(rundir / "events.jsonl", PoseRecorder(locations.latlon, vehicle))
     except OSError as err:
         raise output_error(err, rundir / "events.jsonl") from None
     start_pose = vehicle.pose()

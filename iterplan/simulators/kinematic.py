@@ -175,17 +175,38 @@ class KinematicVehicle:
             return
         steps = max(1, int(round(duration / self.dt)))
         m = self.model
+        pose, dt, step, track, hypot = m.pose, self.dt, m.step, self.track, math.hypot
+        # Steps that cannot arrive need no arrival check (most of a leg, and the check
+        # is a third of a step's cost): each step moves at most speed * dt (a chord of
+        # an arc of that length), so while the UAV is farther than the acceptance
+        # radius plus that from the target, no step's closest approach is within it.
+        safe = self._safe_steps(m.speed * dt)
         for _ in range(steps):
-            prev = Pose(m.pose.x, m.pose.y, m.pose.heading)
-            m.step(self.dt)
-            self.t += self.dt
-            self.distance += math.hypot(m.pose.x - prev.x, m.pose.y - prev.y)
-            self._check(prev)
+            x0, y0, h0 = pose.x, pose.y, pose.heading
+            step(dt)
+            self.t += dt
+            self.distance += hypot(pose.x - x0, pose.y - y0)
+            if safe > 0:
+                safe -= 1
+            else:
+                self._check(Pose(x0, y0, h0))
+                safe = self._safe_steps(m.speed * dt)
             if self.t >= self._next_sample:
-                self.track.append((self.t, m.pose.x, m.pose.y, m.altitude, m.pose.heading))
+                track.append((self.t, pose.x, pose.y, m.altitude, pose.heading))
                 self._next_sample = self.t + self.track_every
             if stop_on_event and self.events:
                 return
+
+    def _safe_steps(self, reach: float) -> int:
+        """How many coming steps of at most ``reach`` metres need no ``_check`` (0: check the next)."""
+        d, phase = self.detector, self.phase
+        if phase is not KinematicPhase.FLYING and phase is not KinematicPhase.LANDING:
+            return 0  # take-off and descent end on altitude, checked every step
+        if d is None:  # flying with nothing to arrive at: only go() or land(), between advances, changes that
+            return 1 << 62
+        p = self.model.pose
+        gap = math.hypot(d.target[0] - p.x, d.target[1] - p.y) - d.radius - 1e-3  # 1 mm for rounding
+        return max(0, int(gap / reach) - 1) if reach > 0.0 else 0
 
     def _check(self, prev: Pose) -> None:
         m = self.model
