@@ -21,6 +21,7 @@ from .errors import MissionError
 from .iterator import Iterator
 from .motion import arrival_headings, plan_path
 from .plan import About, Binding, BindingKind, IteratorSettings, Plan, Sorter, Words
+from .records import Records, arrival_records, photo_records
 from .sensors import build_sensors
 from .sorters import make_sorter
 from .workspace import Locations, home_pose
@@ -38,8 +39,9 @@ class LayerStats:
     sorts: int = 0
     longest_sort: float = 0.0
     sort_seconds: float = 0.0
-    photos: list[dict] = field(default_factory=list)
-    arrivals: list[dict] = field(default_factory=list)
+    # one record a visit: columns, not a dict each (runtime.records; they read like lists of dicts)
+    photos: Records = field(default_factory=photo_records)
+    arrivals: Records = field(default_factory=arrival_records)
     skipped: int = 0
     skip_runs: int = 0
 

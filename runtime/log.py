@@ -27,6 +27,7 @@ FLUSH_EVERY = 0.5
 
 # One encoder for every line: json.dumps with separators builds a new JSONEncoder per call.
 _ENCODE = json.JSONEncoder(separators=(",", ":")).encode
+_LOC_KEYS = ("index", "row", "col")
 
 
 class EventLog:
@@ -38,6 +39,7 @@ class EventLog:
         self.flush_every = float(flush_every)
         self._fh = open(self.path, "a", encoding="utf-8", buffering=1 << 16)
         self.pose_fn = pose_fn
+        self._labels: dict[str, str] = {}   # label -> its JSON text
         self._lock = threading.Lock()
         self._dirty = False
         self._error: OSError | None = None   # a failed background flush, raised at the next write
@@ -58,7 +60,9 @@ class EventLog:
     def _write(self, record: dict) -> None:
         if self.pose_fn is not None:
             record["pose"] = self.pose_fn()
-        line = _ENCODE(record) + "\n"
+        self._put(_ENCODE(record) + "\n")
+
+    def _put(self, line: str) -> None:
         with self._lock:
             if self._error is not None:
                 err, self._error = self._error, None
@@ -78,7 +82,39 @@ class EventLog:
 
     def event(self, t: float, label: str, src: int, dst: int, where: dict | None) -> None:
         """One plan event."""
-        self._write({"t": round(t, 3), "label": label, "from": src, "to": dst, "loc": where})
+        t = round(t, 3)
+        line = self._event_line(t, label, src, dst, where)
+        if line is None:
+            self._write({"t": t, "label": label, "from": src, "to": dst, "loc": where})
+        else:
+            self._put(line)
+
+    def _event_line(self, t, label, src, dst, where) -> str | None:
+        """The line ``_write`` would make of an event, formatted directly (a few times faster), or
+        None for anything but the usual types (finite float time, int states, the layer's
+        ``location_info`` dict or None): those take the encoder."""
+        if type(t) is not float or not math.isfinite(t) or type(src) is not int or type(dst) is not int:
+            return None
+        if where is None:
+            loc = "null"
+        elif type(where) is dict and tuple(where) == _LOC_KEYS:
+            i, r, c = where["index"], where["row"], where["col"]
+            if type(i) is not int or type(r) is not int or type(c) is not int:
+                return None
+            loc = f'{{"index":{i},"row":{r},"col":{c}}}'
+        else:
+            return None
+        lab = self._labels.get(label)
+        if lab is None:
+            if type(label) is not str:
+                return None
+            lab = self._labels[label] = _ENCODE(label)
+        head = f'{{"t":{t!r},"label":{lab},"from":{src},"to":{dst},"loc":{loc}'
+        if self.pose_fn is None:
+            return head + "}\n"
+        pose_text = getattr(self.pose_fn, "text", None)
+        pose = pose_text() if pose_text is not None else _ENCODE(self.pose_fn())
+        return f'{head},"pose":{pose}}}\n'
 
     def skip(self, t: float, state: int, count: int, first, last, labels) -> None:
         """A bulk skip of ``count`` locations round the loop at ``state``."""
@@ -117,14 +153,27 @@ class PoseRecorder:
         self.vehicle = vehicle
         self._key = None
         self._record = None
+        self._text: str | None = None
 
-    def __call__(self) -> list:
+    def _current(self) -> None:
         v = self.vehicle
         p = v.pose()
         key = (p.x, p.y, v.altitude, p.heading)
         if key != self._key:
             self._key, self._record = key, pose_record(self.latlon, *key)
+            self._text = None
+
+    def __call__(self) -> list:
+        """The record of the vehicle's pose now."""
+        self._current()
         return list(self._record)  # a fresh list: a line's record is never shared
+
+    def text(self) -> str:
+        """The record's JSON text, as the log's encoder writes it."""
+        self._current()
+        if self._text is None:
+            self._text = _ENCODE(self._record)
+        return self._text
 
 
 def pose_record(latlon, x: float, y: float, alt: float, heading: float) -> list:

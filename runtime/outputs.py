@@ -148,8 +148,11 @@ def _draw_cells(ax, locations, mask, cell_pt2: float, style: dict) -> None:
 def _draw_photos(ax, photos, cell_size: float) -> None:
     if not photos:
         return
-    x = np.array([p["x"] for p in photos])
-    y = np.array([p["y"] for p in photos])
+    if hasattr(photos, "column"):  # a runtime.records table: its columns, no dict per photo
+        x, y = photos.column("x").astype(float), photos.column("y").astype(float)
+    else:
+        x = np.array([p["x"] for p in photos])
+        y = np.array([p["y"] for p in photos])
     if len(photos) <= PHOTO_DENSITY_ABOVE:
         ax.scatter(x, y, marker="*", s=60, color="red", zorder=5, label="photo")
         return

@@ -17,6 +17,7 @@ from enum import StrEnum
 
 from iterplan.simulators.fixedwing import FixedWingModel
 from runtime.errors import MissionError
+from runtime.records import track_records
 from runtime.motion import FIXED_ARRIVAL_TOLERANCE, ArrivalDetector, plan_path
 from runtime.vehicle import Pose
 
@@ -54,7 +55,7 @@ class KinematicVehicle:
         self.detector = None
         self.t = 0.0
         self._carry = 0.0
-        self.track: list[tuple[float, float, float, float, float]] = []   # t, x, y, alt, heading
+        self.track = track_records()   # (t, x, y, alt, heading) a second, in columns: reads like a list
         self.track_every = float(track_every)
         self._next_sample = 0.0
         self.max_wait = float(max_wait)
