@@ -57,6 +57,7 @@ def main() -> None:
     wrap(Iterator, "resort", "resort (spatial order)")
     wrap(layer, "plan_path", "plan_path (go_next)")
     wrap(KinematicVehicle, "_advance", "vehicle steps")
+    wrap(EventLog, "event", "events.jsonl lines")
     wrap(EventLog, "_write", "events.jsonl lines")
     wrap(mission, "write_outputs", "outputs (geojson, png, summary)")
     t0 = time.process_time()

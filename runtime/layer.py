@@ -173,7 +173,7 @@ class HybridLayer:
         p = self.vehicle.pose()
         lat, lon = self.locations.latlon(p.x, p.y)
         where = self.target
-        row, col = self.locations.row_col(where) if where is not None else (None, None)
+        row, col = self._row_col(where)
         record = {"t": self.vehicle.now(), "action": label, "index": where, "row": row, "col": col,
                   "lat": lat, "lon": lon, "x": p.x, "y": p.y, "heading": p.heading}
         self.stats.photos.append(record)
@@ -234,7 +234,7 @@ class HybridLayer:
         """Note where and when the UAV arrived (for the track and summary)."""
         p = self.vehicle.pose()
         lat, lon = self.locations.latlon(p.x, p.y)
-        row, col = self.locations.row_col(self.target) if self.target is not None else (None, None)
+        row, col = self._row_col(self.target)
         self.stats.arrivals.append({"t": self.vehicle.now(), "index": self.target, "row": row, "col": col,
                                     "lat": lat, "lon": lon})
 
@@ -251,6 +251,10 @@ class HybridLayer:
         self.stats.skipped += count
         self.stats.skip_runs += 1 if count else 0
         return count, first, last
+
+    def _row_col(self, index: int | None) -> tuple[int | None, int | None]:
+        # Locations.row_col in plain integers: it runs for every photo and arrival
+        return divmod(int(self._cells[index]), self._cols) if index is not None else (None, None)
 
     def location_info(self, index: int | None) -> dict | None:
         """Index, row and column of a location, for the log (its lat/lon is in the pose)."""

@@ -96,8 +96,9 @@ def track_png(path: Path, locations, masks: dict, track, photos, start, title: s
     ax.set_aspect("equal")
     xs, ys = [ox, [start.x]], [oy, [start.y]]
     if track:
-        xs.append([t[1] for t in track])
-        ys.append([t[2] for t in track])
+        tx, ty = _track_xy(track)
+        xs.append(tx)
+        ys.append(ty)
     xs, ys = np.concatenate(xs), np.concatenate(ys)
     pad = 0.02 * max(np.ptp(xs), np.ptp(ys), g.cell_size)
     ax.set_xlim(xs.min() - pad, xs.max() + pad)  # limits first: cell markers are sized from them
@@ -124,6 +125,13 @@ def track_png(path: Path, locations, masks: dict, track, photos, start, title: s
         save_figure_atomic(fig, path)
     finally:
         plt.close(fig)
+
+
+def _track_xy(track) -> tuple[np.ndarray, np.ndarray]:
+    """x and y of every track sample (a runtime.records table gives its columns, no tuple each)."""
+    if hasattr(track, "column"):
+        return track.column("x"), track.column("y")
+    return np.array([t[1] for t in track]), np.array([t[2] for t in track])
 
 
 def _cell_marker_size(fig, ax, cell_size: float) -> float:

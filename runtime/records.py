@@ -43,6 +43,8 @@ class Records:
         self.kinds = tuple(fields.values())
         self.tuples = tuples
         self._cols = [array("d") if k == FLOAT else array("q") for k in self.kinds]
+        self._all_float = all(k == FLOAT for k in self.kinds)
+        self._plain = tuple({FLOAT: float, INT: int, STR: str}[k] for k in self.kinds)
         self._strings: list[str | None] = []
         self._string_ids: dict[str | None, int] = {}
         self._list: list | None = None  # set when a record did not fit: then every record is here
@@ -55,22 +57,37 @@ class Records:
         if self._list is not None:
             self._list.append(record)
             return
+        if self.tuples and type(record) is tuple and len(record) == len(self.fields) \
+                and all(type(v) is float for v in record) and self._all_float:
+            for col, v in zip(self._cols, record):  # the track's case: plain floats, no checks to make
+                col.append(v)
+            self._n += 1
+            return
         values = self._values(record)
         if values is None:
             self._list = list(self)
             self._list.append(record)
             return
-        for col, kind, v in zip(self._cols, self.kinds, values):
-            if kind == FLOAT:
-                col.append(v)
-            elif kind == INT:
-                col.append(_NONE if v is None else int(v))
-            else:
-                sid = self._string_ids.get(v)
-                if sid is None:
-                    sid = self._string_ids[v] = len(self._strings)
-                    self._strings.append(v)
-                col.append(sid)
+        done = 0
+        try:
+            for col, kind, v in zip(self._cols, self.kinds, values):
+                if kind == FLOAT:
+                    col.append(v)
+                elif kind == INT:
+                    col.append(_NONE if v is None else int(v))
+                else:
+                    sid = self._string_ids.get(v)
+                    if sid is None:
+                        sid = self._string_ids[v] = len(self._strings)
+                        self._strings.append(v)
+                    col.append(sid)
+                done += 1
+        except OverflowError:  # an int beyond 64 bits: undo this row, keep records as they are
+            for col in self._cols[:done]:
+                col.pop()
+            self._list = list(self)
+            self._list.append(record)
+            return
         self._n += 1
 
     def _values(self, record):
@@ -82,6 +99,8 @@ class Records:
             if type(record) is not dict or tuple(record) != self.fields:
                 return None
             values = tuple(record.values())
+        if all(type(v) is t for v, t in zip(values, self._plain)):  # the usual case: plain Python values
+            return values
         for kind, v in zip(self.kinds, values):
             if not _fits(kind, v):
                 return None

@@ -156,3 +156,11 @@ def test_skipped_arrival_checks_arrive_at_the_same_step():
     fast, slow = fly_legs(False), fly_legs(True)
     assert [e[0] for e in fast] == ["airborne", "arrived", "arrived", "arrived", "arrived", "landed"]
     assert fast == slow
+
+
+def test_an_int_beyond_64_bits_keeps_the_table_exact():
+    table = arrival_records()
+    first = {"t": 1.0, "index": 3, "row": 0, "col": 3, "lat": -35.0, "lon": 149.0}
+    huge = {"t": 2.0, "index": 1 << 70, "row": 0, "col": 4, "lat": -35.0, "lon": 149.0}
+    table.extend([first, huge, first])
+    assert list(table) == [first, huge, first]

@@ -182,21 +182,26 @@ class KinematicVehicle:
         # an arc of that length), so while the UAV is farther than the acceptance
         # radius plus that from the target, no step's closest approach is within it.
         safe = self._safe_steps(m.speed * dt)
-        for _ in range(steps):
-            x0, y0, h0 = pose.x, pose.y, pose.heading
-            step(dt)
-            self.t += dt
-            self.distance += hypot(pose.x - x0, pose.y - y0)
-            if safe > 0:
-                safe -= 1
-            else:
-                self._check(Pose(x0, y0, h0))
-                safe = self._safe_steps(m.speed * dt)
-            if self.t >= self._next_sample:
-                track.append((self.t, pose.x, pose.y, m.altitude, pose.heading))
-                self._next_sample = self.t + self.track_every
-            if stop_on_event and self.events:
-                return
+        # the clock, the distance and the next sample in locals (the same sums, in the same order)
+        t, distance, next_sample, every, events = self.t, self.distance, self._next_sample, self.track_every, self.events
+        try:
+            for _ in range(steps):
+                x0, y0, h0 = pose.x, pose.y, pose.heading
+                step(dt)
+                t += dt
+                distance += hypot(pose.x - x0, pose.y - y0)
+                if safe > 0:
+                    safe -= 1
+                else:
+                    self._check(Pose(x0, y0, h0))
+                    safe = self._safe_steps(m.speed * dt)
+                if t >= next_sample:
+                    track.append((t, pose.x, pose.y, m.altitude, pose.heading))
+                    next_sample = t + every
+                if stop_on_event and events:
+                    return
+        finally:
+            self.t, self.distance, self._next_sample = t, distance, next_sample
 
     def _safe_steps(self, reach: float) -> int:
         """How many coming steps of at most ``reach`` metres need no ``_check`` (0: check the next)."""
