@@ -10,7 +10,9 @@ Two tables (see bench/README.md):
   subprocess: wall time, peak resident memory, and the outputs' sizes.
 
     .venv/bin/python bench/bench_cover.py                      # per visit at 1e4..1e6, covers 60x60 and 200x200
-    .venv/bin/python bench/bench_cover.py --covers 1000 --cell 10 --no-visits   # the 10^6-cell cover
+    .venv/bin/python bench/bench_cover.py --covers 1000 --no-visits            # the 10^6-cell cover (50 m cells)
+
+Where a cover's CPU time goes, part by part: bench/cover_breakdown.py (see bench/README.md).
 """
 
 from __future__ import annotations
