@@ -128,6 +128,9 @@ class Journal:
         else:
             old = None
         stats = layer.stats
+        flush = getattr(interp.log, "flush", None)
+        if flush is not None:  # the log's size below must count every line written so far
+            flush()
         doc = {
             "format": JOURNAL_FORMAT,
             "plan": self.plan.name,
@@ -147,8 +150,8 @@ class Journal:
             "takeoff_time": layer.takeoff_time,
             "stats": {"go_next": stats.go_next, "sorts": stats.sorts, "longest_sort": stats.longest_sort,
                       "sort_seconds": stats.sort_seconds, "skipped": stats.skipped, "skip_runs": stats.skip_runs},
-            "photos": stats.photos,
-            "arrivals": stats.arrivals,
+            "photos": list(stats.photos),
+            "arrivals": list(stats.arrivals),
             "vehicle": vehicle.snapshot(),
             "arrays": self._arrays_file,
             "log_bytes": log_path.stat().st_size if log_path.exists() else 0,

@@ -21,6 +21,7 @@ from .errors import InputError, MissionError
 from .iterator import Iterator
 from .motion import arrival_headings, plan_path
 from .plan import About, Binding, BindingKind, IteratorSettings, Plan, Sorter, Words
+from .records import Records, arrival_records, photo_records
 from .sensors import build_sensors
 from .sorters import make_sorter
 from .workspace import Locations, home_pose
@@ -38,8 +39,9 @@ class LayerStats:
     sorts: int = 0
     longest_sort: float = 0.0
     sort_seconds: float = 0.0
-    photos: list[dict] = field(default_factory=list)
-    arrivals: list[dict] = field(default_factory=list)
+    # one record a visit: columns, not a dict each (runtime.records; they read like lists of dicts)
+    photos: Records = field(default_factory=photo_records)
+    arrivals: Records = field(default_factory=arrival_records)
     skipped: int = 0
     skip_runs: int = 0
 
@@ -180,7 +182,7 @@ class HybridLayer:
         p = self.vehicle.pose()
         lat, lon = self.locations.latlon(p.x, p.y)
         where = self.target
-        row, col = self.locations.row_col(where) if where is not None else (None, None)
+        row, col = self._row_col(where)
         record = {"t": self.vehicle.now(), "action": label, "index": where, "row": row, "col": col,
                   "lat": lat, "lon": lon, "x": p.x, "y": p.y, "heading": p.heading}
         self.stats.photos.append(record)
@@ -312,7 +314,7 @@ class HybridLayer:
         """Note where and when the UAV arrived (for the track and summary)."""
         p = self.vehicle.pose()
         lat, lon = self.locations.latlon(p.x, p.y)
-        row, col = self.locations.row_col(self.target) if self.target is not None else (None, None)
+        row, col = self._row_col(self.target)
         self.stats.arrivals.append({"t": self.vehicle.now(), "index": self.target, "row": row, "col": col,
                                     "lat": lat, "lon": lon})
 
@@ -329,6 +331,10 @@ class HybridLayer:
         self.stats.skipped += count
         self.stats.skip_runs += 1 if count else 0
         return count, first, last
+
+    def _row_col(self, index: int | None) -> tuple[int | None, int | None]:
+        # Locations.row_col in plain integers: it runs for every photo and arrival
+        return divmod(int(self._cells[index]), self._cols) if index is not None else (None, None)
 
     def location_info(self, index: int | None) -> dict | None:
         """Index, row and column of a location, for the log (its lat/lon is in the pose)."""

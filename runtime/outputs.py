@@ -97,8 +97,9 @@ def track_png(path: Path, locations, masks: dict, track, photos, start, title: s
     ax.set_aspect("equal")
     xs, ys = [ox, [start.x]], [oy, [start.y]]
     if track:
-        xs.append([t[1] for t in track])
-        ys.append([t[2] for t in track])
+        tx, ty = _track_xy(track)
+        xs.append(tx)
+        ys.append(ty)
     xs, ys = np.concatenate(xs), np.concatenate(ys)
     pad = 0.02 * max(np.ptp(xs), np.ptp(ys), g.cell_size)
     ax.set_xlim(xs.min() - pad, xs.max() + pad)  # limits first: cell markers are sized from them
@@ -146,6 +147,13 @@ def _draw_no_fly(ax, locations, nofly) -> None:
         ax.scatter(x, y, marker="x", s=25, color="darkred", zorder=5, label=f"unreachable ({cells.size})")
 
 
+def _track_xy(track) -> tuple[np.ndarray, np.ndarray]:
+    """x and y of every track sample (a runtime.records table gives its columns, no tuple each)."""
+    if hasattr(track, "column"):
+        return track.column("x"), track.column("y")
+    return np.array([t[1] for t in track]), np.array([t[2] for t in track])
+
+
 def _cell_marker_size(fig, ax, cell_size: float) -> float:
     """Marker area (points^2) of a square one cell wide, at the axes' scale (equal aspect)."""
     width_in = fig.get_figwidth() * ax.get_position().width
@@ -168,8 +176,11 @@ def _draw_cells(ax, locations, mask, cell_pt2: float, style: dict) -> None:
 def _draw_photos(ax, photos, cell_size: float) -> None:
     if not photos:
         return
-    x = np.array([p["x"] for p in photos])
-    y = np.array([p["y"] for p in photos])
+    if hasattr(photos, "column"):  # a runtime.records table: its columns, no dict per photo
+        x, y = photos.column("x").astype(float), photos.column("y").astype(float)
+    else:
+        x = np.array([p["x"] for p in photos])
+        y = np.array([p["y"] for p in photos])
     if len(photos) <= PHOTO_DENSITY_ABOVE:
         ax.scatter(x, y, marker="*", s=60, color="red", zorder=5, label="photo")
         return
