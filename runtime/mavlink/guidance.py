@@ -17,7 +17,44 @@ shortened until the circle fits.
 from __future__ import annotations
 
 import math
+import os
 from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Tuning:
+    """The carrot's knobs, metres: ``lead`` ahead on a straight, a new carrot every ``step``, its
+    circle kept ``clearance`` inside the fence, the next segment taken ``anticipation`` early, and
+    the radius ``arc_radius`` commanded for an arc of the plan's radius."""
+
+    lead: float
+    step: float
+    clearance: float
+    anticipation: float
+    arc_radius: float
+    carrot_radius: float
+
+
+def l1_distance(params: dict, speed: float) -> float | None:
+    """ArduPlane's L1 look-ahead NAVL1_PERIOD x NAVL1_DAMPING x V / pi (None without NAVL1_PERIOD)."""
+    if "NAVL1_PERIOD" not in params:
+        return None
+    return float(params["NAVL1_PERIOD"]) * float(params.get("NAVL1_DAMPING", 0.75)) * speed / math.pi
+
+
+def tuning(rho: float, speed: float, params: dict, lead: float | None = None) -> Tuning:
+    """The carrot's knobs for a plan of turn radius ``rho`` at ``speed`` on an autopilot with ``params``."""
+    env = dict(kv.split("=") for kv in os.environ.get("ITERPLAN_TUNE", "").split(",") if kv)
+    l1 = l1_distance(params, speed)
+    k = {"lead": 2.5, "step": 0.2, "clear": 2.0, "antic": 0.25, "arc": 0.0, "cr": 1.0, "ll1": 0.0}
+    k.update({a: float(b) for a, b in env.items()})
+    arc = rho
+    if l1 is not None and k["arc"]:
+        arc = max(rho - k["arc"] * l1, 0.5 * l1)
+    if l1 is not None and k["ll1"]:
+        lead = lead or k["ll1"] * l1 + k["cr"] * rho
+    return Tuning(carrot_radius=k["cr"] * rho, lead=float(lead) if lead else k["lead"] * rho, step=max(5.0, k["step"] * rho),
+                  clearance=k["clear"] * rho, anticipation=k["antic"] * rho, arc_radius=arc)
 
 
 class Carrot:
@@ -199,13 +236,14 @@ def path_carrot(carrot: Carrot, fence, clearance: float, pose_xy: tuple[float, f
     return x, y, leaves
 
 
-def arc_target(segment: tuple, rho: float, fence) -> Target | None:
-    """An arc's guided target: its centre, radius rho, its direction; None if that circle is too close
-    to the fence."""
+def arc_target(segment: tuple, rho: float, fence, radius: float | None = None) -> Target | None:
+    """An arc's guided target: its centre, ``radius`` (default rho), its direction; None if that circle
+    is too close to the fence."""
     cx, cy = segment[3], segment[4]
     if fence is not None and not fence.contains_disc(cx, cy, rho * 1.5):
         return None
-    return Target(cx, cy, rho if segment[0] == "R" else -rho)
+    r = rho if radius is None else radius
+    return Target(cx, cy, r if segment[0] == "R" else -r)
 
 
 def missed(along: float, length: float, lead: float, pose_xy, target_xy, radius: float) -> bool:

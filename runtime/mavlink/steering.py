@@ -27,7 +27,19 @@ from .phases import Phase
 class Steering:
     """Guided targets along the carrot's path (see the module docstring)."""
 
+    def tune(self, params: dict) -> None:
+        """Set the carrot's knobs (``guidance.tuning``) for the autopilot's ``params`` (its L1 guidance)."""
+        t = guidance.tuning(self.spec.rho, self.spec.speed, params, self.config.carrot_lead)
+        self.lead, self.carrot_step, self.anticipation = t.lead, t.step, t.anticipation
+        # a plane that reaches its carrot circles it, overshooting on capture: keep that inside the fence
+        self.carrot_clearance = t.clearance
+        self.arc_radius = t.arc_radius
+        self.carrot_radius = t.carrot_radius
+        self._tuned_for = len(params)
+
     def _fly(self, path) -> None:
+        if self._tuned_for != len(self.params):   # the parameters arrived (fetch_params) since
+            self.tune(self.params)
         pts = path.extended(2.0 * self.lead)
         self.carrot = Carrot(pts, self.lead, self.spec.rho)
         self._engaged = self.mode == GUIDED
@@ -53,9 +65,9 @@ class Steering:
             self._carrot_along = along
             xy = guidance.line_carrot(seg, along, self.lead, self.geofence, self.carrot_clearance)
             x, y = xy if xy is not None else self._path_carrot()
-            self._send_carrot(x, y, change_mode=change_mode)
+            self._send_carrot(x, y, change_mode=change_mode, radius=self.carrot_radius)
             return
-        target = guidance.arc_target(seg, self.spec.rho, self.geofence)
+        target = guidance.arc_target(seg, self.spec.rho, self.geofence, self.arc_radius)
         if target is None:
             x, y = self._path_carrot()  # an arc too close to the fence: a (shortened) carrot instead
             self._send_carrot(x, y, change_mode=change_mode)
@@ -76,7 +88,10 @@ class Steering:
         self._last_carrot = (x, y)
         self._carrot_sent_vt = self.link.tboot
         r = self.spec.rho if radius is None else radius
-        self._send_async(mavlink.MAV_CMD_DO_REPOSITION, [-1, flags, r, math.nan], use_int=True,
+        # ArduPlane takes param3 only when > 0 (else it keeps the last radius AND direction) and the
+        # direction from param4: 0 clockwise, any other number counter-clockwise
+        # (GCS_MAVLINK_Plane::handle_command_int_do_reposition)
+        self._send_async(mavlink.MAV_CMD_DO_REPOSITION, [-1, flags, abs(r), 1.0 if r < 0 else 0.0], use_int=True,
                          frame=mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, x=round(lat * 1e7),
                          y=round(lon * 1e7), z=self.spec.altitude, on_refused=self._carrot_refused,
                          supersede=True)

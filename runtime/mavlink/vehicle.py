@@ -97,11 +97,7 @@ class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, Readiness):
         self.link = Link(connect, cfg, rundir)
         self.commands = Commands(lambda: self.link.tboot, ack_timeout=cfg.ack_timeout, ack_wall_min=cfg.ack_wall_min,
                                  retries=cfg.retries, on_fault=self._set_fault, say=self._say)
-        self.lead = float(cfg.carrot_lead) if cfg.carrot_lead else 2.5 * spec.rho
-        self.carrot_step = max(5.0, spec.rho / 5.0)
-        # a plane that reaches its carrot circles it, overshooting on capture: keep that inside the fence
-        self.carrot_clearance = 2.0 * spec.rho
-        self.anticipation = 0.25 * spec.rho
+        self.tune({})
         self.status = status or (lambda text: None)
         self.on_tick = None  # called on every pass of the receive loop (a progress display; keep it cheap)
         self.geofence = geofence

@@ -165,7 +165,11 @@ class CommandsMixin:
             lat, lon = self.lat, self.lon
         alt = p[6]
         alt = self.rel_alt if (math.isnan(alt) or alt == 0) else self.rel_alt_of(frame, alt)
-        radius = 0.0 if math.isnan(p[2]) else p[2]
+        # ArduPlane: param3 > 0 sets the radius, param4 its direction (0 or NaN clockwise, else
+        # counter-clockwise); otherwise both stay as they were
+        radius = p[2] if p[2] > 0 else 0.0
+        if radius and not math.isnan(p[3]) and p[3] != 0:
+            radius = -radius
         if self.mode != GUIDED:
             self.set_mode(GUIDED)
         self.guided_target(lat, lon, alt, radius)
