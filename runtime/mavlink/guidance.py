@@ -46,7 +46,7 @@ def tuning(rho: float, speed: float, params: dict, lead: float | None = None) ->
     """The carrot's knobs for a plan of turn radius ``rho`` at ``speed`` on an autopilot with ``params``."""
     env = dict(kv.split("=") for kv in os.environ.get("ITERPLAN_TUNE", "").split(",") if kv)
     l1 = l1_distance(params, speed)
-    k = {"lead": 2.5, "step": 0.2, "clear": 2.0, "antic": 0.25, "arc": 0.0, "cr": 1.0, "ll1": 0.0}
+    k = {"lead": 2.5, "step": 0.2, "clear": 2.0, "antic": 0.25, "arc": 0.25, "cr": 0.3, "ll1": 0.0}
     k.update({a: float(b) for a, b in env.items()})
     arc = rho
     if l1 is not None and k["arc"]:

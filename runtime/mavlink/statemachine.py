@@ -29,6 +29,7 @@ from .phases import GUIDED_PHASES, IN_FLIGHT_PLAN, ON_GROUND, RETURNING, Phase
 
 _BATTERY_TEXT = re.compile(r"batt\w*\s.*\b(low|critical|failsafe)\b|low batt|battery failsafe", re.IGNORECASE)
 _FAILSAFE_TEXT = re.compile(r"failsafe", re.IGNORECASE)
+SETTLE = 20.0   # vehicle s after reaching the altitude: the most the first path waits for the speed to settle
 _FENCE_TEXT = re.compile(r"fence breach", re.IGNORECASE)
 _FAILSAFE_OFF = re.compile(r"\boff\b|clear|ended|resolved", re.IGNORECASE)
 _ORIGIN_TEXT = re.compile(r"origin set", re.IGNORECASE)
@@ -187,8 +188,13 @@ class FlightStateMachine:
             alt = self.spec.altitude
             if self._alt >= alt - max(3.0, 0.05 * alt) or (
                     self._mission_current > 1 and self.mode == AUTO and self._alt > 10.0):
-                self.phase = Phase.FLYING
-                self.events.append("airborne")
+                # ArduPlane climbs out at full throttle (27 m/s on SITL for a 17 m/s plan) and slows
+                # down over some 6 s: the first path, planned at the plan's speed, waits for it
+                # (turns grow with the square of the speed), at most ``SETTLE`` s
+                high = self._high_since = self.link.tboot if self._high_since is None else self._high_since
+                if gs <= 1.25 * self.spec.speed or self.link.tboot - high >= SETTLE:
+                    self.phase = Phase.FLYING
+                    self.events.append("airborne")
         elif phase in RETURNING and self._alt < 1.0 and gs < 1.0 and self._landing_started_alt > 5.0:
             self._landed()
         if phase in RETURNING and self._alt > self._landing_started_alt:

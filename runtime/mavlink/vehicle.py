@@ -135,6 +135,7 @@ class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, Readiness):
         self._battery: str | None = None
         self._landing_seq: int | None = None
         self._landing_started_alt = 0.0   # highest altitude since the landing began (touchdown = below 1 m)
+        self._high_since: float | None = None   # vehicle time the take-off reached its altitude
         self._relanding = False
         self._segment = None
         self._last_carrot: tuple[float, float] | None = None
