@@ -65,6 +65,7 @@ from runtime.vehicle import Pose
 from .battery import Battery
 from .commands import ABSOLUTE_FRAMES, CommandsMixin
 from .failsafes import FailsafesMixin
+from .guidance import EAS2TAS, L1LoiterModel
 from .handlers import MessagesMixin
 from .mission import MISSION, MissionItem, MissionProtocol
 from .modes import (
@@ -84,7 +85,7 @@ from .telemetry import SEV_INFO, Telemetry
 
 C = mavlink  # MAV_CMD_* etc.
 G = 9.80665
-BANK_LIMIT = math.radians(45.0)  # gives ArduPlane SITL's ~50 m circles at 22 m/s
+BANK_LIMIT = math.radians(45.0)  # CIRCLE mode's bank, and the turn limit of a custom model_factory
 
 class Autopilot(CommandsMixin, NavigationMixin, FailsafesMixin, MessagesMixin):
     """ArduPlane's behaviour over MAVLink, in vehicle time.
@@ -105,12 +106,23 @@ class Autopilot(CommandsMixin, NavigationMixin, FailsafesMixin, MessagesMixin):
         self.gps_warmup = gps_warmup
         self.refuse_arming = refuse_arming
         self.on_sysid = on_sysid or (lambda sysid: None)
-        model_factory = model_factory or FixedWingModel
         self.grid = Grid(self.home[0], self.home[1], 1.0, 1, 1)
         cruise = self.params.cruise_speed()
-        self.min_turn_radius = cruise * cruise / (G * math.tan(BANK_LIMIT))
         runway = math.radians(90.0 - self.home[3])
-        self.model = model_factory(Pose(0.0, 0.0, runway), cruise, self.min_turn_radius, 0.0, 5.0)
+        if model_factory is None:
+            # ArduPlane's L1 loiter law on SITL's airframe (guidance.py); speeds are true airspeeds
+            self.model = L1LoiterModel(Pose(0.0, 0.0, runway), cruise * EAS2TAS, None, 0.0, 5.0,
+                                       period=self.params.get("NAVL1_PERIOD", 15.0),
+                                       damping=self.params.get("NAVL1_DAMPING", 0.75),
+                                       roll_limit_deg=self.params.roll_limit())
+            self.tas = EAS2TAS
+        else:
+            self.model = model_factory(Pose(0.0, 0.0, runway), cruise, cruise * cruise / (G * math.tan(BANK_LIMIT)),
+                                       0.0, 5.0)
+            self.tas = 1.0
+        # the smallest loiter radius taken as asked: ArduPlane takes any (the law and the roll limit
+        # decide what is flown); a custom model keeps its own minimum
+        self.min_turn_radius = 1.0 if self.tas != 1.0 else self.model.min_turn_radius
         self.t = 0.0
         self.mode = MANUAL
         self.armed = False
@@ -171,9 +183,13 @@ class Autopilot(CommandsMixin, NavigationMixin, FailsafesMixin, MessagesMixin):
 
     @property
     def airspeed(self) -> float:
-        return 0.0 if self.on_ground else self.model.speed
+        """Equivalent airspeed (what ArduPlane's airspeed parameters and commands mean)."""
+        return 0.0 if self.on_ground else self.model.speed / self.tas
 
-    groundspeed = airspeed  # no wind
+    @property
+    def groundspeed(self) -> float:
+        """True airspeed: no wind."""
+        return 0.0 if self.on_ground else self.model.speed
 
     @property
     def heading_deg(self) -> float:
@@ -355,7 +371,9 @@ class Autopilot(CommandsMixin, NavigationMixin, FailsafesMixin, MessagesMixin):
                 self._circle(self.east_north, r, cw, self.rel_alt, kind="loiter")
         elif mode == CIRCLE:
             if not self.on_ground:
-                self._circle(self.east_north, self.min_turn_radius, True, self.rel_alt, kind="circle")
+                # ArduPlane's CIRCLE is a gentle banked turn, no position target
+                radius = self.cruise() ** 2 / (G * math.tan(BANK_LIMIT))
+                self._circle(self.east_north, max(radius, self.min_turn_radius), True, self.rel_alt, kind="circle")
         elif mode == TAKEOFF:
             if not self.on_ground:
                 alt = max(self.rel_alt, self.params["TKOFF_ALT"])
@@ -369,7 +387,7 @@ class Autopilot(CommandsMixin, NavigationMixin, FailsafesMixin, MessagesMixin):
         return True
 
     def _apply_speed(self) -> None:
-        speed = self.speed_cmd if self.speed_cmd is not None else self.cruise()
+        speed = (self.speed_cmd if self.speed_cmd is not None else self.cruise()) * self.tas
         if speed > 0 and abs(self.model.speed - speed) > 1e-9:
             self.model.set_speed(speed)
 

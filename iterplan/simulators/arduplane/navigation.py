@@ -197,7 +197,8 @@ class NavigationMixin:
             h = self.model.pose.heading
             tx, ty = (dy, -dx) if nav["clockwise"] else (-dy, dx)
             along = (math.cos(h) * tx + math.sin(h) * ty) / max(dist, 1e-9)
-            if abs(dist - r) <= max(0.1 * r, 8.0) and along > math.cos(math.radians(25)):
+            # (ArduPlane flies its loiters wider than asked: guidance.py)
+            if abs(dist - r) <= max(0.35 * r, 20.0) and along > math.cos(math.radians(25)):
                 nav["locked"] = True
                 nav["since"] = self.t
                 nav["last_heading"] = h

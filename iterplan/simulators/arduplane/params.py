@@ -38,6 +38,9 @@ _DEFAULTS: dict[str, tuple[float, int]] = {
     "AIRSPEED_MIN": (10, INT16),
     "AIRSPEED_MAX": (30, INT16),
     "WP_LOITER_RAD": (80, INT16),
+    "ROLL_LIMIT_DEG": (65.0, REAL32),
+    "NAVL1_PERIOD": (15.0, REAL32),     # SITL's plane.parm (ArduPlane's own default is 17)
+    "NAVL1_DAMPING": (0.75, REAL32),
     "WP_RADIUS": (50, INT16),
     "RTL_RADIUS": (0, INT16),
     "RTL_ALTITUDE": (100.0, REAL32),
@@ -62,6 +65,7 @@ _LEGACY_RENAMES = {
     "AIRSPEED_MIN": ("ARSPD_FBW_MIN", lambda v: v, INT16),
     "AIRSPEED_MAX": ("ARSPD_FBW_MAX", lambda v: v, INT16),
     "RTL_ALTITUDE": ("ALT_HOLD_RTL", lambda v: v * 100.0, INT32),
+    "ROLL_LIMIT_DEG": ("LIM_ROLL_CD", lambda v: v * 100.0, INT16),
 }
 
 # What `iterplan setup` writes on a stock plane for a plan (docs/flying.md), less the camera:
@@ -136,6 +140,12 @@ class Params:
         if "AIRSPEED_MIN" in self._values:
             return self._values["AIRSPEED_MIN"], self._values["AIRSPEED_MAX"]
         return self._values["ARSPD_FBW_MIN"], self._values["ARSPD_FBW_MAX"]
+
+    def roll_limit(self) -> float:
+        """Roll limit, degrees (ROLL_LIMIT_DEG or LIM_ROLL_CD / 100)."""
+        if "ROLL_LIMIT_DEG" in self._values:
+            return self._values["ROLL_LIMIT_DEG"]
+        return self._values["LIM_ROLL_CD"] / 100.0
 
     def rtl_altitude(self) -> float:
         """RTL altitude above home, m."""
