@@ -11,7 +11,7 @@ failures in flight end the run with the aircraft in its safe state.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from .errors import InputError
@@ -19,7 +19,7 @@ from .geofence import Geofence, GeofenceError
 from .journal import run_flight
 from .mavlink import FlightError, VehicleSetupError
 from .plan import Plan
-from .preflight import PreflightError, check_or_raise
+from .preflight import PreflightError, check_or_raise, flyable_turn_radius
 from .vehicle import FlightVehicle
 
 
@@ -61,6 +61,17 @@ def check_home(plan: Plan, vehicle, *, use_vehicle_home: bool = False, fence_mar
     status(f"{both}: taking off and landing from the autopilot's home (--use-vehicle-home)")
 
 
+def _flyable(plan: Plan, params: dict, vehicle) -> Plan:
+    """The plan with the turn radius the aircraft flies, when the task asked for a tighter one
+    (the pre-flight warned: "turn radius (L1)"); the vehicle's guidance is told too."""
+    v = plan.vehicle
+    rho = flyable_turn_radius(params, float(v.speed), float(v.min_turn_radius))
+    if rho <= float(v.min_turn_radius) or not hasattr(vehicle, "set_turn_radius"):
+        return plan
+    vehicle.set_turn_radius(rho)
+    return replace(plan, vehicle=replace(v, min_turn_radius=rho))
+
+
 @dataclass
 class Flight:
     """What a flight produced."""
@@ -89,6 +100,7 @@ def fly_plan(plan: Plan, controller, vehicle: FlightVehicle, rundir: Path, *, fo
                 status(f"pre-flight warning: {c}")
         for c in forced:
             status(f"pre-flight (forced): {c}")
+        plan = _flyable(plan, params, vehicle)
         vehicle.upload_fence(fence)
         if not vehicle.armed:
             vehicle.prepare_mission()

@@ -244,16 +244,25 @@ def _altitude_checks(alt: float, altitude_band: tuple[float, float]) -> list[Che
 
 
 def l1_turn_radius(params: dict, speed: float) -> tuple[float, float] | None:
-    """(L1 distance, the tightest circle L1 guidance commands: L1 / 2), or None without NAVL1_PERIOD.
+    """(L1 distance, the tightest circle the guidance flies: 3/4 L1), or None without NAVL1_PERIOD.
 
-    ArduPlane's L1 controller (Park, Deyst, How 2004) asks for a lateral acceleration
-    2 V^2 sin(eta) / L1 with L1 = NAVL1_PERIOD x NAVL1_DAMPING x V / pi: at most 2 V^2 / L1, a
-    circle of L1 / 2. On SITL it flew every circle about L1 / 4 wider than asked (docs/flying.md "Turns").
+    ArduPlane's L1 controller (Park, Deyst, How 2004) looks L1 = NAVL1_PERIOD x NAVL1_DAMPING x V / pi
+    ahead. On SITL it flew every GUIDED circle about L1 / 4 wider than asked (docs/flying.md "Turns"),
+    so the guided targets ask for an arc L1 / 4 tighter than planned, but for no less than L1 / 2
+    (runtime.mavlink.guidance.tuning): the tightest arc that comes out as planned is 3/4 L1.
     """
     if "NAVL1_PERIOD" not in params:
         return None
     l1 = float(params["NAVL1_PERIOD"]) * float(params.get("NAVL1_DAMPING", 0.75)) * speed / math.pi
-    return l1, l1 / 2.0
+    return l1, 0.75 * l1
+
+
+def flyable_turn_radius(params: dict, speed: float, rho: float) -> float:
+    """The turn radius to plan with: the task's ``rho``, or the tightest the aircraft flies if larger
+    (roll limit, L1 guidance)."""
+    roll, _ = roll_limit(params)
+    l1 = l1_turn_radius(params, speed)
+    return max(rho, min_turn_radius(speed, roll), l1[1] if l1 else 0.0)
 
 
 def _turn_checks(params: dict, speed: float, rho: float) -> list[Check]:
@@ -262,14 +271,13 @@ def _turn_checks(params: dict, speed: float, rho: float) -> list[Check]:
     roll, src = roll_limit(params)
     r_min = min_turn_radius(speed, roll)
     l1 = l1_turn_radius(params, speed)
-    if rho >= r_min and l1 is not None and (rho < l1[1] or l1[0] / 4.0 > 0.2 * rho):
-        flown = max(rho, l1[1]) + l1[0] / 4.0
+    if rho >= r_min and l1 is not None and rho < l1[1]:
         out.append(Check("turn radius (L1)", True,
                          f"plan min_turn_radius {rho:g} m: at {speed:g} m/s the autopilot's L1 guidance "
-                         f"(NAVL1_PERIOD {float(params['NAVL1_PERIOD']):g} s, L1 {l1[0]:.0f} m) turns no tighter "
-                         f"than {l1[1]:.0f} m and flies a {rho:g} m circle at about {flown:.0f} m: "
-                         "expect missed approaches", "lower NAVL1_PERIOD (ArduPilot's tuning guide: 12-18 s) "
-                         "or raise vehicle.min_turn_radius and acceptance_radius", warning=True))
+                         f"(NAVL1_PERIOD {float(params['NAVL1_PERIOD']):g} s, L1 {l1[0]:.0f} m) flies no circle "
+                         f"tighter than about {l1[1]:.0f} m: planning with {l1[1]:.0f} m",
+                         "lower NAVL1_PERIOD (ArduPilot's tuning guide: 12-18 s) or the speed, "
+                         f"or set vehicle.min_turn_radius >= {math.ceil(l1[1])}", warning=True))
     if rho < r_min:
         out.append(Check("turn radius", False,
                          f"plan min_turn_radius {rho:g} m is tighter than the plane can fly at {speed:g} m/s "

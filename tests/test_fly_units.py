@@ -11,7 +11,7 @@ import pytest
 
 from runtime.geofence import CMD_EXCLUSION, CMD_INCLUSION, Geofence, buffer_ring
 from runtime.mavlink import Carrot, ConnectError, parse_connection
-from runtime.preflight import PreflightError, check_or_raise, min_turn_radius, run_checks
+from runtime.preflight import PreflightError, check_or_raise, flyable_turn_radius, min_turn_radius, run_checks
 
 from plan_helpers import make_plan
 
@@ -155,16 +155,21 @@ def test_preflight_altitude_band():
     assert not checks["altitude"].ok
 
 
-def test_turn_radius_tighter_than_the_l1_controller_flies_is_a_warning():
-    # SITL stock: NAVL1_PERIOD 15, damping 0.75: at 17 m/s L1 = 61 m, circles >= 30 m, flown ~15 m wider
+def test_turn_radius_tighter_than_the_l1_controller_flies_is_a_warning_and_planned_wider():
+    # SITL stock: NAVL1_PERIOD 15, damping 0.75: at 17 m/s L1 = 61 m; arcs are asked L1/4 tighter than
+    # planned but no tighter than L1/2, so the tightest that comes out as planned is 3/4 L1 = 46 m
     params = {**GOOD, "NAVL1_PERIOD": 15, "NAVL1_DAMPING": 0.75, "ROLL_LIMIT_DEG": 65}
-    checks = {c.name: c for c in run_checks(params, _plan())}
+    tight = _plan()
+    tight = replace(tight, vehicle=replace(tight.vehicle, speed=17.0, min_turn_radius=35))
+    checks = {c.name: c for c in run_checks(params, tight)}
     warn = checks["turn radius (L1)"]
-    assert warn.ok and warn.warning and "L1 61 m" in warn.message and "at about 65 m" in warn.message
+    assert warn.ok and warn.warning and "L1 61 m" in warn.message and "planning with 46 m" in warn.message
     assert checks["turn radius"].ok
-    wide = _plan()
-    wide = replace(wide, vehicle=replace(wide.vehicle, min_turn_radius=80))
+    assert flyable_turn_radius(params, 17.0, 35.0) == pytest.approx(0.75 * 15 * 0.75 * 17 / math.pi)
+    wide = replace(tight, vehicle=replace(tight.vehicle, min_turn_radius=50))
     assert "turn radius (L1)" not in {c.name for c in run_checks(params, wide)}
+    assert flyable_turn_radius(params, 17.0, 50.0) == 50.0
+    assert flyable_turn_radius({**GOOD, "ROLL_LIMIT_DEG": 20}, 17.0, 50.0) == pytest.approx(min_turn_radius(17, 20))
 
 
 def test_turn_radius_formula():

@@ -14,6 +14,7 @@ radius) is approached again on a new path.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 from ..motion import plan_path
 from ..vehicle import Pose
@@ -36,6 +37,11 @@ class Steering:
         self.arc_radius = t.arc_radius
         self.carrot_radius = t.carrot_radius
         self._tuned_for = len(params)
+
+    def set_turn_radius(self, rho: float) -> None:
+        """Plan and steer with turn radius ``rho`` (the tightest the aircraft flies, when the task asked for less)."""
+        self.spec = replace(self.spec, rho=float(rho))
+        self.tune(self.params)
 
     def _fly(self, path) -> None:
         if self._tuned_for != len(self.params):   # the parameters arrived (fetch_params) since
