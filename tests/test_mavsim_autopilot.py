@@ -83,7 +83,7 @@ def test_do_jump_repeats_and_do_change_speed_applies():
     assert h.run(600, lambda ap: ap.mission_current == 6)
     reached = [m.seq for m in h.of("MISSION_ITEM_REACHED")]
     assert reached.count(2) == 2 and reached.count(3) == 2  # jumped back once
-    assert h.ap.model.speed == 25
+    assert h.ap.airspeed == pytest.approx(25)
 
 
 def test_end_of_mission_returns_home_in_auto():
@@ -289,9 +289,9 @@ def test_same_mode_request_keeps_the_speed():
     h.send(mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_DO_CHANGE_SPEED, 0,
                                                 0, 26, -1, 0, 0, 0, 0))
     h.send(mavlink.MAVLink_command_long_message(1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, 1, 15, 0, 0, 0, 0, 0))
-    assert h.ap.model.speed == 26
+    assert h.ap.airspeed == pytest.approx(26)
     h.ap.set_mode(11)
-    assert h.ap.model.speed == 22
+    assert h.ap.airspeed == pytest.approx(22)
 
 
 def test_do_items_before_the_takeoff_run_on_the_ground():
@@ -303,7 +303,7 @@ def test_do_items_before_the_takeoff_run_on_the_ground():
     assert h.ap.arm()[0]
     h.ap.set_mode(10)
     assert h.run(60, lambda ap: ap.mission_current == 3)
-    assert h.ap.model.speed == 25 and abs(h.ap.rel_alt - 40) < 1
+    assert h.ap.airspeed == pytest.approx(25) and abs(h.ap.rel_alt - 40) < 1
     assert "Mission: 2 Takeoff" in h.texts()
 
 

@@ -119,8 +119,10 @@ def test_reposition_switches_to_guided_and_circles_the_target(make):
     assert stale == 0 and dist(pos0) > 300
     assert real == 0 and abs(dist(pos1) - 100) < 15
     lo, hi, mean, swept = circle_stats(gcs, centre, 90)  # ~3 laps of a 100 m circle at 22 m/s
-    assert mean == pytest.approx(100, rel=0.08)
-    assert 85 < lo and hi < 115
+    # as ArduPlane SITL: a GUIDED circle flown about L1 / 4 wider than asked (97 m for 80 m at 22 m/s,
+    # docs/flying.md "Turns"; L1 = 79 m there)
+    assert mean == pytest.approx(100 + 79 / 4, rel=0.08)
+    assert 95 < lo and hi < 135
     assert swept > 2 * 2 * math.pi
     alt = gcs.wait("GLOBAL_POSITION_INT", lambda m: abs(m.relative_alt - 70_000) < 1_000, timeout=20)
     assert alt
