@@ -135,10 +135,10 @@ class Steering:
             self._steer(along)
 
     def _replan(self) -> None:
-        """A fresh path from where the aircraft is to the current target (free arrival)."""
+        """A fresh path from where the aircraft is to the current target, on the go-to's arrival heading."""
         if self.target_xy is None:
             return
-        self._fly(plan_path(self._pose, self.target_xy, self.spec.rho, None))
+        self._fly(plan_path(self._pose, self.target_xy, self.spec.rho, self._arrival))
 
     def _change_speed(self) -> None:
         self._send_async(mavlink.MAV_CMD_DO_CHANGE_SPEED, [0, self.spec.speed, -1], critical=False)

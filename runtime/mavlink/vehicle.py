@@ -136,6 +136,7 @@ class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, Readiness):
         self._landing_seq: int | None = None
         self._landing_started_alt = 0.0   # highest altitude since the landing began (touchdown = below 1 m)
         self._high_since: float | None = None   # vehicle time the take-off reached its altitude
+        self._arrival: float | None = None       # the current go-to's arrival heading, if fixed
         self._relanding = False
         self._segment = None
         self._last_carrot: tuple[float, float] | None = None
@@ -336,6 +337,9 @@ class MavlinkVehicle(FlightStateMachine, Steering, VehicleSetup, Readiness):
         """Fly ``path`` (carrot on it); ``arrived`` when passing within ``radius`` of ``target``."""
         self.target_xy = (float(target[0]), float(target[1]))
         self.radius = float(radius)
+        # a missed approach is flown again onto the same arrival heading, so the plan's pattern
+        # (rows, columns) goes on as planned
+        self._arrival = path.end_pose.heading if getattr(path, "fixed_arrival", False) else None
         self.detector = ArrivalDetector(self.target_xy, self.radius)
         self.phase = Phase.GO
         self._fly(path)
