@@ -69,3 +69,23 @@ def test_missed_only_past_the_target_and_outside_the_radius():
     assert guidance.missed(c.length - 100.0, c.length, 125.0, (550.0, 40.0), (400.0, 0.0), 25.0)
     assert not guidance.missed(c.length - 100.0, c.length, 125.0, (410.0, 0.0), (400.0, 0.0), 25.0)
     assert math.isfinite(c.length)
+
+
+SITL_PARAMS = {"NAVL1_PERIOD": 15.0, "NAVL1_DAMPING": 0.75}   # ArduPlane SITL's plane.parm
+
+
+def test_tuning_asks_arcs_a_quarter_l1_tighter_and_circles_the_carrot_small():
+    # L1 = 15 x 0.75 x 17 / pi = 60.9 m: a 50 m arc is asked at 34.8 m (SITL then flies 50-54 m)
+    t = guidance.tuning(50.0, 17.0, SITL_PARAMS)
+    assert t.arc_radius == pytest.approx(50.0 - 60.87 / 4, abs=0.05)
+    # the carrot stays more than L1 outside its own circle: the loiter law flies straight at it
+    assert t.lead - t.carrot_radius > guidance.l1_distance(SITL_PARAMS, 17.0)
+    assert guidance.tuning(30.0, 17.0, SITL_PARAMS).arc_radius == pytest.approx(60.87 / 2, abs=0.05)  # floor L1/2
+    assert guidance.tuning(50.0, 17.0, {}).arc_radius == 50.0   # no L1 controller known: as planned
+    assert guidance.tuning(50.0, 17.0, {}, lead=90.0).lead == 90.0
+
+
+def test_arc_target_takes_the_commanded_radius_and_keeps_the_direction():
+    left = guidance.arc_target(("L", 0.0, 100.0, 500.0, 500.0), 50.0, FENCE, radius=35.0)
+    right = guidance.arc_target(("R", 0.0, 100.0, 500.0, 500.0), 50.0, FENCE, radius=35.0)
+    assert (left.radius, right.radius) == (-35.0, 35.0)

@@ -128,6 +128,39 @@ def test_reposition_switches_to_guided_and_circles_the_target(make):
     assert alt
 
 
+def signed_sweep(gcs, centre, seconds_vehicle):
+    """The angle swept around ``centre`` (radians, > 0 counter-clockwise) over a stretch of flight."""
+    angles, t_end = [], None
+    while True:
+        m = gcs.wait("GLOBAL_POSITION_INT", timeout=10)
+        t_end = t_end or m.time_boot_ms + seconds_vehicle * 1000
+        e, n = local(m.lat / 1e7, m.lon / 1e7)
+        angles.append(math.atan2(n - centre[1], e - centre[0]))
+        if m.time_boot_ms >= t_end:
+            return sum((b - a + math.pi) % (2 * math.pi) - math.pi for a, b in zip(angles, angles[1:]))
+
+
+def test_reposition_radius_and_direction_as_arduplane_reads_them(make):
+    # ArduPlane (GCS_MAVLINK_Plane::handle_command_int_do_reposition): param3 > 0 is the radius,
+    # param4 0 clockwise, any other number counter-clockwise; param3 <= 0 keeps radius and direction
+    sim, gcs = make()
+    fly_up(gcs, takeoff_mission([loiter_far()]))
+    tlat, tlon = HOME[0] + 0.003, HOME[1] + 0.003
+    centre = local(tlat, tlon)
+    here = (int(tlat * 1e7), int(tlon * 1e7))
+    flags = mavlink.MAV_DO_REPOSITION_FLAGS_CHANGE_MODE
+    assert gcs.command_int(mavlink.MAV_CMD_DO_REPOSITION, REL, (-1, flags, 80, 1), *here, 60).result == 0
+    gcs.wait_mode(15)
+    signed_sweep(gcs, centre, 40)                       # reach the circle
+    assert signed_sweep(gcs, centre, 30) > math.pi / 2  # counter-clockwise
+    # a negative radius is not a direction: it is ignored, the circle stays counter-clockwise
+    assert gcs.command_int(mavlink.MAV_CMD_DO_REPOSITION, REL, (-1, 0, -80, 0), *here, 60).result == 0
+    assert signed_sweep(gcs, centre, 30) > math.pi / 2
+    assert gcs.command_int(mavlink.MAV_CMD_DO_REPOSITION, REL, (-1, 0, 80, 0), *here, 60).result == 0
+    signed_sweep(gcs, centre, 40)
+    assert signed_sweep(gcs, centre, 30) < -math.pi / 2  # clockwise
+
+
 def test_guided_circle_radius_is_at_least_the_minimum_turn_radius(make):
     sim, gcs = make(params={"WP_LOITER_RAD": 20})
     fly_up(gcs, takeoff_mission([loiter_far()]))

@@ -17,7 +17,6 @@ shortened until the circle fits.
 from __future__ import annotations
 
 import math
-import os
 from dataclasses import dataclass
 
 
@@ -25,7 +24,8 @@ from dataclasses import dataclass
 class Tuning:
     """The carrot's knobs, metres: ``lead`` ahead on a straight, a new carrot every ``step``, its
     circle kept ``clearance`` inside the fence, the next segment taken ``anticipation`` early, and
-    the radius ``arc_radius`` commanded for an arc of the plan's radius."""
+    the radius ``arc_radius`` commanded for an arc of the plan's radius; a straight's carrot is circled at
+    ``carrot_radius``."""
 
     lead: float
     step: float
@@ -43,18 +43,26 @@ def l1_distance(params: dict, speed: float) -> float | None:
 
 
 def tuning(rho: float, speed: float, params: dict, lead: float | None = None) -> Tuning:
-    """The carrot's knobs for a plan of turn radius ``rho`` at ``speed`` on an autopilot with ``params``."""
-    env = dict(kv.split("=") for kv in os.environ.get("ITERPLAN_TUNE", "").split(",") if kv)
+    """The carrot's knobs for a plan of turn radius ``rho`` at ``speed`` on an autopilot with ``params``.
+
+    Tuned to ArduPlane's GUIDED guidance, ``AP_L1_Control::update_loiter`` (docs/flying.md "Turns"):
+
+    * straight: a carrot ``lead`` = 2.5 rho ahead, circled at a small ``carrot_radius`` (0.3 rho).
+      The loiter law flies straight at a target (its capture mode) only while the aircraft is more
+      than about L1 outside the target's circle; nearer, it turns to join the circle tangentially,
+      up to a circle's radius beside the path. With a circle of rho (as before) the plane left the
+      path whenever the carrot came within L1 + rho (111 m at 17 m/s) of it;
+    * arc: the arc's centre at ``arc_radius`` = rho - L1 / 4 (at least L1 / 2), as SITL flies every
+      GUIDED circle about L1 / 4 wider than asked (64 m for 50 m at 17 m/s, 50-54 m for 35 m).
+
+    Measured on SITL (cover: 15 missed approaches in 61 arrivals and 16.4 km before, 0 and 6.3 km with
+    both and the DO_REPOSITION direction fix). Without NAVL1_PERIOD (another autopilot) arcs are
+    asked at rho.
+    """
     l1 = l1_distance(params, speed)
-    k = {"lead": 2.5, "step": 0.2, "clear": 2.0, "antic": 0.25, "arc": 0.25, "cr": 0.3, "ll1": 0.0}
-    k.update({a: float(b) for a, b in env.items()})
-    arc = rho
-    if l1 is not None and k["arc"]:
-        arc = max(rho - k["arc"] * l1, 0.5 * l1)
-    if l1 is not None and k["ll1"]:
-        lead = lead or k["ll1"] * l1 + k["cr"] * rho
-    return Tuning(carrot_radius=k["cr"] * rho, lead=float(lead) if lead else k["lead"] * rho, step=max(5.0, k["step"] * rho),
-                  clearance=k["clear"] * rho, anticipation=k["antic"] * rho, arc_radius=arc)
+    arc = rho if l1 is None else max(rho - 0.25 * l1, 0.5 * l1)
+    return Tuning(lead=float(lead) if lead else 2.5 * rho, step=max(5.0, 0.2 * rho), clearance=2.0 * rho,
+                  anticipation=0.25 * rho, arc_radius=arc, carrot_radius=0.3 * rho)
 
 
 class Carrot:
