@@ -32,10 +32,13 @@ FBWA, RTL, GUIDED = 5, 11, 15
 FLIGHT_TIMEOUT = 600.0   # wall seconds: a bound, never a measurement
 CI_PARAMS = Path(__file__).with_name("sitl_ci.parm")   # FS_LONG_TIMEOUT for a loaded machine (see the file)
 
-TRACKING = "issue 10 item 6: on SITL the carrot guidance flies longer and misses approaches"
-BATTERY = "issue 10 item 7: the shipped find_nemo does not fit one battery"
-SEARCH = ("issue 10 items 6-7: on SITL search and map's greedy search can wander away from the target "
-          "and run out of battery")
+SEARCH = ("issue 10 items 6-7: on SITL search and map's greedy search follows the path actually flown: one "
+          "missed first approach (climbing out at 27 m/s before fly waited for the speed to settle) turned it "
+          "east, away from the target, until the battery ran low (40.6 km); since, 18 arrivals and 5.2 km")
+MAPPING = ("issue 10 item 6: search and map's mapping legs (3 x 4 cells, 50 m apart, arrival along the columns) "
+           "change Dubins word on a 15 m difference in where the next cell is taken (measured: the built-in "
+           "simulator took it 0.75 s of vehicle time after the arrival, SITL at once): SITL 5.2 km, 291 s "
+           "against 3.4 km, 186 s")
 
 
 NEMO_SMALL = """pattern: find_nemo
@@ -194,16 +197,10 @@ ALL = ["cover", "find_nemo", "fire_patrol", "ordered_patrol", "search_and_map"]
 assert sorted(p.stem for p in TASKS.glob("*.yaml")) == ALL, "a new shipped task needs its SITL entries here"
 
 
-def xfail(reason):
-    return pytest.mark.xfail(reason=reason, strict=True)
-
-
 @pytest.mark.parametrize("name", [
-    "cover", pytest.param("find_nemo", marks=xfail(BATTERY)), "fire_patrol", "ordered_patrol",
-    # Not strict: on SITL the search order follows the path actually flown. One flight found the
-    # target after 18 arrivals and landed (6.8 km); another searched away from it and ran out of
-    # battery after 365 arrivals (39 km, 0 photos). Its stays (map mode offering the cell the plane
-    # is over) are tested, deterministically, by test_stay_over_a_location.
+    "cover", "find_nemo", "fire_patrol", "ordered_patrol",
+    # Not strict: see SEARCH. Its stays (map mode offering the cell the plane is over) are tested,
+    # deterministically, by test_stay_over_a_location.
     pytest.param("search_and_map", marks=pytest.mark.xfail(reason=SEARCH, strict=False))])
 def test_task_flies_to_its_end(flights, name):
     run = flights.sitl(name)
@@ -218,11 +215,8 @@ def test_task_flies_to_its_end(flights, name):
 
 
 @pytest.mark.parametrize("name", [
-    pytest.param("cover", marks=xfail(TRACKING)),
-    pytest.param("find_nemo", marks=pytest.mark.xfail(reason=f"{TRACKING}; {BATTERY}", strict=False)),
-    pytest.param("fire_patrol", marks=xfail(TRACKING)),
-    "ordered_patrol",   # three long legs: within 6 % of --sim already (measured 265 s against 281 s)
-    pytest.param("search_and_map", marks=pytest.mark.xfail(reason=f"{TRACKING}; {SEARCH}", strict=False))])
+    "cover", "fire_patrol", "ordered_patrol", "find_nemo",
+    pytest.param("search_and_map", marks=pytest.mark.xfail(reason=f"{MAPPING}; {SEARCH}", strict=False))])
 def test_task_tracks_as_the_simulator_predicts(flights, name):
     """At most 1 missed approach per 50 arrivals; distance and mission time within 15 % of fly --sim."""
     run, sim = flights.sitl(name), flights.sim(name)
