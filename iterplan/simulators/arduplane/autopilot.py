@@ -5,8 +5,10 @@ message, ``step(dt)`` advances vehicle time, and everything the vehicle says
 goes out through the ``send`` callback.  :class:`iterplan.simulators.arduplane.sim.ArduPlaneSimulator`
 ties it to a socket and a clock.
 
-The flight model is the runtime's :class:`runtime.vehicle.FixedWingModel`
-(constant airspeed, bounded turn rate, L1 guidance), on an ENU frame centred
+The flight model is :class:`iterplan.simulators.arduplane.guidance.L1LoiterModel`, a
+:class:`iterplan.simulators.fixedwing.FixedWingModel` whose loiters (GUIDED targets) follow
+ArduPlane's L1 loiter law on SITL's airframe (calibrated on SITL flights: docs/flying.md "Turns";
+its speed is the true airspeed, the parameters' the equivalent one), on an ENU frame centred
 on home (equirectangular, :class:`runtime.geometry.Grid`).  Altitudes
 inside are metres above home; the ground is flat at home altitude.
 
