@@ -20,6 +20,51 @@ import math
 from dataclasses import dataclass
 
 
+@dataclass(frozen=True)
+class Tuning:
+    """The carrot's knobs, metres: ``lead`` ahead on a straight, a new carrot every ``step``, its
+    circle kept ``clearance`` inside the fence, the next segment taken ``anticipation`` early, and
+    the radius ``arc_radius`` commanded for an arc of the plan's radius; a straight's carrot is circled at
+    ``carrot_radius``."""
+
+    lead: float
+    step: float
+    clearance: float
+    anticipation: float
+    arc_radius: float
+    carrot_radius: float
+
+
+def l1_distance(params: dict, speed: float) -> float | None:
+    """ArduPlane's L1 look-ahead NAVL1_PERIOD x NAVL1_DAMPING x V / pi (None without NAVL1_PERIOD)."""
+    if "NAVL1_PERIOD" not in params:
+        return None
+    return float(params["NAVL1_PERIOD"]) * float(params.get("NAVL1_DAMPING", 0.75)) * speed / math.pi
+
+
+def tuning(rho: float, speed: float, params: dict, lead: float | None = None) -> Tuning:
+    """The carrot's knobs for a plan of turn radius ``rho`` at ``speed`` on an autopilot with ``params``.
+
+    Tuned to ArduPlane's GUIDED guidance, ``AP_L1_Control::update_loiter`` (docs/flying.md "Turns"):
+
+    * straight: a carrot ``lead`` = 2.5 rho ahead, circled at a small ``carrot_radius`` (0.3 rho).
+      The loiter law flies straight at a target (its capture mode) only while the aircraft is more
+      than about L1 outside the target's circle; nearer, it turns to join the circle tangentially,
+      up to a circle's radius beside the path. With a circle of rho (as before) the plane left the
+      path whenever the carrot came within L1 + rho (111 m at 17 m/s) of it;
+    * arc: the arc's centre at ``arc_radius`` = rho - L1 / 4 (at least L1 / 2), as SITL flies every
+      GUIDED circle about L1 / 4 wider than asked (64 m for 50 m at 17 m/s, 50-54 m for 35 m).
+
+    Measured on SITL (cover: 15 missed approaches in 61 arrivals and 16.4 km before, 0 and 6.3 km with
+    both and the DO_REPOSITION direction fix). Without NAVL1_PERIOD (another autopilot) arcs are
+    asked at rho.
+    """
+    l1 = l1_distance(params, speed)
+    arc = rho if l1 is None else max(rho - 0.25 * l1, 0.5 * l1)
+    return Tuning(lead=float(lead) if lead else 2.5 * rho, step=max(5.0, 0.2 * rho), clearance=2.0 * rho,
+                  anticipation=0.25 * rho, arc_radius=arc, carrot_radius=0.3 * rho)
+
+
 class Carrot:
     """The path to fly: the plane's projection on it, a point ``lead`` metres ahead, its Dubins segments.
 
@@ -199,13 +244,14 @@ def path_carrot(carrot: Carrot, fence, clearance: float, pose_xy: tuple[float, f
     return x, y, leaves
 
 
-def arc_target(segment: tuple, rho: float, fence) -> Target | None:
-    """An arc's guided target: its centre, radius rho, its direction; None if that circle is too close
-    to the fence."""
+def arc_target(segment: tuple, rho: float, fence, radius: float | None = None) -> Target | None:
+    """An arc's guided target: its centre, ``radius`` (default rho), its direction; None if that circle
+    is too close to the fence."""
     cx, cy = segment[3], segment[4]
     if fence is not None and not fence.contains_disc(cx, cy, rho * 1.5):
         return None
-    return Target(cx, cy, rho if segment[0] == "R" else -rho)
+    r = rho if radius is None else radius
+    return Target(cx, cy, r if segment[0] == "R" else -r)
 
 
 def missed(along: float, length: float, lead: float, pose_xy, target_xy, radius: float) -> bool:

@@ -103,11 +103,7 @@ class MavlinkVehicle(AvoidingReturn, FlightStateMachine, Steering, VehicleSetup,
         self.link = Link(connect, cfg, rundir)
         self.commands = Commands(lambda: self.link.tboot, ack_timeout=cfg.ack_timeout, ack_wall_min=cfg.ack_wall_min,
                                  retries=cfg.retries, on_fault=self._set_fault, say=self._say)
-        self.lead = float(cfg.carrot_lead) if cfg.carrot_lead else 2.5 * spec.rho
-        self.carrot_step = max(5.0, spec.rho / 5.0)
-        # a plane that reaches its carrot circles it, overshooting on capture: keep that inside the fence
-        self.carrot_clearance = 2.0 * spec.rho
-        self.anticipation = 0.25 * spec.rho
+        self.tune({})
         self.status = status or (lambda text: None)
         self.on_tick = None  # called on every pass of the receive loop (a progress display; keep it cheap)
         self.geofence = geofence
@@ -147,6 +143,8 @@ class MavlinkVehicle(AvoidingReturn, FlightStateMachine, Steering, VehicleSetup,
         self._battery: str | None = None
         self._landing_seq: int | None = None
         self._landing_started_alt = 0.0   # highest altitude since the landing began (touchdown = below 1 m)
+        self._high_since: float | None = None   # vehicle time the take-off reached its altitude
+        self._arrival: float | None = None       # the current go-to's arrival heading, if fixed
         self._relanding = False
         self._segment = None
         self._last_carrot: tuple[float, float] | None = None
@@ -347,6 +345,9 @@ class MavlinkVehicle(AvoidingReturn, FlightStateMachine, Steering, VehicleSetup,
         """Fly ``path`` (carrot on it); ``arrived`` when passing within ``radius`` of ``target``."""
         self.target_xy = (float(target[0]), float(target[1]))
         self.radius = float(radius)
+        # a missed approach is flown again onto the same arrival heading, so the plan's pattern
+        # (rows, columns) goes on as planned
+        self._arrival = path.end_pose.heading if getattr(path, "fixed_arrival", False) else None
         self.detector = ArrivalDetector(self.target_xy, self.radius)
         self.phase = Phase.GO
         self._fly(path)
