@@ -65,7 +65,7 @@ def main() -> None:
         cli(["sim", *sys.argv[1:2], "-o", *sys.argv[2:3], "--quiet", *sys.argv[3:]], standalone_mode=False)
     finally:
         total = time.process_time() - t0
-        print(f"| part | CPU s | share |\n|---|---|---|")
+        print("| part | CPU s | share |\n|---|---|---|")
         for part, s in sorted(TOTALS.items(), key=lambda kv: -kv[1]):
             print(f"| {part} | {s:.2f} | {100 * s / total:.0f} % |")
         rest = total - sum(TOTALS.values())

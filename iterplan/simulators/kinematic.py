@@ -17,8 +17,8 @@ from enum import StrEnum
 
 from iterplan.simulators.fixedwing import FixedWingModel
 from runtime.errors import MissionError
-from runtime.records import track_records
 from runtime.motion import FIXED_ARRIVAL_TOLERANCE, ArrivalDetector, plan_path
+from runtime.records import track_records
 from runtime.vehicle import Pose
 
 

@@ -13,7 +13,6 @@ radius) is approached again on a new path.
 
 from __future__ import annotations
 
-import math
 from dataclasses import replace
 
 from ..motion import plan_path

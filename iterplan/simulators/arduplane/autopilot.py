@@ -60,7 +60,6 @@ import math
 
 from pymavlink.dialects.v20 import ardupilotmega as mavlink
 
-from iterplan.simulators.fixedwing import FixedWingModel
 from runtime.geometry import Grid
 from runtime.vehicle import Pose
 
