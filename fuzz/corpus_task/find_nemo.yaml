@@ -1,5 +1,10 @@
 # Find Nemo (paper, section V-B1 and Fig. 3): 437 regions of interest, the cells
 # of two islands, out of 102 307 cells; Nemo appears and disappears at random.
+# Sized for one battery of ArduPlane SITL's plane (3300 mAh, ~4.9 A: about 2050 s of
+# flight to the 15 % at which fly returns): the east island lies south-east of home,
+# 0.6 km from it (it lay 7 km away, at rows 180-198, cols 250-259: 14.6 km of transit),
+# and Nemo is in sight for 50 s on average (it was 250 s: one stay lasted 469 s), so
+# the flight takes some 1700-1900 s (issue 10, item 7; docs/flying.md "Battery").
 pattern: find_nemo
 name: find_nemo
 description: Search two islands (437 of 102 307 cells) for Nemo; stay and photograph while it is in sight.
@@ -12,18 +17,18 @@ workspace:
     heading: 90
 regions:
   west_island: {rect: {rows: [100, 118], cols: [150, 162]}}   # 19 x 13 = 247 cells
-  east_island: {rect: {rows: [180, 198], cols: [250, 259]}}   # 19 x 10 = 190 cells
+  east_island: {rect: {rows: [60, 78], cols: [160, 169]}}     # 19 x 10 = 190 cells
   islands: {union: [west_island, east_island]}
 sensors:
   interest: {about: next, region: islands}
   nemo:
     about: current
     scenario:
-      cells: [[105, 155], [190, 255]]   # where Nemo can be, one per island
+      cells: [[105, 155], [69, 164]]    # where Nemo can be, one per island
       initially_present: true
-      disappear_rate: 0.004             # per second: in sight for 250 s on average
-      appear_rate: 0.01                 # per second: back after 100 s on average
-      seed: 7
+      disappear_rate: 0.02              # per second: in sight for 50 s on average
+      appear_rate: 0.02                 # per second: back after 50 s on average
+      seed: 9                           # in sight at most 96 and 141 s in a row before 2600 s
 actions:
   take_photo: {camera: mavlink}
 vehicle:
