@@ -287,9 +287,14 @@ def test_carry_over_done_keeps_the_patrols_done_set(tmp_path):
     assert arrived == ROI - done_cells
 
 
-def test_the_journal_commits_the_switch(tmp_path):
+def test_the_journal_commits_the_switch(tmp_path, monkeypatch):
     """The journal is the commit point: killed right after the switch (the request not
     yet marked), a resume finds the new mission and does not apply the request twice."""
+    import functools
+
+    # the kinematic simulator flies the rest of the round in less than the runtime's 50 ms
+    # between two looks for a request: look at every step, so the switch cannot be missed
+    monkeypatch.setattr(journal_mod, "Adapter", functools.partial(Adapter, poll_every=0.0))
     rundir = tmp_path / "run"
     plan, controller = prepared(FIRE, rundir)
 

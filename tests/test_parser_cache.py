@@ -11,8 +11,10 @@ SPEC = "P = (a -> b -> P).\n||C = (P).\n"
 
 @pytest.fixture
 def fresh(monkeypatch, tmp_path):
-    """The parser built anew, with its cache under tmp_path."""
+    """The parser built anew, with its cache under tmp_path (and no parse-tree cache, which would
+    answer a spec seen before without building the parser at all)."""
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    monkeypatch.setenv("ITERPLAN_NO_CACHE", "1")
     parser._parser.cache_clear()
     yield tmp_path / "iterplan"
     parser._parser.cache_clear()
