@@ -294,7 +294,9 @@ def test_the_journal_commits_the_switch(tmp_path, monkeypatch):
 
     # the kinematic simulator flies the rest of the round in less than the runtime's 50 ms
     # between two looks for a request: look at every step, so the switch cannot be missed
-    monkeypatch.setattr(journal_mod, "Adapter", functools.partial(Adapter, poll_every=0.0))
+    import runtime.adapt
+
+    monkeypatch.setattr(runtime.adapt, "Adapter", functools.partial(Adapter, poll_every=0.0))
     rundir = tmp_path / "run"
     plan, controller = prepared(FIRE, rundir)
 
