@@ -35,6 +35,7 @@ from __future__ import annotations
 
 from itertools import product
 
+from ..graphs import sccs
 from ..lts import Fluent
 from .monitor import Nodes, monitor_alphabet, nnf
 
@@ -211,48 +212,6 @@ def _reached_clauses(tableau, start, formula, fluents, extension) -> set[frozens
 
 
 def _sccs(edges: dict) -> list[set]:
-    """Strongly connected components (Tarjan, iterative)."""
-    index: dict = {}
-    low: dict = {}
-    on_stack: set = set()
-    stack: list = []
-    out: list[set] = []
-    counter = 0
-    for root in edges:
-        if root in index:
-            continue
-        work = [(root, iter([t for t, *_ in edges[root]]))]
-        index[root] = low[root] = counter
-        counter += 1
-        stack.append(root)
-        on_stack.add(root)
-        while work:
-            v, it = work[-1]
-            advanced = False
-            for w in it:
-                if w not in index:
-                    index[w] = low[w] = counter
-                    counter += 1
-                    stack.append(w)
-                    on_stack.add(w)
-                    work.append((w, iter([t for t, *_ in edges[w]])))
-                    advanced = True
-                    break
-                if w in on_stack:
-                    low[v] = min(low[v], index[w])
-            if advanced:
-                continue
-            work.pop()
-            if work:
-                low[work[-1][0]] = min(low[work[-1][0]], low[v])
-            if low[v] == index[v]:
-                comp = set()
-                while True:
-                    w = stack.pop()
-                    on_stack.discard(w)
-                    comp.add(w)
-                    if w == v:
-                        break
-                out.append(comp)
-    return out
+    """Strongly connected components of the tableau (``edges``: node -> [(target, ...), ...])."""
+    return [set(c) for c in sccs(edges, lambda v: [t for t, *_ in edges[v]])]
 

@@ -22,8 +22,8 @@ import gc
 from collections import deque
 from dataclasses import dataclass, field
 
+from ..graphs import bfs_path, is_nontrivial, sccs
 from ..lts import ERROR, LTS, Formula, SynthesisProblem
-from .graphs import bfs_path, is_nontrivial, sccs
 
 
 @dataclass

@@ -18,9 +18,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
+from ..graphs import bfs_path, is_nontrivial, sccs
 from .game import Game
 from .gr1 import INF, Ranks, solve_ranks
-from .graphs import bfs_path, is_nontrivial, sccs
 
 
 @dataclass

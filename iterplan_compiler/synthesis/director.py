@@ -30,6 +30,7 @@ from __future__ import annotations
 
 import time
 
+from ..graphs import sccs
 from ..lts import LTS, SynthesisProblem
 from .nonblocking import NonblockingGame
 
@@ -81,49 +82,7 @@ class _Director:
     def sccs(self, states: set[int]) -> list[set[int]]:
         """Strongly connected components of the subgraph on ``states`` (Tarjan)."""
         out = self.g.out
-        index: dict[int, int] = {}
-        low: dict[int, int] = {}
-        stack: list[int] = []
-        on: set[int] = set()
-        result: list[set[int]] = []
-        counter = 0
-        for root in sorted(states):
-            if root in index:
-                continue
-            index[root] = low[root] = counter
-            counter += 1
-            stack.append(root)
-            on.add(root)
-            work = [(root, iter([t for _, t in out[root] if t in states]))]
-            while work:
-                v, it = work[-1]
-                pushed = False
-                for w in it:
-                    if w not in index:
-                        index[w] = low[w] = counter
-                        counter += 1
-                        stack.append(w)
-                        on.add(w)
-                        work.append((w, iter([t for _, t in out[w] if t in states])))
-                        pushed = True
-                        break
-                    if w in on:
-                        low[v] = min(low[v], index[w])
-                if pushed:
-                    continue
-                work.pop()
-                if work:
-                    low[work[-1][0]] = min(low[work[-1][0]], low[v])
-                if low[v] == index[v]:
-                    comp = set()
-                    while True:
-                        w = stack.pop()
-                        on.discard(w)
-                        comp.add(w)
-                        if w == v:
-                            break
-                    result.append(comp)
-        return result
+        return [set(c) for c in sccs(sorted(states), lambda v: [t for _, t in out[v]])]
 
     # ------------------------------------------------------------------ SLINs and SLAs
     def slins(self, states: set[int], found: list[set[int]]) -> None:

@@ -1,4 +1,5 @@
-"""Small explicit-graph algorithms shared by the counter-play finder and the checker."""
+"""Small explicit-graph algorithms shared by the counter-play finder, the checker, the
+safety-only test of LTL properties and the monolithic director."""
 
 from __future__ import annotations
 
