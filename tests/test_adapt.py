@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -26,14 +25,14 @@ from runtime import journal as journal_mod
 from runtime.adapt import Adapter, entry_state, pending_requests, resumed_mission_dir
 from runtime.mission import run_mission
 
-from conftest import TASKS
+from conftest import TASKS, iterplan_exe
 from runtime_helpers import prepared, sim_vehicle
 
 FIRE = TASKS / "fire_patrol.yaml"
 MISSING = TASKS / "adapt" / "missing_person.yaml"
 PERSON = (2, 4)
 ROI = {(r, c) for r in range(1, 4) for c in range(3, 6)}
-ITERPLAN = [sys.executable, "-c", "from iterplan.cli import main; main()"]
+ITERPLAN = [iterplan_exe()]   # the installed script: `python -c` from the checkout would import the source tree
 
 
 def _variant(tmp_path: Path, name: str, **replace) -> Path:
