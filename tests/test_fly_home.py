@@ -5,8 +5,9 @@ On the built-in simulator, started away from the plan's home as SITL is at its d
 
 from __future__ import annotations
 
-from test_fly_sim import FIRE_PATROL, SIM_PARAMS, SPEEDUP, events, run_fly, until, write_task
+from test_fly_sim import FIRE_PATROL, SPEEDUP, events, run_fly, until, write_task
 
+from iterplan.commands.fly import SIM_PARAMS
 from iterplan.simulators.arduplane import ArduPlaneSimulator
 
 PLAN_HOME = (-35.365, 149.163)
