@@ -24,6 +24,17 @@ def digest(*parts: str) -> str:
     return h.hexdigest()
 
 
+def user_cache_folder(*parts: str) -> str | None:
+    """``${XDG_CACHE_HOME:-~/.cache}/iterplan/PARTS``, made if need be; None where it cannot be."""
+    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    folder = os.path.join(base, "iterplan", *parts)
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError:
+        return None
+    return folder
+
+
 class DiskCache:
     """Entries of bytes under one folder of the user's cache."""
 
@@ -33,13 +44,7 @@ class DiskCache:
     def _folder(self) -> str | None:
         if os.environ.get("ITERPLAN_NO_CACHE"):
             return None
-        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-        folder = os.path.join(base, "iterplan", self.name)
-        try:
-            os.makedirs(folder, exist_ok=True)
-        except OSError:
-            return None
-        return folder
+        return user_cache_folder(self.name)
 
     def get(self, key: str) -> bytes | None:
         """The bytes kept under ``key``, or None."""

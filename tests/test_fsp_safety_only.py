@@ -6,6 +6,7 @@ the ControllerUpdate specs of MTSA's corpus (Transition3, I2) are of this kind.
 """
 
 import pytest
+from test_fsp_monitor import monitor, run
 
 from iterplan_compiler.fsp import FspError, load_spec
 from iterplan_compiler.fsp.monitor import has_until, nnf
@@ -15,23 +16,6 @@ from iterplan_compiler.synthesis.api import solve_composite
 
 # When p happened with no b before the next s, then after every s no b before r.
 SWITCH = "[]((p && (!b W s)) -> [](s -> (!b W r)))"
-
-
-def run(lts, word):
-    """Follow a word in a deterministic LTS; the state reached, ERROR, or None if blocked."""
-    s = lts.initial
-    for a in word:
-        if s == ERROR:
-            return ERROR
-        nxt = lts.trans[s].get(a)
-        if not nxt:
-            return None
-        s = nxt[0]
-    return s
-
-
-def monitor(text, name="P"):
-    return load_spec(text).monitor(name)
 
 
 def act(a):

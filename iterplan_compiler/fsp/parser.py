@@ -12,6 +12,7 @@ from pathlib import Path
 import lark
 from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
 
+from ..cache import user_cache_folder
 from .errors import FspError
 
 GRAMMAR = Path(__file__).with_name("fsp.lark")
@@ -41,17 +42,6 @@ def _parser() -> lark.Lark:
                      cache=_cache_file(grammar))
 
 
-def _cache_folder() -> str | None:
-    """``${XDG_CACHE_HOME:-~/.cache}/iterplan``, made if need be; None where it cannot be."""
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    folder = os.path.join(base, "iterplan")
-    try:
-        os.makedirs(folder, exist_ok=True)
-    except OSError:
-        return None
-    return folder
-
-
 @lru_cache(maxsize=1)
 def _grammar_key() -> str:
     """What a cached table or tree depends on: the grammar, lark's version and Python's."""
@@ -61,7 +51,7 @@ def _grammar_key() -> str:
 
 def _cache_file(grammar: str) -> str | bool:
     """``.../iterplan/fsp-parser-HASH.lark``, or lark's own temporary file."""
-    folder = _cache_folder()
+    folder = user_cache_folder()
     if folder is None:
         return True
     # one file per grammar and version, so that two installs never overwrite each other's
