@@ -26,14 +26,9 @@ FORBIDDEN = {
 }
 
 MAX_LINES = 600
-# Modules allowed over MAX_LINES for now, each with the reason. The list is as it is on this
-# branch: other work of issue 9 is splitting these files, and the list shrinks as it lands
-# (an entry for a file that is no longer too long fails below, so the list cannot go stale).
-TOO_LONG_FOR_NOW = {
-    # the whole plan contract: thirteen frozen dataclasses, each with its reader and writer, read
-    # best side by side (its JSON reader and enums already live in checked_json and plan_enums)
-    "runtime/plan.py",
-}
+# Modules allowed over MAX_LINES, each with the reason (none now). An entry for a file that is no
+# longer too long fails below, so the list cannot go stale.
+TOO_LONG_FOR_NOW: set[str] = set()
 
 
 def modules() -> list[Path]:
