@@ -57,6 +57,17 @@ def test_compiler_commands_load_no_mavlink_plotting_or_simulators(tmp_path, args
     assert result["loaded"] == []
 
 
+def test_synth_of_a_spec_parsed_before_does_not_load_the_parser(tmp_path, monkeypatch):
+    # the parse tree comes from the disk cache, built of iterplan's own tree classes: lark (most of
+    # the front end's import time) is loaded only by a parse
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    monkeypatch.delenv("ITERPLAN_NO_CACHE", raising=False)
+    first = probe(["synth", str(TASK), "-o", "out"], ["lark"], tmp_path)
+    again = probe(["synth", str(TASK), "-o", "out"], ["lark"], tmp_path)
+    assert first == {"code": 0, "loaded": ["lark"]}
+    assert again == {"code": 0, "loaded": []}
+
+
 def test_the_probe_sees_a_command_that_loads_the_simulators(tmp_path):
     # sim-vehicle is the simulator: if the probe missed it, the test above could not fail
     result = probe(["sim-vehicle", "--listen", "nonsense"], HEAVY, tmp_path)

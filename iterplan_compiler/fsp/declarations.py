@@ -6,10 +6,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from lark import Token, Tree
-
 from ..lts import LTS, Fluent
 from .errors import FspError
+from .syntax import Token, Tree
 
 PREFIX_ORDER = ["closure", "abstract", "deterministic", "minimal", "compose", "property",
                 "optimistic", "pessimistic", "component", "controller", "gr", "rtc",

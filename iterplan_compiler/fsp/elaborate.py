@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from lark import Token, Tree
-
 from ..lts import LTS
 from . import lts_ops, mts
 from .declarations import BUILT_KINDS, TRANSFORM_KINDS, Composite, Resolver
@@ -12,6 +10,7 @@ from .fltl import FormulaExpander, atoms, parameter_env
 from .monitor import Monitor, MonitorTooLarge, NotSafety
 from .parser import maybe_label_error
 from .process import ProcessBuilder, relabel_pairs
+from .syntax import Token, Tree
 
 # Above this many states an ltl_property monitor is composed on the fly instead.
 MONITOR_EXPLICIT_CAP = 20000

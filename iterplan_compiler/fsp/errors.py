@@ -26,7 +26,7 @@ class FspError(InputError):
 
 
 def error_at(node, message: str, filename: str = "<spec>") -> FspError:
-    """An FspError positioned at a lark Tree or Token (or nowhere if unknown)."""
+    """An FspError positioned at a syntax Tree or Token (or nowhere if unknown)."""
     line = getattr(node, "line", None)
     column = getattr(node, "column", None)
     meta = getattr(node, "meta", None)

@@ -10,8 +10,7 @@ Assert names are inlined as macros (fluents are looked up first, as MTSA does);
 
 from __future__ import annotations
 
-from lark import Token, Tree
-
+from .syntax import Token, Tree
 from .values import Scope
 
 _BINOPS = {"->": "implies", "<->": "iff", "U": "U", "W": "W"}

@@ -1,19 +1,21 @@
-"""Text -> lark parse tree, with MTSA-like error messages."""
+"""Text -> FSP syntax tree (``syntax.py``, built from lark's), with MTSA-like error messages.
+
+lark is imported only when a text is really parsed: a tree from the disk cache needs none of it.
+"""
 
 from __future__ import annotations
 
 import hashlib
+import importlib.util
 import os
 import re
 import sys
 from functools import lru_cache
 from pathlib import Path
 
-import lark
-from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedInput, UnexpectedToken
-
 from ..cache import user_cache_folder
 from .errors import FspError
+from .syntax import Tree, from_lark
 
 GRAMMAR = Path(__file__).with_name("fsp.lark")
 
@@ -32,11 +34,13 @@ _LTL_BINARY = {"ARROW", "IFF", "LTL_UW"}
 
 
 @lru_cache(maxsize=1)
-def _parser() -> lark.Lark:
+def _parser():
     # Building the LALR tables takes about 0.2 s, most of a short command's time:
     # lark keeps them in a cache file, which it checks against a hash of the
     # grammar, the options and the lark and Python versions, and rebuilds when
     # any differs (or when the file cannot be read or written).
+    import lark
+
     grammar = GRAMMAR.read_text()
     return lark.Lark(grammar, parser="lalr", propagate_positions=True, maybe_placeholders=False,
                      cache=_cache_file(grammar))
@@ -44,9 +48,14 @@ def _parser() -> lark.Lark:
 
 @lru_cache(maxsize=1)
 def _grammar_key() -> str:
-    """What a cached table or tree depends on: the grammar, lark's version and Python's."""
-    text = f"{GRAMMAR.read_text()}{lark.__version__}{sys.version_info[:2]}"
-    return hashlib.sha256(text.encode()).hexdigest()[:16]
+    """What a cached table or tree depends on: the grammar, lark's version and Python's.
+
+    lark's version is read from its ``__init__.py`` without importing it (its whole text is
+    hashed, so any other install of lark has another key too)."""
+    spec = importlib.util.find_spec("lark")
+    lark_init = Path(spec.origin).read_bytes() if spec is not None and spec.origin else b"no lark"
+    text = f"{GRAMMAR.read_text()}{sys.version_info[:2]}"
+    return hashlib.sha256(text.encode() + lark_init).hexdigest()[:16]
 
 
 def _cache_file(grammar: str) -> str | bool:
@@ -58,7 +67,7 @@ def _cache_file(grammar: str) -> str | bool:
     return os.path.join(folder, f"fsp-parser-{_grammar_key()}.lark")
 
 
-def parse(text: str, filename: str = "<spec>") -> lark.Tree:
+def parse(text: str, filename: str = "<spec>") -> Tree:
     """Parse a whole spec; every syntax error becomes an FspError. Labels may contain
     ``?`` (MTS maybe transitions, see ``mts.py``; ``find_maybe_label`` locates one).
 
@@ -72,8 +81,10 @@ def parse(text: str, filename: str = "<spec>") -> lark.Tree:
     tree = trees.load(key)
     if tree is not None:
         return tree
+    from lark.exceptions import UnexpectedInput
+
     try:
-        tree = _parser().parse(text)
+        tree = from_lark(_parser().parse(text))
     except UnexpectedInput as exc:
         raise _translate(exc, text, filename) from None
     trees.store(key, tree)
@@ -118,7 +129,9 @@ def _describe(expected) -> str:
     return ", ".join(names) if names else "something else"
 
 
-def _translate(exc: UnexpectedInput, text: str, filename: str) -> FspError:
+def _translate(exc, text: str, filename: str) -> FspError:
+    from lark.exceptions import UnexpectedCharacters, UnexpectedEOF, UnexpectedToken
+
     line, col = getattr(exc, "line", None), getattr(exc, "column", None)
     if isinstance(exc, UnexpectedCharacters):
         char = text[exc.pos_in_stream] if exc.pos_in_stream < len(text) else "?"

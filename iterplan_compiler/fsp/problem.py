@@ -3,8 +3,6 @@ controller composite, with MTSA's checks and refusals."""
 
 from __future__ import annotations
 
-from lark import Tree
-
 from ..lts import LTS, Fluent, Goal, SynthesisProblem
 from . import lts_ops, mts
 from .declarations import (
@@ -18,6 +16,7 @@ from .declarations import (
 from .errors import FspError
 from .fltl import OPERATOR_TEXT, atoms, temporal_operator
 from .parser import maybe_label_error
+from .syntax import Tree
 
 
 class Problems:

@@ -8,10 +8,9 @@ Guarded-out branches contribute nothing.
 
 from __future__ import annotations
 
-from lark import Token, Tree
-
 from ..lts import ERROR, LTS
 from . import lts_ops
+from .syntax import Token, Tree
 from .values import Scope
 
 

@@ -8,13 +8,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from lark import Tree
-
 from ..lts import LTS, Fluent
 from .declarations import CONTROLLER_KINDS, PREFIX_ORDER, Composite, ControllerSpec, Declarations  # noqa: F401
 from .elaborate import Elaboration
 from .parser import find_maybe_label, parse
 from .problem import Problems
+from .syntax import Tree
 from .values import Scope
 
 

@@ -9,9 +9,8 @@ from __future__ import annotations
 import re
 from itertools import product
 
-from lark import Token, Tree
-
 from .errors import FspError, error_at
+from .syntax import Token, Tree
 
 _INT_LABEL = re.compile(r"-?[0-9]+")
 _DECIMAL_LABEL = re.compile(r"-?[0-9]+\.[0-9]+")
