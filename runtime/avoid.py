@@ -32,6 +32,7 @@ from __future__ import annotations
 
 import heapq
 import math
+from dataclasses import dataclass, fields
 
 import numpy as np
 import shapely
@@ -45,6 +46,67 @@ from runtime.vehicle import Pose
 RETRY_GROWTH = (0.0, 1.0, 2.0)
 # How close to a region a plane that tracking error took into keep_out may come on its way out.
 ESCAPE_METRES = 0.5
+# Straights flown before the hold circle (turn radii), tried in order (can_hold, hold_of).
+HOLD_AHEAD = (0.0, 1.0, 2.0)
+# The same for a path's hold (HeldPath): a turn radius straight on first where that is clear, so a
+# follower passes the target on its arrival heading (an L1 follower turns L1 before a turn starts).
+EXTENSION_AHEAD = (1.0, 0.5, 0.0, 2.0)
+# Poses on one lap of the hold circle a path is searched from when none starts where the UAV is.
+HOLD_DEPARTURES = 12
+
+
+@dataclass
+class HeldPath(Path):
+    """A path round no-fly regions with the hold ``can_hold`` proved clear at its end: ``hold`` =
+    (straight metres, +1 left / -1 right, turn radius).
+
+    A follower flies on past the target until the next path comes (after a miss, or while the
+    layer chooses the next location: seconds on a real link). The plain extension, a straight on
+    the arrival heading (``extended``), may run at a region a turn radius ahead, as every path only
+    has to leave room to turn; ``extended_into_hold`` flies the hold's straight and circle instead,
+    out of ``keep_out`` however long the wait (``runtime.mavlink.avoiding``)."""
+
+    hold: tuple[float, float, float] | None = None
+
+    def extended_into_hold(self, distance: float) -> np.ndarray:
+        """The waypoints, then the hold: its straight and circle, at least ``distance`` metres in all."""
+        if self.hold is None:
+            return self.extended(distance)
+        ahead, side, rho = self.hold
+        arc = max(float(distance) - ahead, 0.5 * math.pi * rho)
+        return np.vstack([self.waypoints, hold_waypoints(self.end_pose, ahead, side, rho, ahead + arc)[1:]])
+
+
+def hold_waypoints(pose, ahead: float, side: float, rho: float, length: float, step: float | None = None):
+    """The first ``length`` metres of the hold from ``pose``: ``ahead`` metres straight on, then the
+    circle of radius ``rho`` to the left (``side`` = 1) or right (-1), every ``step`` (rho / 4)."""
+    x, y, h = _xyh(pose)
+    step = rho / 4.0 if step is None else step
+    s = np.linspace(0.0, length, max(2, int(math.ceil(length / step)) + 1))
+    xs, ys, _ = _hold_at(x, y, h, ahead, side, rho, s)
+    return np.stack([xs, ys], axis=1)
+
+
+def _hold_at(x, y, h, ahead, side, rho, s):
+    """Positions and headings at arc lengths ``s`` (array) along the hold from (x, y, h)."""
+    s = np.asarray(s, dtype=float)
+    c, sn = math.cos(h), math.sin(h)
+    straight = np.minimum(s, ahead)
+    turn = side * np.maximum(s - ahead, 0.0) / rho
+    px, py = x + ahead * c, y + ahead * sn
+    cx, cy = px - side * rho * sn, py + side * rho * c
+    heading = h + turn
+    xs = np.where(s <= ahead, x + straight * c, cx + side * rho * np.sin(heading))
+    ys = np.where(s <= ahead, y + straight * sn, cy - side * rho * np.cos(heading))
+    return xs, ys, heading
+
+
+def _held(path: Path, hold) -> HeldPath:
+    """``path`` as a ``HeldPath`` with ``hold`` = (ahead, side, rho) or None."""
+    if isinstance(path, HeldPath):
+        path.hold = hold
+        return path
+    return HeldPath(**{f.name: getattr(path, f.name) for f in fields(Path)}, hold=hold)
 
 
 class VisibilityGraph:
@@ -157,8 +219,10 @@ class AvoidingPlanner:
         start = _xyh(pose)
         self._escape = self._escape_area(start)
         direct = plan_path(pose, target, self.rho, arrival, words=self.words)
-        if self._clear(direct.waypoints, first=True) and self.can_hold(direct.end_pose):
-            return direct
+        if self._clear(direct.waypoints, first=True):
+            hold = self.hold_of(direct.end_pose, EXTENSION_AHEAD)
+            if hold is not None:
+                return _held(direct, hold)
         # The straight way may be clear while the turns of the shortest path are not: other
         # words and arrival headings first, then the way round the corners.
         found = [self._leg(start, tuple(map(float, target)), arrival, None, first=True)]
@@ -177,7 +241,7 @@ class AvoidingPlanner:
         self.last_detour = True
         best = min(found, key=lambda p: p.length)
         best.fixed_arrival = arrival is not None
-        return best
+        return _held(best, self.hold_of(best.end_pose, EXTENSION_AHEAD))
 
     def _escape_area(self, start):
         """For a start inside ``keep_out`` (tracking error took the plane there): (area it must keep
@@ -221,18 +285,73 @@ class AvoidingPlanner:
         Every path must end so: a path that arrives heading at a region a turn radius ahead
         leaves no way on (ahead is the region; either turn swings into it).
         """
+        return self.hold_of(pose) is not None
+
+    def hold_of(self, pose, aheads=HOLD_AHEAD) -> tuple[float, float, float] | None:
+        """The hold ``can_hold`` finds from ``pose``: (straight metres, +1 left / -1 right, rho), or None;
+        ``aheads``: the straights tried, in turn radii, in order."""
         keep_out = self.nofly.keep_out
         x, y, h = _xyh(pose)
         c, s = math.cos(h), math.sin(h)
-        for ahead in (0.0, self.rho, 2.0 * self.rho):
+        for k in aheads:
+            ahead = k * self.rho
             px, py = x + ahead * c, y + ahead * s
             if ahead and keep_out.intersects(shapely.LineString([(x, y), (px, py)])):
-                return False
+                continue
             for side in (1.0, -1.0):
                 cx, cy = px - side * self.rho * s, py + side * self.rho * c
                 if keep_out.distance(shapely.Point(cx, cy)) > self.rho:
-                    return True
-        return False
+                    return ahead, side, self.rho
+        return None
+
+    def _escape_hold(self, pose) -> tuple[float, float, float] | None:
+        """For a plane that cannot hold out of ``keep_out`` (tracking error took it too near a region):
+        the hold that stays farthest from the regions themselves, if that is more than ``ESCAPE_METRES``."""
+        area = self.nofly.area
+        x, y, h = _xyh(pose)
+        c, s = math.cos(h), math.sin(h)
+        best, best_d = None, ESCAPE_METRES
+        for k in (0.0, 0.25, 0.5, 1.0, 2.0):
+            ahead = k * self.rho
+            px, py = x + ahead * c, y + ahead * s
+            line = area.distance(shapely.LineString([(x, y), (px, py)])) if ahead else area.distance(shapely.Point(x, y))
+            for side in (1.0, -1.0):
+                cx, cy = px - side * self.rho * s, py + side * self.rho * c
+                d = min(line, area.distance(shapely.Point(cx, cy)) - self.rho)
+                if d > best_d:
+                    best, best_d = (ahead, side, self.rho), d
+        return best
+
+    def plan_from_here(self, pose, target, arrival) -> Path | None:
+        """``plan`` for the UAV where it is; when no path starts there (a miss or a delay took it on
+        towards a region), hold (``hold_of``, else ``_escape_hold``) and leave the hold circle, within
+        one lap, from the pose whose path is shortest in all: the hold flown, then that path.
+        None only if no pose of the lap has a path either."""
+        path = self.plan(pose, target, arrival)
+        if path is not None:
+            return path
+        start = _xyh(pose)
+        hold = self.hold_of(start) or self._escape_hold(start)
+        if hold is None:
+            return None
+        ahead, side, rho = hold
+        lap = 2.0 * math.pi * rho
+        best = None
+        departures = ahead + lap * np.arange(1, HOLD_DEPARTURES + 1) / HOLD_DEPARTURES
+        xs, ys, hs = _hold_at(*start, ahead, side, rho, departures)
+        for s_k, x, y, h in zip(departures, xs, ys, hs):
+            rest = self.plan((float(x), float(y), float(h)), target, arrival)
+            if rest is not None and (best is None or s_k + rest.length < best[0] + best[1].length):
+                best = (float(s_k), rest)
+        if best is None:
+            return None
+        s_k, rest = best
+        prefix = hold_waypoints(start, ahead, side, rho, s_k)
+        prefix[-1] = rest.waypoints[0]
+        self.last_detour = True
+        return HeldPath(waypoints=np.vstack([prefix, rest.waypoints[1:]]), length=s_k + rest.length,
+                        word="hold+" + (rest.word or "-"), start_pose=Pose(*start), end_pose=rest.end_pose,
+                        fixed_arrival=rest.fixed_arrival, hold=getattr(rest, "hold", None))
 
     def _fly(self, start, corners, target, arrival) -> Path | None:
         """Dubins legs through ``corners`` to ``target``; None if a leg cannot be kept clear."""

@@ -232,7 +232,8 @@ class HybridLayer:
         """The motion planner's path (round the no-fly regions when there are some), or None."""
         if self.planner is None:
             return plan_path(pose, xy, self.rho, arrival, words=self.words)
-        path = self.planner.plan(pose, xy, arrival)
+        # from where the UAV is: when no path starts there, one from a hold circle (plan_from_here)
+        path = self.planner.plan_from_here(pose, xy, arrival)
         self.detours_flown += int(self.planner.last_detour)
         return path
 
@@ -291,7 +292,7 @@ class HybridLayer:
         approach = [end, *self.vehicle.landing_points()] if hasattr(self.vehicle, "landing_points") else [end]
         if not self.planner.nofly.clear(approach):
             raise LayerError("the landing approach crosses a no-fly region: expected another home heading")
-        path = self.planner.plan(self.vehicle.pose(), end, None)
+        path = self.planner.plan_from_here(self.vehicle.pose(), end, None)
         if path is None:
             raise LayerError("no path round the no-fly regions leads home")
         self.detours_flown += int(self.planner.last_detour)

@@ -144,6 +144,62 @@ def test_a_target_walled_in_is_unreachable():
     assert AvoidingPlanner(nofly, 50).plan((-800.0, 0.0, 0.0), (0.0, 0.0), None) is None
 
 
+# The cover_pond pond in the plan's local metres, with the clearance SITL gets (runtime.mavlink.avoiding).
+POND = box(300, 250, 450, 350)
+SOUTH, NS = -math.pi / 2, (math.pi / 2, -math.pi / 2)
+
+
+def _pond_planner():
+    nofly = NoFlyMap([POND], rho=50, clearance=40.0)
+    return nofly, AvoidingPlanner(nofly, 50)
+
+
+def test_past_its_target_a_path_goes_on_into_its_clear_hold():
+    # On SITL the aircraft arrived at (275, 425) heading south and flew on along the arrival heading,
+    # at the pond, for the 2.6 s the layer took to choose the next cell: from there no path was left.
+    nofly, planner = _pond_planner()
+    path = planner.plan((125.0, 500.0, 0.0), (275.0, 425.0), SOUTH)
+    assert path is not None and path.hold is not None
+    straight_on = path.extended(250.0)
+    assert not nofly.clear(straight_on[len(path.waypoints) - 1:])
+    held = path.extended_into_hold(250.0)
+    assert np.allclose(held[:len(path.waypoints)], path.waypoints)
+    assert nofly.clear(held[len(path.waypoints) - 1:])
+    assert np.hypot(*np.diff(held, axis=0).T).sum() >= path.length + 250.0 - 1.0
+
+
+def test_with_no_path_from_where_it_is_the_plane_holds_then_leaves_the_circle():
+    # SITL: the pose the layer planned from after that delay (a location away, arrival along the columns)
+    nofly, planner = _pond_planner()
+    pose, target = (274.0, 394.0, math.radians(90.0 - 181.7)), (375.0, 125.0)
+    assert planner.plan(pose, target, NS) is None
+    path = planner.plan_from_here(pose, target, NS)
+    assert path is not None and path.word.startswith("hold+")
+    assert np.allclose(path.waypoints[0], pose[:2]) and np.allclose(path.waypoints[-1], target)
+    # no hold keeps out of keep_out there (each circle cuts 2 m in): the one farthest from the pond,
+    # then out of keep_out on the way and in the hold at the target
+    flown = path.extended_into_hold(250.0)
+    assert nofly.area.distance(shapely.LineString(flown)) > 35.0
+    assert nofly.clear(flown[len(path.waypoints) - 60:])
+    # heading straight at the region a turn radius away, nothing keeps out: a fault, not a guess
+    assert planner.plan_from_here((375.0, 400.0, SOUTH), (375.0, 475.0), None) is None
+
+
+def test_the_carrot_does_not_jump_onto_the_extension_the_path_crosses():
+    # SITL: a path that loops round to arrive heading south crosses its own extension; the projection
+    # jumped there (along 120 -> 448 m) and the carrot led the aircraft along it into the pond.
+    from runtime.mavlink.guidance import Carrot
+
+    path = plan_path((257.75, 465.77, 0.37), (375.0, 475.0), 50.0, SOUTH)
+    c = Carrot(path.extended(250.0), 125.0, 50.0)
+    for x, y in path.waypoints[:11]:
+        c.project(float(x), float(y))
+    # the positions SITL reported there, 2 m off the path and 0.7 m from the extension at the crossing
+    for x, y in [(369.2, 439.2), (370.9, 438.7), (372.6, 438.1), (374.3, 437.5), (376.0, 437.0), (377.7, 436.4),
+                 (379.4, 435.9), (381.1, 435.3), (382.8, 434.8)]:
+        assert c.project(x, y) < path.length - 100.0
+
+
 def test_locations_next_to_and_cut_off_by_no_fly_are_not_offered(tmp_path):
     from iterplan_compiler.compile import compile_task
     from iterplan_compiler.task import load_task_file

@@ -23,14 +23,7 @@ SPEEDUP = 20.0
 TIMEOUT = 900.0   # wall seconds: a bound, never a measurement
 
 
-# On SITL the carrot guidance misses approaches and strays (issue 10 item 6): near the pond it has taken
-# the plane 24 m from the pond heading into it, from where no turn of its radius keeps out; the runtime
-# then stops (safe state) rather than fly in. Not strict: it passes when the tracking holds.
-POND = pytest.param("cover_pond", COVER, None, marks=pytest.mark.xfail(
-    reason="issue 10 item 6: SITL tracking strays past the 40 m clearance near the pond", strict=False))
-
-
-@pytest.mark.parametrize("name, text, photos", [("cover_home", HOME, 9), POND])
+@pytest.mark.parametrize("name, text, photos", [("cover_home", HOME, 9), ("cover_pond", COVER, None)])
 def test_sitl_flies_round_no_fly_regions(tmp_path, name, text, photos):
     from pymavlink import mavutil
 

@@ -51,7 +51,7 @@ class AvoidingReturn:
         then the autopilot's own way)."""
         if self.avoid is None:
             return None
-        return self.avoid.plan(self._pose, self.return_point(), None)
+        return self.avoid.plan_from_here(self._pose, self.return_point(), None)
 
     def _wait_return(self, timeout: float) -> None:
         """While flying the way back round the no-fly regions (``_return_along``), wait for the landing."""
@@ -61,6 +61,11 @@ class AvoidingReturn:
             if self._fault is not None:
                 return
 
+    def _fly(self, path) -> None:
+        # Past the target, the hold the planner proved clear, not the straight on: the next path
+        # may come seconds later (a miss, the layer choosing), and the straight may run at a region.
+        super()._fly(_IntoHold(path) if getattr(path, "hold", None) is not None else path)
+
     def _guide(self, prev: Pose, pose: Pose) -> None:
         # On the way back round the no-fly regions, arriving is the start of the landing, not a plan event.
         if self._land_on_arrival and self.detector is not None and self.detector.update(prev, pose):
@@ -69,12 +74,29 @@ class AvoidingReturn:
         super()._guide(prev, pose)
 
     def _replan(self) -> None:
-        """A fresh path to the current target from where the aircraft is, round the no-fly regions if any."""
+        """A fresh path to the current target from where the aircraft is, round the no-fly regions if any.
+
+        A miss can leave the aircraft heading at a region, with no path from where it is: it then
+        holds on a circle clear of the regions and leaves it towards the target (``plan_from_here``);
+        only when no pose of that circle has a path either is it a fault."""
         if self.avoid is None or self.target_xy is None:
             super()._replan()
             return
-        path = self.avoid.plan(self._pose, self.target_xy, None)
+        path = self.avoid.plan_from_here(self._pose, self.target_xy, None)
         if path is None:
             self._set_fault(FlightError("no path round the no-fly regions from here to the target"))
             return
         self._fly(path)
+
+
+class _IntoHold:
+    """``path`` whose ``extended`` is its ``extended_into_hold`` (``runtime.avoid.HeldPath``), for the carrot."""
+
+    def __init__(self, path):
+        self.path = path
+
+    def __getattr__(self, name):
+        return getattr(self.path, name)
+
+    def extended(self, distance: float):
+        return self.path.extended_into_hold(distance)

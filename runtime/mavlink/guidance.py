@@ -69,7 +69,10 @@ class Carrot:
     """The path to fly: the plane's projection on it, a point ``lead`` metres ahead, its Dubins segments.
 
     The projection is searched forward from the last one (a window of points),
-    so a path that passes near itself is followed in order; the polyline is
+    so a path that passes near itself is followed in order: of the nearest points of the window
+    (within a quarter lead of the nearest), the first. A path that loops round to arrive on its
+    heading crosses its own extension; a projection that jumped there steered the plane along
+    the extension, away from the target (and, on SITL, into a no-fly pond); the polyline is
     the planned path extended past the target on the arrival heading, so the
     carrot never stops at the target (a plane that reached its guided target
     would start circling it).
@@ -158,16 +161,21 @@ class Carrot:
         n = len(xs)
         if n == 1:
             return 0.0
-        best, best_d, best_i = self.along, math.inf, self.i
+        found = []   # (distance, segment, arc length) of the window's segments, in order
         for i in range(self.i, min(n - 1, self.i + window)):
             ax, ay = xs[i], ys[i]
             dx, dy = xs[i + 1] - ax, ys[i + 1] - ay
             seg = s[i + 1] - s[i]
             u = ((x - ax) * dx + (y - ay) * dy) / (seg * seg)
             u = 0.0 if u < 0.0 else min(u, 1.0)
-            d = math.hypot(ax + u * dx - x, ay + u * dy - y)
-            if d < best_d:
-                best_d, best_i, best = d, i, s[i] + u * seg
+            found.append((math.hypot(ax + u * dx - x, ay + u * dy - y), i, s[i] + u * seg))
+        if not found:
+            return self.along
+        near = min(f[0] for f in found) + 0.25 * self.lead
+        # the first local minimum of the distance that is about as near as the nearest
+        k = next(k for k, f in enumerate(found)
+                 if f[0] <= near and (k + 1 == len(found) or f[0] <= found[k + 1][0]))
+        _, best_i, best = found[k]
         if best >= self.along:
             self.i, self.along = best_i, best
         return self.along
