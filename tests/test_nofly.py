@@ -185,6 +185,36 @@ def test_with_no_path_from_where_it_is_the_plane_holds_then_leaves_the_circle():
     assert planner.plan_from_here((375.0, 400.0, SOUTH), (375.0, 475.0), None) is None
 
 
+def test_a_miss_heading_at_a_region_is_flown_out_of_not_a_fault():
+    # The MAVLink vehicle's re-plan after a miss (runtime.mavlink.avoiding), from where SITL was when no
+    # path was left: it flies the hold and the path on, and past the target the hold (not the straight on).
+    from runtime.mavlink.avoiding import AvoidingReturn
+    from runtime.vehicle import Pose
+
+    nofly, planner = _pond_planner()
+    flown, faults = [], []
+
+    class Steering:
+        def _fly(self, path):
+            flown.append((path, path.extended(250.0)))
+
+    class Vehicle(AvoidingReturn, Steering):
+        def _set_fault(self, error):
+            faults.append(error)
+
+    v = Vehicle()
+    v.avoid, v.target_xy, v._pose = planner, (375.0, 125.0), Pose(274.0, 394.0, math.radians(90.0 - 181.7))
+    v._replan()
+    assert faults == [] and len(flown) == 1
+    path, carrot_path = flown[0]
+    assert path.word.startswith("hold+") and np.allclose(carrot_path, path.extended_into_hold(250.0))
+    assert nofly.area.distance(shapely.LineString(carrot_path)) > 35.0
+    v._pose = Pose(375.0, 400.0, SOUTH)   # a turn radius from the pond, heading at it: no way out
+    v.target_xy = (375.0, 475.0)
+    v._replan()
+    assert len(faults) == 1 and "no path" in str(faults[0])
+
+
 def test_the_carrot_does_not_jump_onto_the_extension_the_path_crosses():
     # SITL: a path that loops round to arrive heading south crosses its own extension; the projection
     # jumped there (along 120 -> 448 m) and the carrot led the aircraft along it into the pond.
