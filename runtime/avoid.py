@@ -336,13 +336,14 @@ class AvoidingPlanner:
             return None
         ahead, side, rho = hold
         lap = 2.0 * math.pi * rho
-        best = None
+        best, failures = None, self.failures - 1   # the plan from here counted one
         departures = ahead + lap * np.arange(1, HOLD_DEPARTURES + 1) / HOLD_DEPARTURES
         xs, ys, hs = _hold_at(*start, ahead, side, rho, departures)
         for s_k, x, y, h in zip(departures, xs, ys, hs):
             rest = self.plan((float(x), float(y), float(h)), target, arrival)
             if rest is not None and (best is None or s_k + rest.length < best[0] + best[1].length):
                 best = (float(s_k), rest)
+        self.failures = failures + int(best is None)   # one target, one failure at most
         if best is None:
             return None
         s_k, rest = best
