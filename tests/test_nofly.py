@@ -199,8 +199,11 @@ def test_a_miss_heading_at_a_region_is_flown_out_of_not_a_fault():
             flown.append((path, path.extended(250.0)))
 
     class Vehicle(AvoidingReturn, Steering):
+        _fault = None
+
         def _set_fault(self, error):
             faults.append(error)
+            self._fault = error
 
     v = Vehicle()
     v.avoid, v.target_xy, v._pose = planner, (375.0, 125.0), Pose(274.0, 394.0, math.radians(90.0 - 181.7))
@@ -213,6 +216,14 @@ def test_a_miss_heading_at_a_region_is_flown_out_of_not_a_fault():
     v.target_xy = (375.0, 475.0)
     v._replan()
     assert len(faults) == 1 and "no path" in str(faults[0])
+    # until the plan raises it, the next positions' misses do not plan again
+    class Refuses:
+        def plan_from_here(self, *args):
+            raise AssertionError("planned again")
+
+    v.avoid = Refuses()
+    v._replan()
+    assert len(faults) == 1
 
 
 def test_the_carrot_does_not_jump_onto_the_extension_the_path_crosses():

@@ -82,6 +82,10 @@ class AvoidingReturn:
         if self.avoid is None or self.target_xy is None:
             super()._replan()
             return
+        if self._fault is not None:
+            # no way found already: the plan raises that fault next. Planning again at every position
+            # meanwhile (tens of ms each) kept SITL's runtime behind its link for 11 s of vehicle time.
+            return
         path = self.avoid.plan_from_here(self._pose, self.target_xy, None)
         if path is None:
             self._set_fault(FlightError("no path round the no-fly regions from here to the target"))
