@@ -10,18 +10,41 @@ Prints Markdown tables of synthesis time for
 Times are wall-clock seconds of ``solve`` (game construction, ranks, controller)
 on a SynthesisProblem already built by the FSP front end; front-end time is shown
 separately.  Usage: ``python bench/bench_synthesis.py [--max-sensors K] [--repeat R]``.
+
+``--curve K`` prints instead the Fire Patrol curve up to K sensors, one fresh
+process per k (so each peak RSS is its own): CPU seconds of the front end
+(parse + composition into a SynthesisProblem), the game construction, the ranks,
+the controller extraction and the output files (JSON, .lts, .dot), and the peak
+RSS after synthesis and after output, next to MTSA's figure from issue 14.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
 import time
 from pathlib import Path
 
 from iterplan_compiler.fsp import load_spec, load_spec_file
 from iterplan_compiler.synthesis import minimise, solve
 
-VECTORS = Path(__file__).resolve().parents[2] / "shared" / "mtsa-conformance"
+
+def _shared_vectors() -> Path:
+    """../shared/mtsa-conformance next to the checkout (a worktree may sit one level deeper)."""
+    here = Path(__file__).resolve()
+    for up in here.parents[1:]:
+        candidate = up / "shared" / "mtsa-conformance"
+        if candidate.is_dir():
+            return candidate
+    return here.parents[2] / "shared" / "mtsa-conformance"
+
+
+VECTORS = _shared_vectors()
 FIREPATROL = VECTORS / "firepatrol.lts"
 
 
@@ -102,12 +125,76 @@ HEADER = ("| spec | verdict | plant states | game states | controller | minimal 
           "|---|---|---:|---:|---:|---:|---:|---:|")
 
 
+# MTSA (the 2014 jar) on the same family, from issue 14: more than 300 s at k = 2.
+MTSA_SECONDS = {2: "> 300 (issue 14)"}
+
+
+def curve_point(k: int) -> dict:
+    """One point of the curve, measured in this process (CPU seconds, peak RSS in MB)."""
+    from iterplan_compiler.synthesis.api import SynthesisResult, paused_gc
+    from iterplan_compiler.synthesis.game import build_array_game
+    from iterplan_compiler.synthesis.gr1 import solve_ranks
+    from iterplan_compiler.synthesis.output import write_controller_files
+    from iterplan_compiler.synthesis.strategy import build_controller_arrays
+
+    def peak_mb() -> int:
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss // 1024
+
+    clock = time.process_time
+    marks = [clock()]
+    text = firepatrol_with_sensors(k)
+    with paused_gc():  # as solve() does
+        problem = load_spec(text).synthesis_problem("C")
+        marks.append(clock())
+        game = build_array_game(problem)
+        marks.append(clock())
+        ranks = solve_ranks(game.rank_game())
+        marks.append(clock())
+        controller = build_controller_arrays(game, ranks, "C")
+        marks.append(clock())
+        synth_peak = peak_mb()
+        result = SynthesisResult("C", "realizable", controller, frozenset(problem.controllable),
+                                 {"plant_states": problem.plant.n_states, "game_states": game.n})
+        with tempfile.TemporaryDirectory() as out:
+            write_controller_files(result, out, "C", "0" * 64)
+        marks.append(clock())
+    phases = [b - a for a, b in zip(marks, marks[1:])]
+    return {"k": k, "plant": problem.plant.n_states, "game": game.n, "controller": controller.n_states,
+            "front": phases[0], "build": phases[1], "ranks": phases[2], "extract": phases[3],
+            "output": phases[4], "synth_peak": synth_peak, "peak": peak_mb()}
+
+
+def curve(max_k: int) -> None:
+    """The Fire Patrol curve, one subprocess per k."""
+    print(f"load average at start: {os.getloadavg()[0]:.1f} (2 cores)\n")
+    print("| k | plant states | game states | controller | front end | game | ranks | controller "
+          "extraction | synthesis total (s) | peak RSS (MB) | output files (s) | peak with output (MB) "
+          "| MTSA (s) |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+    for k in range(max_k + 1):
+        run = subprocess.run([sys.executable, __file__, "--curve-point", str(k)], capture_output=True,
+                             text=True, check=True)
+        p = json.loads(run.stdout)
+        total = p["front"] + p["build"] + p["ranks"] + p["extract"]
+        print(f"| {k} | {p['plant']:,} | {p['game']:,} | {p['controller']:,} | {p['front']:.2f} "
+              f"| {p['build']:.2f} | {p['ranks']:.2f} | {p['extract']:.2f} | {total:.2f} | {p['synth_peak']} "
+              f"| {p['output']:.2f} | {p['peak']} | {MTSA_SECONDS.get(k, '')} |", flush=True)
+    print(f"\nload average at end: {os.getloadavg()[0]:.1f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--max-sensors", type=int, default=6)
     ap.add_argument("--max-locations", type=int, default=8)
     ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--curve", type=int, metavar="K", help="print the Fire Patrol curve up to K sensors")
+    ap.add_argument("--curve-point", type=int, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    if args.curve_point is not None:
+        print(json.dumps(curve_point(args.curve_point)))
+        return
+    if args.curve is not None:
+        curve(args.curve)
+        return
 
     print("## Conformance vectors\n")
     print(HEADER)

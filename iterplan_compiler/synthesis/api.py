@@ -18,12 +18,12 @@ from ..lts import LTS, SynthesisProblem
 from .counterplay import CounterPlay, explain
 from .director import solve_director
 from .errors import SynthesisError
-from .game import Game, build_game
+from .game import ArrayGame, Game, build_array_game, build_game
 from .gr1 import INF, solve_ranks
 from .knowledge import solve_knowledge
 from .minimise import minimise
 from .nonblocking import solve_nonblocking
-from .strategy import build_controller
+from .strategy import build_controller, build_controller_arrays
 
 
 @dataclass
@@ -50,7 +50,7 @@ class SynthesisResult:
         return self.verdict == "realizable"
 
 
-def _stats(problem: SynthesisProblem, game: Game, started: float,
+def _stats(problem: SynthesisProblem, game: Game | ArrayGame, started: float,
            embedded: int | None = None) -> dict:
     """Sizes and time; on the knowledge path ``game_states`` is the embedded plant's size
     (MTSA's "Game states") and ``knowledge_states`` the number of subsets."""
@@ -95,25 +95,32 @@ def _solve(problem: SynthesisProblem, explain_failure: bool, knowledge: bool) ->
         game, ranks, embedded = solve_knowledge(problem)
         explain_failure = False     # the counterplay is defined on the GR(1) game
     else:
-        game = build_game(problem)
+        game = build_array_game(problem)
         ranks = solve_ranks(game.rank_game())
     warnings = list(problem.warnings) + _game_warnings(problem, game)
     if ranks.winning(game.init):
-        controller, _ = build_controller(game, ranks, problem.name, problem.permissive,
-                                         problem.lazyness)
+        if isinstance(game, ArrayGame) and not problem.permissive and not problem.lazyness:
+            controller = build_controller_arrays(game, ranks, problem.name)
+        else:
+            listed = game.to_game() if isinstance(game, ArrayGame) else game
+            controller, _ = build_controller(listed, ranks, problem.name, problem.permissive,
+                                             problem.lazyness)
         return SynthesisResult(
             problem.name, "realizable", controller, frozenset(problem.controllable),
             _stats(problem, game, started, embedded), warnings=warnings,
         )
     stats = _stats(problem, game, started, embedded)
-    play = explain(game.rank_game(), ranks, list(problem.safety_names)) if explain_failure else None
+    play = None
+    if explain_failure:
+        listed = game.to_game() if isinstance(game, ArrayGame) else game
+        play = explain(listed.rank_game(), ranks, list(problem.safety_names))
     return SynthesisResult(
         problem.name, "unrealizable", None, frozenset(problem.controllable), stats,
         failing_goal=play.failing if play else None, counterplay=play, warnings=warnings,
     )
 
 
-def _game_warnings(problem: SynthesisProblem, game: Game) -> list[str]:
+def _game_warnings(problem: SynthesisProblem, game: Game | ArrayGame) -> list[str]:
     out = []
     if game.free_actions:
         out.append(

@@ -14,15 +14,21 @@ References (docs/mtsa-semantics.md):
 
 A game state is (plant state, valuation of the goal fluents as a bitmask); the
 single ERROR state of the product is one game state with no successors.
+
+The game is built on numpy arrays (``ArrayGame``: CSR edges, boolean goal
+matrices; the product's BFS is in synthesis/product.py) and solved there by
+``solve``; ``Game`` is the same game as Python lists, for the per-state consumers
+(counterplay, compatibility, the knowledge game, tests).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
-from ..budget import exceeded as budget_exceeded
-from ..budget import limit as state_budget
-from ..lts import ERROR, TAU, Formula, SynthesisProblem
+import numpy as np
+
+from ..lts import TAU, Formula, SynthesisProblem
+from . import product
 from .errors import SynthesisError
 from .formula import compile_formula, formula_fluents
 
@@ -65,6 +71,74 @@ class Game:
         return not self.succ[s]
 
 
+@dataclass
+class ArrayGame:
+    """The game of ``Game`` on numpy arrays: labelled edges and game successors as CSR.
+
+    Edge e of state s (``out_ptr[s] <= e < out_ptr[s+1]``, sorted by label then
+    target) has label ``labels[out_label[e]]`` and target ``out_dst[e]``;
+    ``succ_dst[succ_ptr[s]:succ_ptr[s+1]]`` are the sorted distinct game successors.
+    ``assumptions`` / ``guarantees`` are boolean matrices, one row per goal."""
+
+    init: int
+    plant_state: np.ndarray
+    valuation: np.ndarray
+    out_ptr: np.ndarray
+    out_label: np.ndarray
+    out_dst: np.ndarray
+    labels: list[str]
+    label_ctrl: np.ndarray
+    succ_ptr: np.ndarray
+    succ_dst: np.ndarray
+    is_env: np.ndarray
+    assumptions: np.ndarray
+    guarantees: np.ndarray
+    assumption_names: list[str]
+    guarantee_names: list[str]
+    alphabet: frozenset[str]
+    controllable: frozenset[str]
+    fluent_names: list[str]
+    error: int | None = None
+    free_actions: frozenset[str] = field(default_factory=frozenset)
+    failures: np.ndarray | None = None
+
+    @property
+    def n(self) -> int:
+        return int(self.plant_state.size)
+
+    def rank_game(self) -> ArrayGame:
+        """``Game.rank_game``: a failure state counts as a visit of every guarantee."""
+        if self.failures is None or not self.failures.any():
+            return self
+        return replace(self, guarantees=self.guarantees | self.failures[None, :])
+
+    def to_game(self) -> Game:
+        """The same game as Python lists (for the per-state consumers: counterplay, tests)."""
+        n = self.n
+        labels = [self.labels[c] for c in self.out_label.tolist()]
+        dst = self.out_dst.tolist()
+        ptr = self.out_ptr.tolist()
+        out = [list(zip(labels[ptr[s]:ptr[s + 1]], dst[ptr[s]:ptr[s + 1]])) for s in range(n)]
+        sp = self.succ_ptr.tolist()
+        sd = self.succ_dst.tolist()
+        succ = [sd[sp[s]:sp[s + 1]] for s in range(n)]
+        pred: list[list[int]] = [[] for _ in range(n)]
+        for g in range(n):
+            for t in succ[g]:
+                pred[t].append(g)
+        failures = None
+        if self.failures is not None:
+            failures = self.failures.tolist()
+        return Game(
+            init=self.init, plant_state=self.plant_state.tolist(), valuation=self.valuation.tolist(),
+            out=out, succ=succ, pred=pred, is_env=self.is_env.tolist(),
+            assumptions=self.assumptions.tolist(), guarantees=self.guarantees.tolist(),
+            assumption_names=list(self.assumption_names), guarantee_names=list(self.guarantee_names),
+            alphabet=self.alphabet, controllable=self.controllable, fluent_names=list(self.fluent_names),
+            error=self.error, free_actions=self.free_actions, failures=failures,
+        )
+
+
 def goal_fluents(problem: SynthesisProblem) -> list[str]:
     """Names of the fluents that occur in assumptions or guarantees, first-use order."""
     names: list[str] = []
@@ -99,6 +173,16 @@ def build_game(problem: SynthesisProblem, nondeterministic: bool = False) -> Gam
     ``nondeterministic`` takes a plant with several targets per label, each a game
     successor (MTSA's ``GRGameBuilder`` on the plain state graph, as its compatibility
     check does); the controller is then not built from this game."""
+    return build_array_game(problem, nondeterministic).to_game()
+
+
+def build_array_game(problem: SynthesisProblem, nondeterministic: bool = False,
+                     dense_limit: int | None = None, sequential: bool = False) -> ArrayGame:
+    """``build_game`` on numpy arrays (synthesis/product.py): CSR edges, no object per state.
+
+    ``sequential`` forces the one-state-at-a-time BFS (the reference numbering, also
+    used when the packed state key does not fit 64 bits); ``dense_limit`` bounds the
+    dense key table (tests use it to exercise the sorted-key lookup)."""
     _check_plant(problem, nondeterministic)
     plant = problem.plant
     names = goal_fluents(problem)
@@ -108,51 +192,66 @@ def build_game(problem: SynthesisProblem, nondeterministic: bool = False) -> Gam
             raise SynthesisError(f"fluent {fl.name}: initiating and terminating sets intersect")
     alphabet, free, keep_mask, set_mask, init_val = _fluent_masks(plant, fluents)
     controllable = frozenset(problem.controllable)
-    moves = []
-    free_sorted = sorted(free)
-    for p, outs in enumerate(plant.trans):
-        row = [(label, t) for label, ts in outs.items() for t in ts] + \
-            [(label, p) for label in free_sorted]
-        row.sort()
-        moves.append([(label, t, keep_mask[label], set_mask[label], label not in controllable)
-                      for label, t in row])
-    plant_state, valuation, out, succ, is_env, error_id = _explore(plant.initial, init_val, len(fluents), moves)
-    n = len(out)
-    pred: list[list[int]] = [[] for _ in range(n)]
-    for g in range(n):
-        for t in succ[g]:
-            pred[t].append(g)
+    labels = sorted(alphabet)
+    width = len(fluents)
+    csr = product.plant_csr(plant, labels, sorted(free))
+    if sequential or not product.key_fits(plant.n_states, width):
+        ptr, lab, dst = (a.tolist() for a in csr)
+        masks = [(keep_mask[a], set_mask[a]) for a in labels]
+        moves = [[(c, t, *masks[c]) for c, t in zip(lab[ptr[p]:ptr[p + 1]], dst[ptr[p]:ptr[p + 1]])]
+                 for p in range(plant.n_states)]
+        explored = product.explore_sequential(plant.initial, init_val, width, moves)
+    else:
+        keep = np.array([keep_mask[a] for a in labels], dtype=np.int64)
+        setm = np.array([set_mask[a] for a in labels], dtype=np.int64)
+        explored = product.explore(plant.n_states, plant.initial, init_val, width, csr, keep, setm,
+                                   dense_limit)
+    plant_state, valuation, out_ptr, out_label, out_dst, error_id = explored
+    n = plant_state.size
+    label_ctrl = np.array([a in controllable for a in labels], dtype=bool)
+    succ_ptr, succ_dst, is_env = _partition(n, out_ptr, out_label, out_dst, label_ctrl)
 
-    def membership(goals, default_name) -> tuple[list[list[bool]], list[str]]:
+    def membership(goals, default_name):
         if not goals:
-            return [[True] * n], [default_name]
-        return [_evaluate(goal.formula, names, valuation) for goal in goals], [goal.name for goal in goals]
+            return np.ones((1, n), dtype=bool), [default_name]
+        return (np.array([_evaluate(goal.formula, names, valuation) for goal in goals], dtype=bool),
+                [goal.name for goal in goals])
 
     a_sets, a_names = membership(problem.assumptions, "TRUE")
     g_sets, g_names = membership(problem.guarantees, "TRUE")
     failures = None
     if problem.failures:
-        f_sets = [_evaluate(goal.formula, names, valuation) for goal in problem.failures]
-        failures = [any(col) for col in zip(*f_sets)]
-    return Game(
-        init=0,
-        plant_state=plant_state,
-        valuation=valuation,
-        out=out,
-        succ=succ,
-        pred=pred,
-        is_env=is_env,
-        assumptions=a_sets,
-        guarantees=g_sets,
-        assumption_names=a_names,
-        guarantee_names=g_names,
-        alphabet=alphabet,
-        controllable=controllable,
-        fluent_names=names,
-        error=error_id,
-        free_actions=free,
-        failures=failures,
+        failures = np.array([_evaluate(goal.formula, names, valuation) for goal in problem.failures],
+                            dtype=bool).any(axis=0)
+    return ArrayGame(
+        init=0, plant_state=plant_state, valuation=valuation, out_ptr=out_ptr, out_label=out_label,
+        out_dst=out_dst, labels=labels, label_ctrl=label_ctrl, succ_ptr=succ_ptr, succ_dst=succ_dst,
+        is_env=is_env, assumptions=a_sets, guarantees=g_sets, assumption_names=a_names,
+        guarantee_names=g_names, alphabet=alphabet, controllable=controllable, fluent_names=names,
+        error=error_id, free_actions=free, failures=failures,
     )
+
+
+def _partition(n, out_ptr, out_label, out_dst, label_ctrl):
+    """§5.1 on arrays: (successor CSR ptr, sorted distinct successors, is_env)."""
+    src = np.repeat(np.arange(n, dtype=np.int32 if n < 1 << 31 else np.int64), np.diff(out_ptr))
+    unc = ~label_ctrl[out_label]
+    is_env = np.bincount(src[unc], minlength=n) > 0
+    chosen = np.where(is_env[src], unc, True)
+    pairs = src[chosen].astype(np.int64)
+    del src, unc
+    pairs *= max(n, 1)
+    pairs += out_dst[chosen]
+    del chosen
+    # edges are grouped by source already: a stable sort (timsort on sorted runs) is cheap
+    pairs.sort(kind="stable")
+    if pairs.size > 1:
+        pairs = pairs[np.concatenate(([True], pairs[1:] != pairs[:-1]))]
+    succ_src, succ_dst = np.divmod(pairs, max(n, 1))
+    del pairs
+    succ_ptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(succ_src, minlength=n), out=succ_ptr[1:])
+    return succ_ptr, succ_dst, is_env
 
 
 def _fluent_masks(plant, fluents):
@@ -176,61 +275,12 @@ def _fluent_masks(plant, fluents):
     return alphabet, free, keep_mask, set_mask, init_val
 
 
-def _explore(initial: int, init_val: int, width: int, moves):
-    """Breadth-first product of the plant with the fluent valuations.
-
-    Returns (plant_state, valuation, out, succ, is_env, error id) per game state,
-    numbered in BFS order from 0, the initial state."""
-    # Game state key: plant state and valuation packed in one int (fast dict lookups).
-    ids: dict[int, int] = {(initial << width) | init_val: 0}
-    plant_state: list[int] = [initial]
-    valuation: list[int] = [init_val]
-    out: list[list[tuple[str, int]]] = []
-    succ: list[list[int]] = []
-    is_env: list[bool] = []
-    error_id = None
-    budget = state_budget()
-    g = 0
-    while g < len(plant_state):  # states are numbered in BFS order, so the list is the queue
-        if len(plant_state) > budget:
-            raise budget_exceeded("the game", len(plant_state), budget)
-        p, v = plant_state[g], valuation[g]
-        g += 1
-        edges: list[tuple[str, int]] = []
-        unc: list[int] = []
-        ctrl: list[int] = []
-        out.append(edges)
-        if p == ERROR:  # the one ERROR state has no successors
-            succ.append(ctrl)
-            is_env.append(False)
-            continue
-        for label, t, keep, setm, uncontrollable in moves[p]:
-            if t == ERROR:
-                if error_id is None:
-                    error_id = len(plant_state)
-                    plant_state.append(ERROR)
-                    valuation.append(0)
-                tgt = error_id
-            else:
-                v2 = (v & keep) | setm
-                key = (t << width) | v2
-                tgt = ids.get(key)
-                if tgt is None:
-                    tgt = ids[key] = len(plant_state)
-                    plant_state.append(t)
-                    valuation.append(v2)
-            edges.append((label, tgt))
-            (unc if uncontrollable else ctrl).append(tgt)
-        # §5.1: an enabled uncontrollable action makes this an environment state whose
-        # game successors are its uncontrollable targets only
-        chosen = unc or ctrl
-        succ.append(sorted(set(chosen)) if len(chosen) > 1 else chosen)
-        is_env.append(bool(unc))
-    return plant_state, valuation, out, succ, is_env, error_id
-
-
-def _evaluate(formula: Formula, names: list[str], valuation: list[int]) -> list[bool]:
+def _evaluate(formula: Formula, names: list[str], valuation) -> list[bool]:
+    """The formula at every valuation (evaluated once per distinct valuation)."""
     fn = compile_formula(formula, {f: k for k, f in enumerate(names)})
+    if not isinstance(valuation, list) and valuation.dtype != object:
+        values, inverse = np.unique(valuation, return_inverse=True)
+        return np.array([fn(int(v)) for v in values], dtype=bool)[inverse]
     cache: dict[int, bool] = {}
     result = []
     for v in valuation:

@@ -14,13 +14,15 @@ the order of the worklist does not change the result.
 Speed: on a losing cycle MTSA's ranks climb one code at a time up to H_j*m, which is
 quadratic in the game size.  We first compute the losing region exactly (the
 complement of the Piterman–Pnueli–Sa'ar winning region, with linear-time
-attractors) and start the lifting with those states at infinity.  Starting below
-the least fixpoint and lifting with a monotone operator cannot overshoot it, and
-the start values are themselves lfp values, so the result is the same least
-fixpoint.  Then a few vectorised Jacobi rounds (numpy, all states and all j at
-once) lift the ranks, still from below, and the worklist finishes from there.
-Tests compare the ranks of this path with MTSA's plain iteration on random games.
-The pre-pass's PPS fixpoint works frontier by frontier on numpy CSR arrays.
+attractors, frontier by frontier on numpy CSR arrays) and put those states at
+infinity.  Given that region the least fixpoint of each r_j is computed level by
+level (synthesis/levels.py: attractor layers, with a greatest fixpoint per level
+for the states outside the watched assumption).  The older route stays available
+(``rounds``): starting below the least fixpoint and lifting with a monotone
+operator cannot overshoot it, so a few vectorised Jacobi rounds over all states
+and then frontier rounds (the states whose successors rose) reach the same least
+fixpoint; it also finishes the job should a level computation ever stall.
+Tests compare both with MTSA's plain iteration on random games.
 """
 
 from __future__ import annotations
@@ -30,7 +32,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .game import Game
+from .game import ArrayGame, Game
+from .levels import level_ranks
+from .product import gather
 
 INF = 1 << 62
 
@@ -51,22 +55,28 @@ class Ranks:
         return k % self.m
 
 
-def heights(game: Game) -> list[int]:
+def heights(game: Game | ArrayGame) -> list[int]:
     """H_j = max_i |A_i minus G_j| + 1 (``getMaxAssumptionSize``, no failures)."""
-    hs = []
-    for g_set in game.guarantees:
-        hs.append(max(sum(1 for a, g in zip(a_set, g_set) if a and not g) for a_set in game.assumptions) + 1)
-    return hs
+    a_mat = np.array(game.assumptions, dtype=bool).reshape(len(game.assumptions), game.n)
+    g_mat = np.array(game.guarantees, dtype=bool).reshape(len(game.guarantees), game.n)
+    return [max(int(np.count_nonzero(a_set & ~g_set)) for a_set in a_mat) + 1 for g_set in g_mat]
 
 
-def solve_ranks(game: Game, prepass: bool = True, rounds: int = 64) -> Ranks:
-    """Lift the ranks to their least fixpoint (worklist with predecessor lists).
+def solve_ranks(game: Game | ArrayGame, prepass: bool = True, rounds: int | None = None) -> Ranks:
+    """Lift the ranks to their least fixpoint.
 
-    With ``prepass`` the losing region is computed first and up to ``rounds``
-    vectorised (Jacobi) lifting rounds run before the worklist finishes the job;
-    ``prepass=False`` runs MTSA's plain iteration (slow on big losing regions).
-    Both give the same least fixpoint.
+    With ``prepass`` the losing region is computed first; then the ranks of each
+    guarantee are computed level by level (synthesis/levels.py), or, with an
+    integer ``rounds``, by up to ``rounds`` vectorised Jacobi rounds over all states
+    and frontier rounds (the states whose successors rose) after them, all on arrays.
+    ``prepass=False`` runs MTSA's plain iteration (a worklist with predecessor lists,
+    slow on big losing regions).  All give the same least fixpoint.  The ranks are
+    lists for a ``Game`` and an (guarantee x state) int64 array for an ``ArrayGame``.
     """
+    if prepass:
+        return _solve_ranks_arrays(game, rounds)
+    if isinstance(game, ArrayGame):
+        game = game.to_game()
     n_states = game.n
     n_g = len(game.guarantees)
     m = len(game.assumptions)
@@ -90,23 +100,15 @@ def solve_ranks(game: Game, prepass: bool = True, rounds: int = 64) -> Ranks:
             for j in range(n_g):
                 push(p, j)
 
-    if prepass:
-        graph = _Graph(game)
-        win = np.array(winning_region(game, graph), dtype=bool)
-        r_np, pending = _jacobi(game, graph, win, tops, rounds)
-        r = [row.tolist() for row in r_np]
-        for j, s in zip(*np.nonzero(pending)):
-            push(int(s), int(j))
-    else:
-        for s in range(n_states):
-            if not succ[s]:
-                make_losing(s)
-        a_first = a_sets[0]
-        for s in range(n_states):
-            if succ[s] and a_first[s]:
-                for j in range(n_g):
-                    if not g_sets[j][s]:
-                        push(s, j)
+    for s in range(n_states):
+        if not succ[s]:
+            make_losing(s)
+    a_first = a_sets[0]
+    for s in range(n_states):
+        if succ[s] and a_first[s]:
+            for j in range(n_g):
+                if not g_sets[j][s]:
+                    push(s, j)
 
     while work:
         s, j = work.popleft()
@@ -136,6 +138,83 @@ def solve_ranks(game: Game, prepass: bool = True, rounds: int = 64) -> Ranks:
     return Ranks(r=r, heights=hs, m=m)
 
 
+def _solve_ranks_arrays(game: Game | ArrayGame, rounds: int | None) -> Ranks:
+    """The pre-pass path of ``solve_ranks``: losing region, then levels or Jacobi and
+    frontier rounds."""
+    hs = heights(game)
+    m = len(game.assumptions)
+    tops = [h * m for h in hs]
+    graph = _Graph(game)
+    win = np.array(winning_region(game, graph), dtype=bool)
+    a_mat = np.array(game.assumptions, dtype=bool).reshape(m, game.n)
+    g_mat = np.array(game.guarantees, dtype=bool).reshape(len(game.guarantees), game.n)
+    rows = None
+    if rounds is None:
+        rows = [level_ranks(graph, win, g_mat[j], a_mat, tops[j]) for j in range(len(tops))]
+    if rows is not None and all(row is not None for row in rows):
+        r = np.array(rows, dtype=np.int64).reshape(len(tops), game.n)
+    else:
+        r, pending = _jacobi(game, graph, win, tops, 64 if rounds is None else rounds)
+        _frontier_rounds(graph, r, [np.flatnonzero(row) for row in pending], tops, a_mat, g_mat)
+    if isinstance(game, ArrayGame):
+        return Ranks(r=r, heights=hs, m=m)
+    return Ranks(r=[row.tolist() for row in r], heights=hs, m=m)
+
+
+def _best_at(g: _Graph, r: np.ndarray, states: np.ndarray, j: int, top: int, a_mat: np.ndarray,
+             g_mat: np.ndarray) -> np.ndarray:
+    """``best(s, j)`` of §5.2 for the given live states (one reduction over their successors)."""
+    n_g, m = r.shape[0], a_mat.shape[0]
+    which, edge = gather(g.ptr, states)
+    dst = g.dst[edge]
+    goal = g_mat[j, states]
+    vals = r[np.where(goal, (j + 1) % n_g, j)[which], dst]
+    env = g.env[states]
+    np.negative(vals, out=vals, where=~env[which])  # controller states take the minimum
+    starts = g.ptr[states + 1] - g.ptr[states]
+    starts = np.cumsum(starts) - starts
+    agg = np.maximum.reduceat(vals, starts)
+    agg = np.where(env, agg, -agg)
+    finite = agg < INF
+    inc = finite & a_mat[np.where(finite, agg % m, 0), states]
+    b = np.where(inc, agg + 1, agg)
+    b = np.where(inc & (b >= top), INF, b)
+    return np.where(goal, np.where(finite, 0, INF), b)
+
+
+def _frontier_rounds(g: _Graph, r: np.ndarray, pending: list[np.ndarray], tops: list[int],
+                     a_mat: np.ndarray, g_mat: np.ndarray) -> None:
+    """Finish the lifting in place: each round recomputes ``best`` at the pending states
+    only (those with a successor whose rank rose), as the worklist would, on arrays.
+
+    A rank rising to infinity makes the state losing for every j (``make_losing``)."""
+    n_g = r.shape[0]
+    while any(p.size for p in pending):
+        rises = []
+        for j in range(n_g):
+            s = pending[j]
+            s = s[r[j, s] < INF]
+            if s.size == 0:
+                rises.append((s, s))
+                continue
+            b = _best_at(g, r, s, j, tops[j], a_mat, g_mat)
+            up = b > r[j, s]
+            rises.append((s[up], b[up]))
+        losing = []
+        for j, (s, b) in enumerate(rises):
+            finite = b < INF
+            r[j, s[finite]] = b[finite]
+            pending[j] = g.preds(s[finite])
+            losing.append(s[~finite])
+        lost = g.unique(np.concatenate(losing)) if losing else np.zeros(0, dtype=np.int64)
+        if lost.size:
+            r[:, lost] = INF
+            p = g.preds(lost)
+            pending = [g.unique(np.concatenate((row, p))) for row in pending]
+        else:
+            pending = [g.unique(row) for row in pending]
+
+
 def realizable(game: Game, ranks: Ranks) -> bool:
     """MTSA's verdict: r_1(init) is finite."""
     return ranks.winning(game.init)
@@ -151,14 +230,20 @@ class _Graph:
     arrays, so each edge is touched a constant number of times per call, in C.
     """
 
-    def __init__(self, game: Game):
+    def __init__(self, game: Game | ArrayGame):
         self.n = game.n
-        deg = np.fromiter((len(x) for x in game.succ), dtype=np.int64, count=game.n)
+        if isinstance(game, ArrayGame):
+            self.ptr = game.succ_ptr
+            deg = np.diff(self.ptr)
+            self.dst = game.succ_dst
+        else:
+            deg = np.fromiter((len(x) for x in game.succ), dtype=np.int64, count=game.n)
+            self.ptr = np.concatenate(([0], np.cumsum(deg)))
+            self.dst = np.fromiter((t for x in game.succ for t in x), dtype=np.int64, count=int(deg.sum()))
         self.deg = deg
         self.live = np.flatnonzero(deg > 0)  # states with successors, in CSR order
-        self.starts = (np.cumsum(deg) - deg)[self.live]
+        self.starts = self.ptr[:-1][self.live]
         self.src = np.repeat(np.arange(game.n), deg)
-        self.dst = np.fromiter((t for x in game.succ for t in x), dtype=np.int64, count=int(deg.sum()))
         self.env = np.array(game.is_env, dtype=bool)
         order = np.argsort(self.dst, kind="stable")
         self.pred_src = self.src[order]

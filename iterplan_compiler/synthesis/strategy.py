@@ -15,10 +15,13 @@ from __future__ import annotations
 
 from collections import deque
 
+import numpy as np
+
 from ..lts import LTS
 from .errors import SynthesisError
-from .game import Game
+from .game import ArrayGame, Game
 from .gr1 import INF, Ranks
+from .product import Numbering, gather
 
 PERMISSIVE_PREFIX = "#w#_"
 
@@ -108,3 +111,53 @@ def build_controller(game: Game, ranks: Ranks, name: str, permissive: bool = Fal
             trans[src][label] = [dst]
     alphabet = game.alphabet | {a for row in trans for a in row if a.startswith(PERMISSIVE_PREFIX)}
     return LTS(name=name, alphabet=frozenset(alphabet), trans=trans, initial=0), memory
+
+
+def build_controller_arrays(game: ArrayGame, ranks: Ranks, name: str) -> LTS:
+    """``build_controller`` (no lazyness, not permissive) breadth-first on arrays.
+
+    A whole BFS level of strategy states (s, j) is expanded at once: an edge is kept
+    by the rules of ``kept_successors``, every edge whose target some kept edge of
+    the same state reaches is copied, and new strategy states are numbered in order
+    of first discovery, which is the numbering of ``build_controller``."""
+    n, n_g, m = game.n, len(game.guarantees), ranks.m
+    r = np.asarray(ranks.r)
+    g_mat, a_mat = game.guarantees, game.assumptions
+    fails = game.failures if game.failures is not None else np.zeros(n, dtype=bool)
+    ids = Numbering(n * n_g)
+    ids.number(np.array([game.init * n_g], dtype=np.int64))
+    level_s, level_j = np.array([game.init], dtype=np.int64), np.array([0], dtype=np.int64)
+    src_parts, lab_parts, dst_parts = [], [], []
+    lo = 0
+    while level_s.size:
+        which, edge = gather(game.out_ptr, level_s)
+        s, j = level_s[which], level_j[which]
+        lab, t = game.out_label[edge], game.out_dst[edge].astype(np.int64)
+        in_goal = g_mat[j, s]
+        nxt = np.where(in_goal, (j + 1) % n_g, j)
+        r_s, r_t = r[j, s], r[j, t]
+        respects = (r_t < r_s) | ((r_t == r_s) & ~a_mat[r_s % m, s])
+        may_increase = in_goal | fails[s]
+        kept = ~game.label_ctrl[lab] | np.where(may_increase, r[nxt, t] != INF, respects)
+        pair = which * n + t
+        copied = np.isin(pair, pair[kept])
+        dst, first = ids.number(t[copied] * n_g + nxt[copied])
+        src_parts.append(lo + which[copied])
+        lab_parts.append(lab[copied])
+        dst_parts.append(dst)
+        lo += level_s.size
+        level_s, level_j = t[copied][first], nxt[copied][first]
+    return LTS(name=name, alphabet=frozenset(game.alphabet), initial=0,
+               trans=_transition_dicts(ids.count, game.labels, src_parts, lab_parts, dst_parts))
+
+
+def _transition_dicts(count, labels, src_parts, lab_parts, dst_parts, chunk=1 << 16):
+    """``LTS.trans`` from the transition arrays, a chunk at a time (one int object per state)."""
+    trans: list[dict[str, list[int]]] = [{} for _ in range(count)]
+    nodes = list(range(count))
+    src_all, lab_all, dst_all = (np.concatenate(x) for x in (src_parts, lab_parts, dst_parts))
+    for lo in range(0, src_all.size, chunk):
+        part = slice(lo, lo + chunk)
+        for src, lab, dst in zip(src_all[part].tolist(), lab_all[part].tolist(), dst_all[part].tolist()):
+            trans[src][labels[lab]] = [nodes[dst]]
+    return trans
