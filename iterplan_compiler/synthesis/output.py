@@ -34,9 +34,11 @@ def sha256_of(path: str | Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def controller_dict(lts: LTS, controllable) -> dict:
-    """The ``controller`` object of the JSON format (canonical numbering)."""
-    lts = reachable(lts)
+def controller_dict(lts: LTS, controllable, canonical: bool = False) -> dict:
+    """The ``controller`` object of the JSON format (canonical numbering).
+
+    ``canonical``: ``lts`` is already ``reachable``'s output (renumbering it again is the identity)."""
+    lts = lts if canonical else reachable(lts)
     alphabet = sorted(lts.alphabet)
     return {
         "initial": 0,
@@ -47,15 +49,16 @@ def controller_dict(lts: LTS, controllable) -> dict:
     }
 
 
-def result_document(result, spec_sha256: str, backend: str | None = None) -> dict:
-    """The whole JSON document for a SynthesisResult."""
+def result_document(result, spec_sha256: str, backend: str | None = None, canonical: bool = False) -> dict:
+    """The whole JSON document for a SynthesisResult (``canonical`` as in ``controller_dict``)."""
     stats = result.stats or {}
     return {
         "format": FORMAT,
         "verdict": result.verdict,
         "spec_sha256": spec_sha256,
         "backend": backend or getattr(result, "backend", "builtin"),
-        "controller": None if result.controller is None else controller_dict(result.controller, result.controllable),
+        "controller": None if result.controller is None else controller_dict(result.controller, result.controllable,
+                                                                                     canonical),
         "stats": {k: stats.get(k) for k in ("plant_states", "game_states", "seconds")},
     }
 
@@ -66,7 +69,11 @@ def dump_document(doc: dict) -> str:
     if not controller:
         return json.dumps(doc, indent=1) + "\n"
     head = {k: v for k, v in controller.items() if k != "transitions"}
-    body = ",\n".join("   " + json.dumps(t) for t in controller["transitions"])
+    quoted: dict[str, str] = {}  # json.dumps of each label once; the lines are json.dumps([s, a, t])
+    for _, a, _ in controller["transitions"]:
+        if a not in quoted:
+            quoted[a] = json.dumps(a)
+    body = ",\n".join([f"   [{s}, {quoted[a]}, {t}]" for s, a, t in controller["transitions"]])
     inner = json.dumps(head, indent=1)[:-2].replace("\n", "\n ")
     inner += ',\n  "transitions": [\n' + body + "\n  ]\n }"
     text = json.dumps({**doc, "controller": "@@C@@"}, indent=1)
@@ -106,9 +113,9 @@ def fsp_label(label: str) -> str:
     return out
 
 
-def to_fsp(lts: LTS, name: str) -> str:
+def to_fsp(lts: LTS, name: str, canonical: bool = False) -> str:
     """An MTSA-loadable FSP process with the controller's traces and alphabet."""
-    lts = reachable(lts)
+    lts = lts if canonical else reachable(lts)
     proc = process_name(name)
     lines = [f"{proc} = Q0"]
     for s, out in enumerate(lts.trans):
@@ -122,9 +129,9 @@ def to_fsp(lts: LTS, name: str) -> str:
     return text + ".\n"
 
 
-def to_dot(lts: LTS, name: str, controllable) -> str:
+def to_dot(lts: LTS, name: str, controllable, canonical: bool = False) -> str:
     """Graphviz drawing: controllable edges solid, uncontrollable edges dashed."""
-    lts = reachable(lts)
+    lts = lts if canonical else reachable(lts)
     out = [f'digraph "{name}" {{', "  rankdir=LR;", "  node [shape=circle];", "  0 [style=bold];"]
     for s, trans in enumerate(lts.trans):
         for a in sorted(trans):
@@ -142,21 +149,22 @@ def write_controller_files(result, out_dir: str | Path, name: str, spec_sha256: 
 
     Each file is written whole or not at all (a temporary file renamed); a folder
     that cannot be written is an ``InputError`` naming the path."""
+    from dataclasses import replace
+
     from runtime.atomic import ensure_dir, write_text_atomic
 
     out_dir = ensure_dir(out_dir)
+    controller = result.controller if controller is None else controller
     if controller is not None:
-        from dataclasses import replace
-
-        result = replace(result, controller=controller)
-    doc = result_document(result, spec_sha256, backend)
+        result = replace(result, controller=reachable(controller))  # once for the three files
+    doc = result_document(result, spec_sha256, backend, canonical=True)
     written = [write_text_atomic(out_dir / f"{name}.controller.json", dump_document(doc))]
     if result.controller is not None:
         written.append(write_text_atomic(out_dir / f"{name}.controller.lts",
                                          f"// controller {name} ({doc['backend']}), spec sha256 {spec_sha256}\n"
-                                         + to_fsp(result.controller, name)))
+                                         + to_fsp(result.controller, name, canonical=True)))
         written.append(write_text_atomic(out_dir / f"{name}.controller.dot",
-                                         to_dot(result.controller, name, result.controllable)))
+                                         to_dot(result.controller, name, result.controllable, canonical=True)))
     return written
 
 
