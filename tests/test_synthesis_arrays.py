@@ -100,3 +100,19 @@ def test_the_budget_stops_both_explorations_at_the_same_count():
                 build_array_game(problem, sequential=sequential)
             messages.append(str(err.value))
         assert messages[0] == messages[1]
+
+
+def test_controller_files_renumber_only_what_is_not_canonical(tmp_path):
+    from iterplan_compiler.lts import LTS
+    from iterplan_compiler.synthesis.api import SynthesisResult
+    from iterplan_compiler.synthesis.minimise import reachable
+    from iterplan_compiler.synthesis.output import write_controller_files
+
+    # state 2 is initial, state 1 is unreachable: the files show the canonical numbering
+    odd = LTS("C", frozenset({"a", "b"}), [{"b": [2]}, {"a": [0]}, {"a": [0], "b": [2]}], initial=2)
+    texts = []
+    for lts, folder in ((odd, tmp_path / "odd"), (reachable(odd), tmp_path / "canonical")):
+        result = SynthesisResult("C", "realizable", lts, frozenset({"a"}), {"plant_states": 3, "game_states": 3})
+        texts.append([p.read_text() for p in write_controller_files(result, folder, "C", "0" * 64)])
+    assert texts[0] == texts[1]
+    assert '"states": 2' in texts[0][0]

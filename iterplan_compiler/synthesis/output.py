@@ -143,6 +143,28 @@ def to_dot(lts: LTS, name: str, controllable, canonical: bool = False) -> str:
     return "\n".join(out) + "\n"
 
 
+def _canonical(lts: LTS) -> LTS:
+    """``reachable(lts)``, or ``lts`` itself when that renumbering is the identity (the
+    engine's controllers are numbered so already): no copy of a big controller."""
+    if lts.initial != 0:
+        return reachable(lts)
+    seen = bytearray(lts.n_states)
+    seen[0] = 1
+    at = 0
+    count = 1
+    while at < count:
+        out = lts.trans[at]
+        for label in sorted(out):
+            for t in out[label]:
+                if t != ERROR and not seen[t]:
+                    if t != count:
+                        return reachable(lts)
+                    seen[t] = 1
+                    count += 1
+        at += 1
+    return lts if count == lts.n_states else reachable(lts)
+
+
 def write_controller_files(result, out_dir: str | Path, name: str, spec_sha256: str,
                            backend: str | None = None, controller: LTS | None = None) -> list[Path]:
     """Write NAME.controller.json (always) and .lts/.dot (when there is a controller).
@@ -156,7 +178,7 @@ def write_controller_files(result, out_dir: str | Path, name: str, spec_sha256: 
     out_dir = ensure_dir(out_dir)
     controller = result.controller if controller is None else controller
     if controller is not None:
-        result = replace(result, controller=reachable(controller))  # once for the three files
+        result = replace(result, controller=_canonical(controller))  # once for the three files
     doc = result_document(result, spec_sha256, backend, canonical=True)
     written = [write_text_atomic(out_dir / f"{name}.controller.json", dump_document(doc))]
     if result.controller is not None:
