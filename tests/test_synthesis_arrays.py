@@ -4,7 +4,7 @@
   as the sequential BFS does;
 * the level-by-level ranks equal MTSA's plain iteration (also in test_synthesis_properties);
 * the array controller extraction builds the same controller as ``build_controller``,
-  on random games and on the conformance vectors.
+  on random games and on the conformance and dialect vectors.
 """
 
 from __future__ import annotations
@@ -18,11 +18,12 @@ from test_synthesis_properties import SETTINGS, problems
 
 from iterplan_compiler import budget
 from iterplan_compiler.fsp import load_spec_file
+from iterplan_compiler.fsp.lts_ops import is_deterministic
 from iterplan_compiler.synthesis.game import ArrayGame, build_array_game
 from iterplan_compiler.synthesis.gr1 import solve_ranks
 from iterplan_compiler.synthesis.strategy import build_controller, build_controller_arrays
 
-VECTORS = Path(__file__).resolve().parent / "vectors" / "conformance"
+VECTORS = [Path(__file__).resolve().parent / "vectors" / folder for folder in ("conformance", "dialect")]
 FIELDS = ("plant_state", "valuation", "out_ptr", "out_label", "out_dst", "succ_ptr", "succ_dst",
           "is_env", "assumptions", "guarantees")
 
@@ -45,7 +46,7 @@ def same_controller(game: ArrayGame) -> None:
 
 
 def vector_problems():
-    for path in sorted(VECTORS.glob("*.lts")):
+    for path in sorted(p for folder in VECTORS for p in folder.glob("*.lts")):
         try:
             spec = load_spec_file(path)
         except Exception:  # the error vectors
@@ -57,7 +58,8 @@ def vector_problems():
                 problem = spec.synthesis_problem(name)
             except Exception:  # refused by the front end: nothing to compare
                 continue
-            if problem.marking is None and problem.star_actions is None:
+            if problem.marking is None and problem.star_actions is None and \
+                    is_deterministic(problem.plant):
                 yield f"{path.stem}:{name}", problem
 
 

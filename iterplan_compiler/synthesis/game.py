@@ -104,6 +104,7 @@ class ArrayGame:
 
     @property
     def n(self) -> int:
+        """Number of game states."""
         return int(self.plant_state.size)
 
     def rank_game(self) -> ArrayGame:
