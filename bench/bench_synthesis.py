@@ -125,8 +125,10 @@ HEADER = ("| spec | verdict | plant states | game states | controller | minimal 
           "|---|---|---:|---:|---:|---:|---:|---:|")
 
 
-# MTSA (the 2014 jar) on the same family, from issue 14: more than 300 s at k = 2.
-MTSA_SECONDS = {2: "> 300 (issue 14)"}
+# MTSA (the 2014 jar of SoftwareEngineeringToolDemos/ICSE-2013-ControllerSynthesis) on the same
+# family through ``iterplan synth --backend mtsa``: the synthesis time MTSA prints (wall clock),
+# measured once on the loaded 2-core machine (bench/README.md); issue 14 gives > 300 s at k = 2.
+MTSA_SECONDS = {0: "2.3", 1: "150", 2: "> 480 (stopped; issue 14: > 300)"}
 
 
 def curve_point(k: int) -> dict:
@@ -169,7 +171,7 @@ def curve(max_k: int) -> None:
     print(f"load average at start: {os.getloadavg()[0]:.1f} (2 cores)\n")
     print("| k | plant states | game states | controller | front end | game | ranks | controller "
           "extraction | synthesis total (s) | peak RSS (MB) | output files (s) | peak with output (MB) "
-          "| MTSA (s) |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
+          "| MTSA, wall (s) |\n|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---|")
     for k in range(max_k + 1):
         run = subprocess.run([sys.executable, __file__, "--curve-point", str(k)], capture_output=True,
                              text=True, check=True)
