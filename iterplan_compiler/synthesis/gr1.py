@@ -331,17 +331,23 @@ def winning_region(game: Game, graph: _Graph | None = None) -> list[bool]:
 
     nu Z. AND_j mu Y. OR_i nu X. (G_j & CPre(Z)) | CPre(Y) | (!A_i & CPre(X)); each
     Y round first adds the controller attractor of Y | T, which stays below the
-    least fixpoint and reaches it in few rounds.
+    least fixpoint and reaches it in few rounds.  Z enters mu Y only through the
+    target T_j = G_j & CPre(Z), so a Y_j whose target did not change is reused (the
+    last Z round, which confirms the fixpoint, usually recomputes nothing).
     """
     g = graph or _Graph(game)
     not_a = [~np.array(a, dtype=bool) for a in game.assumptions]
     goals = [np.array(gj, dtype=bool) for gj in game.guarantees]
     z = np.ones(g.n, dtype=bool)
+    known: list[tuple[np.ndarray, np.ndarray] | None] = [None] * len(goals)  # (T_j, Y_j)
     while True:
         cz = g.cpre(z)
         z_new = z.copy()
-        for g_j in goals:
+        for j, g_j in enumerate(goals):
             target = g_j & cz
+            if known[j] is not None and np.array_equal(known[j][0], target):
+                z_new &= known[j][1]
+                continue
             y = np.zeros(g.n, dtype=bool)
             attractor = _Attractor(g)  # Y only grows, so its attractor can grow in place
             while True:
@@ -352,6 +358,7 @@ def winning_region(game: Game, graph: _Graph | None = None) -> list[bool]:
                 if np.array_equal(y_new, y):
                     break
                 y = y_new
+            known[j] = (target, y)
             z_new &= y
         if np.array_equal(z_new, z):
             return z.tolist()
