@@ -102,6 +102,13 @@ class DistanceSorter:
         # EPS (runtime.dubins) count as touching, which moves the end by ~sqrt(EPS) * 2 rho
         self.slack = 1e-4 * self.rho
 
+    @property
+    def shift_invariant(self) -> bool:
+        """True when a rank depends only on the float64 offset ``(x[id] - pose x, y[id] - pose y)``
+        and the pose's heading (the kernel's whole input): one arrival heading for all, or none.
+        ``runtime.spatial`` then remembers ranks by offset."""
+        return self.arrival_heading is None or np.ndim(self.arrival_heading) == 0
+
     def lengths(self, ids: np.ndarray, pose) -> np.ndarray:
         """float32 Dubins lengths from ``pose`` to the locations ``ids``."""
         _need_pose(pose, "distance")
@@ -125,6 +132,8 @@ class EuclideanSorter:
 
     metric = True
     slack = 0.0
+    #: The rank is a function of the float64 offset from the pose (see DistanceSorter).
+    shift_invariant = True
 
     def __init__(self, x, y):
         self.x, self.y = x, y

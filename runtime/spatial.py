@@ -51,14 +51,29 @@ most of a large universe, say; the next step's count is known beforehand from
 the buckets' counts) it *materialises* instead: every remaining key into a
 ``LazyOrder``, which is what a full sort costs today, and goes on from there.
 
+Small steps in plain Python: a cover's search step looks at a handful of
+buckets and a dozen locations, where numpy's call overhead (about a microsecond
+a call, some 150 calls for the bucket search and the Dubins kernel) is nearly
+all the cost. A step whose box holds at most ``SMALL_BUCKETS`` buckets and
+``SMALL_IDS`` remaining locations runs on memoryviews of the same arrays with
+the same float64 operations in the same order (the same buckets, distances and
+candidates), and its keys come from a memo: a sorter that is
+``shift_invariant`` ranks a location from its offset ``(x[id] - px, y[id] -
+py)`` in float64 and the pose's heading alone (that is the whole input of its
+kernel), so the key computed once for an offset and heading is, bit for bit,
+the key of any location at that offset from any pose with that heading. On a
+grid the offsets repeat; the misses go through the sorter, in one call.
+
 Memory: an int32 id per location in bucket order and an ``alive`` byte per
 location, plus per bucket an int64 start and an int32 count; no Python object
-per location.
+per location (the memo holds at most ``MEMO_SIZE`` offsets, the small steps'
+pool a few hundred keys).
 """
 
 from __future__ import annotations
 
 import math
+import struct
 
 import numpy as np
 
@@ -70,6 +85,26 @@ PER_BUCKET = 4.0
 REL_SLACK = 1e-6
 #: At one pose, evaluating more than this fraction of the remaining locations materialises.
 MATERIALISE_FRACTION = 0.25
+#: A search step over at most this many buckets (its bounding box) holding at most SMALL_IDS
+#: remaining locations runs in plain Python (see the module docstring).
+SMALL_BUCKETS = 256
+SMALL_IDS = 512
+#: Offsets (and headings) whose keys the memo keeps; it is emptied when full.
+MEMO_SIZE = 1 << 16
+
+_U32, _F32 = struct.Struct("<I"), struct.Struct("<f")
+
+
+def key_length(key: int) -> float:
+    """The float32 length held in the rank bits of a packed key (``rank << 32 | id``)."""
+    return _F32.unpack(_U32.pack(key >> 32))[0]
+
+
+def _float_view(a):
+    """A memoryview of a 1-D float32/float64 array (reads give the exact Python float), else None."""
+    if isinstance(a, np.ndarray) and a.ndim == 1 and a.dtype in (np.float32, np.float64):
+        return memoryview(a)
+    return None
 
 
 def upper_bound_term(rho: float, arrival_heading, words: str = "csc") -> float:
@@ -100,6 +135,8 @@ class BucketGrid:
         np.cumsum(counts, out=self.starts[1:])
         self.order = np.argsort(bucket, kind="stable").astype(np.int32 if n < 2**31 else np.int64)
         self.counts = counts.astype(np.int32)
+        # the same memory, read element by element without numpy scalars (the small steps)
+        self.starts_mv, self.order_mv = memoryview(self.starts), memoryview(self.order)
 
     def bucket_of(self, x, y) -> np.ndarray:
         """Bucket index (row-major, ``iy * nx + ix``) of positions."""
@@ -149,6 +186,41 @@ class BucketGrid:
         index = index[keep]
         return index[live[index] > 0]
 
+    def small_annulus(self, px: float, py: float, r_in: float, r_out: float, live) -> list[int] | None:
+        """``annulus_buckets`` in plain floats, or None when the box has over SMALL_BUCKETS buckets.
+
+        The same IEEE operations in the same order as the numpy version, so the same buckets (in
+        any order: the pool is sorted). ``live`` is a memoryview of the remaining counts.
+        """
+        s = self.side
+        tol = 1e-9 * (abs(px) + abs(py) + r_out + s) + 1e-9
+        ix0 = max(0, int(math.floor((px - r_out - self.x0) / s)))
+        ix1 = min(self.nx - 1, int(math.floor((px + r_out - self.x0) / s)))
+        iy0 = max(0, int(math.floor((py - r_out - self.y0) / s)))
+        iy1 = min(self.ny - 1, int(math.floor((py + r_out - self.y0) / s)))
+        if ix0 > ix1 or iy0 > iy1:
+            return []
+        if (ix1 - ix0 + 1) * (iy1 - iy0 + 1) > SMALL_BUCKETS:
+            return None
+        r_out_t, r_in_t = r_out + tol, max(r_in - tol, 0.0)
+        out_sq, in_sq, ring = r_out_t * r_out_t, r_in_t * r_in_t, r_in > 0.0
+        columns = []
+        for ix in range(ix0, ix1 + 1):
+            left = self.x0 + ix * s
+            near = max(left - px, px - (left + s), 0.0)
+            far = max(abs(left - px), abs(left + s - px))
+            columns.append((ix, near * near, far * far))
+        found = []
+        for iy in range(iy0, iy1 + 1):
+            bottom = self.y0 + iy * s
+            near = max(bottom - py, py - (bottom + s), 0.0)
+            far = max(abs(bottom - py), abs(bottom + s - py))
+            near_y, far_y, row = near * near, far * far, iy * self.nx
+            for ix, near_x, far_x in columns:
+                if near_y + near_x <= out_sq and (not ring or far_y + far_x > in_sq) and live[row + ix] > 0:
+                    found.append(row + ix)
+        return found
+
     def ids_in(self, buckets: np.ndarray) -> np.ndarray:
         """Every location id held by ``buckets`` (concatenated, as int64)."""
         lo, hi = self.starts[buckets], self.starts[buckets + 1]
@@ -174,14 +246,20 @@ class SpatialOrder:
     pose, the same remaining set). ``sorter`` must be metric: ``rank(ids,
     pose)`` is the float32 bit pattern of a length >= the Euclidean distance;
     ``slack`` (metres) is how far below it the sorter's rounding may go.
+    ``small=False`` runs every step with numpy (the reference for the small steps).
     """
 
-    def __init__(self, grid: BucketGrid, x, y, sorter, slack: float = 0.0):
+    def __init__(self, grid: BucketGrid, x, y, sorter, slack: float = 0.0, *, small: bool = True):
         self.grid, self.x, self.y, self.sorter = grid, x, y, sorter
         self.slack = float(slack) + 1e-6
         n = len(x)
+        # alive and live are only ever changed in place: the memoryviews below read the same memory
         self.alive = np.zeros(n, dtype=bool)
         self.live = np.zeros_like(grid.counts)
+        self._alive_mv, self._live_mv = memoryview(self.alive), memoryview(self.live)
+        self._x_mv, self._y_mv = _float_view(x), _float_view(y)
+        self._small = small and self._x_mv is not None and self._y_mv is not None
+        self._memo = {} if self._small and getattr(sorter, "shift_invariant", False) else None
         self.count = 0
         self.total_evaluated = 0  # keys computed over the order's life (a measure of its work)
         self.pose = None
@@ -206,7 +284,9 @@ class SpatialOrder:
         self._clear_pool()
 
     def _clear_pool(self) -> None:
-        self.pool = np.empty(0, dtype=np.uint64)  # evaluated keys, sorted; pool[head:] not handed out
+        # evaluated keys, sorted: a list of ints after small steps, a uint64 array after numpy ones;
+        # pool[head:] not handed out
+        self.pool: list[int] | np.ndarray = []
         self.head = 0
         self.radius = 0.0  # every remaining location closer than this is in the pool
         self.evaluated = 0
@@ -218,7 +298,7 @@ class SpatialOrder:
     @property
     def keys(self) -> np.ndarray:
         """The evaluated keys held (for memory accounting)."""
-        return self.pool if self._fallback is None else self._fallback.keys
+        return np.asarray(self.pool, dtype=np.uint64) if self._fallback is None else self._fallback.keys
 
     # ---- the search -------------------------------------------------------
 
@@ -242,10 +322,37 @@ class SpatialOrder:
         px, py, _ = self.pose
         if self.radius == 0.0:
             radius = max(radius, self.grid.distance_to_box(px, py) + self.grid.side)
-        buckets = self.grid.annulus_buckets(px, py, self.radius, radius, self.live)
-        if self.evaluated + int(self.live[buckets].sum()) > self._budget():
+        small = self.grid.small_annulus(px, py, self.radius, radius, self._live_mv) if self._small else None
+        if small is None:
+            buckets = self.grid.annulus_buckets(px, py, self.radius, radius, self.live)
+            held = int(self.live[buckets].sum())
+        else:
+            live = self._live_mv
+            held = sum([live[b] for b in small])
+        if self.evaluated + held > self._budget():
             self._materialise()  # this step alone would cost about what a full sort costs
             return
+        if small is not None and held <= SMALL_IDS:
+            keys = self._keys_small(small, radius)
+        else:
+            keys = self._keys_numpy(np.asarray(small, dtype=np.int64) if small is not None else buckets, radius)
+        self.radius = radius
+        if len(keys) == 0:
+            return
+        self.evaluated += len(keys)
+        self.total_evaluated += len(keys)
+        rest = self.pool[self.head:]
+        if isinstance(keys, list) and isinstance(rest, list):
+            rest.extend(keys)
+            rest.sort()
+            self.pool = rest
+        else:
+            self.pool = np.sort(np.concatenate([np.asarray(rest, dtype=np.uint64), np.asarray(keys, dtype=np.uint64)]))
+        self.head = 0
+
+    def _keys_numpy(self, buckets: np.ndarray, radius: float) -> np.ndarray:
+        """Keys of the remaining locations of ``buckets`` at distance in (self.radius, radius]."""
+        px, py, _ = self.pose
         ids = self.grid.ids_in(buckets)
         ids = ids[self.alive[ids]]
         dx = self.x[ids].astype(np.float64) - px
@@ -253,15 +360,48 @@ class SpatialOrder:
         d = np.sqrt(dx * dx + dy * dy)
         ids = ids[(d > self.radius) & (d <= radius)] if self.radius > 0.0 else ids[d <= radius]
         ids.sort()  # the sorter takes ascending ids
-        self.radius = radius
-        if len(ids) == 0:
-            return
-        self.evaluated += len(ids)
-        self.total_evaluated += len(ids)
-        keys = pack_keys(self.sorter.rank(ids, self.pose), ids)
-        rest = self.pool[self.head:]
-        self.pool = np.sort(np.concatenate([rest, keys])) if len(rest) else np.sort(keys)
-        self.head = 0
+        return pack_keys(self.sorter.rank(ids, self.pose), ids)
+
+    def _keys_small(self, buckets: list[int], radius: float) -> list[int]:
+        """``_keys_numpy`` on memoryviews (the same float64 operations, so the same candidates),
+        the ranks from the memo where it holds the offset, from the sorter for the rest."""
+        px, py, heading = self.pose
+        starts, order = self.grid.starts_mv, self.grid.order_mv
+        alive, xs, ys = self._alive_mv, self._x_mv, self._y_mv
+        r_in, sqrt, memo = self.radius, math.sqrt, self._memo
+        keys: list[int] = []
+        misses: list[tuple[int, tuple]] = []
+        for b in buckets:
+            for j in range(starts[b], starts[b + 1]):
+                i = order[j]
+                if not alive[i]:
+                    continue
+                dx, dy = xs[i] - px, ys[i] - py
+                d = sqrt(dx * dx + dy * dy)
+                if not (d <= radius and (d > r_in or r_in <= 0.0)):  # a nan is out, as in numpy
+                    continue
+                if memo is None:
+                    misses.append((i, None))
+                    continue
+                # 0.0 and -0.0 are equal keys but not the same input (atan2 tells them apart)
+                offset = (dx, dy, heading) if dx and dy else (dx, dy, heading, math.copysign(1.0, dx),
+                                                              math.copysign(1.0, dy))
+                rank = memo.get(offset)
+                if rank is None:
+                    misses.append((i, offset))
+                else:
+                    keys.append(rank << 32 | i)
+        if misses:
+            misses.sort()  # the sorter takes ascending ids
+            ids = np.array([i for i, _ in misses], dtype=np.int64)
+            ranks = self.sorter.rank(ids, self.pose).tolist()
+            if memo is not None and len(memo) + len(misses) > MEMO_SIZE:
+                memo.clear()
+            for (i, offset), rank in zip(misses, ranks):
+                keys.append(rank << 32 | i)
+                if memo is not None:
+                    memo[offset] = rank
+        return keys
 
     def _everything_in(self) -> bool:
         g = self.grid
@@ -300,7 +440,7 @@ class SpatialOrder:
         """Make pool[head] the global minimum; False if nothing remains."""
         while self._fallback is None:
             if self.head < len(self.pool):
-                best = float(self._lengths(self.pool[self.head:self.head + 1])[0])
+                best = key_length(int(self.pool[self.head]))
                 if self._proven(best) or self._everything_in():
                     return True
                 self._step(best)
@@ -328,17 +468,22 @@ class SpatialOrder:
         if self._fallback is not None:
             i = self._fallback.pop()
         else:
-            i = int(self.pool[self.head] & ID_MASK)
+            i = int(self.pool[self.head]) & 0xFFFFFFFF
             self.head += 1
-        self.alive[i] = False  # _remove for one id, without numpy calls on 1-element arrays
+        # _remove for one id, without numpy calls on 1-element arrays
         self.count -= 1
-        self.live[self.grid.bucket_of_one(self.x[i], self.y[i])] -= 1
+        if self._small:
+            self._alive_mv[i] = False
+            self._live_mv[self.grid.bucket_of_one(self._x_mv[i], self._y_mv[i])] -= 1
+        else:
+            self.alive[i] = False
+            self.live[self.grid.bucket_of_one(self.x[i], self.y[i])] -= 1
         return i
 
     def take_while(self, mask: np.ndarray):
         """Remove the maximal run of upcoming locations with ``mask[id]`` true: ``(ids, last)``."""
         while self._fallback is None:
-            rest = self.pool[self.head:]
+            rest = np.asarray(self.pool[self.head:], dtype=np.uint64)
             ids = (rest & ID_MASK).view(np.int64)
             ok = mask[ids]
             stop = len(ids) if ok.all() else int(np.argmin(ok))
@@ -357,7 +502,7 @@ class SpatialOrder:
         return ids, last
 
     def _take_pool(self, stop: int):
-        taken = self.pool[self.head:self.head + stop]
+        taken = np.asarray(self.pool[self.head:self.head + stop], dtype=np.uint64)
         self.head += stop
         if stop == 0:
             return np.empty(0, dtype=np.int64), -1

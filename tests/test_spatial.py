@@ -182,3 +182,68 @@ def test_bucket_of_one_agrees_with_bucket_of():
     g = BucketGrid(x, y)
     many = g.bucket_of(x, y)
     assert all(g.bucket_of_one(x[i], y[i]) == many[i] for i in range(0, 20000, 7))
+
+
+def _layout(name, rng):
+    if name == "grid":
+        return grid_positions(30, 30, 50.0)
+    if name == "jittered":
+        return grid_positions(30, 30, 50.0, jitter=15.0, rng=rng)
+    # one dense cluster far from a sparse field: a bucket of the field's size holds hundreds
+    x = np.concatenate([rng.uniform(0, 3000, 200), rng.normal(1500, 2.0, 700)])
+    y = np.concatenate([rng.uniform(0, 3000, 200), rng.normal(1500, 2.0, 700)])
+    return x.astype(np.float32), y.astype(np.float32)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("layout", ["grid", "jittered", "cluster"])
+def test_small_steps_are_the_numpy_steps(kind, layout, monkeypatch):
+    # the plain-Python steps and the memo change how keys are found, never which: the same offers
+    # and the same number of keys evaluated as with every step in numpy
+    import runtime.spatial as spatial
+
+    def run(small_buckets):
+        monkeypatch.setattr(spatial, "SMALL_BUCKETS", small_buckets)
+        x, y = _layout(layout, np.random.default_rng(8))
+        s = make_sorter(kind, x, y, 50.0, np.random.default_rng(8))
+        it = Iterator(len(x), s, (-100.0, 40.0, 1.0))
+        rng, offers = np.random.default_rng(8), []
+        for op in ["go"] * 60 + ["skip"] + ["go"] * 60 + ["remove"] * 5 + ["go"] * 60:
+            offers.append(it.next)
+            if op == "skip":
+                offers.append(it.skip_run(rng.random(len(x)) < 0.9))
+                continue
+            if op == "go":
+                it.resort(arrival_pose(s, x, y, it.next, rng))
+            it.remove_next()
+        return offers, it.lengths_evaluated
+
+    assert run(spatial.SMALL_BUCKETS) == run(0)
+
+
+def test_a_cover_takes_most_keys_from_the_memo():
+    x, y = grid_positions(30, 30, 50.0)
+    s = DistanceSorter(x, y, 50.0, math.pi / 2, bidirectional=True)
+    ranked = []
+    rank = s.rank
+    s.rank = lambda ids, pose: (ranked.append(len(ids)), rank(ids, pose))[1]
+    it = Iterator(len(x), s, (-100.0, 0.0, math.pi / 2))
+    full = Iterator(len(x), DistanceSorter(x, y, 50.0, math.pi / 2, bidirectional=True),
+                    (-100.0, 0.0, math.pi / 2), lazy=False)
+    assert mission(it, s, x, y, 4, []) == mission(full, full.sorter, x, y, 4, [])
+    assert sum(ranked) < it.lengths_evaluated / 20  # the rest came from the memo, offset by offset
+
+
+def test_the_memo_when_full_and_with_signed_zeros(monkeypatch):
+    import runtime.spatial as spatial
+
+    monkeypatch.setattr(spatial, "MEMO_SIZE", 7)
+    x, y = grid_positions(12, 12, 50.0)
+    x, y = x - x[0], y - y[0]  # a row and a column at 0.0; the pose at -0.0 makes them -0.0 - (-0.0)
+    x[5], y[17] = np.float32(-0.0), np.float32(-0.0)
+    for kind in ("free", "axis", "euclidean"):
+        sa, sb = make_sorter(kind, x, y, 50.0, np.random.default_rng(1)), make_sorter(kind, x, y, 50.0, None)
+        pose = (-0.0, -0.0, 0.0)
+        full, it = Iterator(len(x), sa, pose, lazy=False), Iterator(len(x), sb, pose)
+        assert mission(it, sb, x, y, 6, ["go"] * 30) == mission(full, sa, x, y, 6, ["go"] * 30)
+        assert len(it._spatial._memo) <= 7
