@@ -231,16 +231,24 @@ def _regions(layer) -> tuple:
     return (layer.plan.name, layer.locations, {n: layer.regions_mask(n) for n in layer.plan.regions})
 
 
-def _answers(interp) -> tuple[int, int]:
-    """(no_next, yes_next) answers taken so far, whatever the plan's labels are called."""
-    labels = interp.layer.labels
+def _answer_labels(labels) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The labels bound to the no_next and to the yes_next answer."""
+    return (tuple(a for a, b in labels.items() if b.op == "no_next"),
+            tuple(a for a, b in labels.items() if b.op == "yes_next"))
+
+
+def _answers(interp, answer_labels=None) -> tuple[int, int]:
+    """(no_next, yes_next) answers taken so far, whatever the plan's labels are called.
+
+    ``answer_labels``: ``_answer_labels`` of the layer's labels, if already known (polled at
+    every step, the bindings are not looked up again)."""
+    no_labels, yes_labels = answer_labels or _answer_labels(interp.layer.labels)
+    counts = interp.counts
     no = yes = 0
-    for a, c in interp.counts.items():
-        b = labels.get(a)
-        if b is not None and b.op == "no_next":
-            no += c
-        elif b is not None and b.op == "yes_next":
-            yes += c
+    for a in no_labels:
+        no += counts.get(a, 0)
+    for a in yes_labels:
+        yes += counts.get(a, 0)
     return no, yes
 
 
@@ -260,6 +268,7 @@ class Adapter:
     _answers: tuple[int, int] = (0, 0)
     _clock: tuple[float, float] = (0.0, 0.0)    # (wall, mission) at the previous step
     _round_ended: bool = False     # the last iterator answer was no_next
+    _labels_seen: tuple = (None, None)   # (a layer's labels, their _answer_labels)
 
     def start(self, plan: Plan) -> None:
         """Write the running marker (the command checks a runtime is there to switch)."""
@@ -287,7 +296,10 @@ class Adapter:
 
     def poll(self, interp) -> None:
         """Between two steps: pick up a request, and switch when its point has come."""
-        answers = _answers(interp)
+        labels = interp.layer.labels
+        if self._labels_seen[0] is not labels:   # a switch brings a new layer and labels
+            self._labels_seen = (labels, _answer_labels(labels))
+        answers = _answers(interp, self._labels_seen[1])
         if answers != self._answers:
             no_more, yes_more = (a - b for a, b in zip(answers, self._answers))
             self._round_ended = no_more > 0 and yes_more == 0 or (self._round_ended and not yes_more)

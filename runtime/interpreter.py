@@ -60,6 +60,10 @@ class Interpreter:
             if skip_fast else {}
         self._mask_cache: dict[tuple, object] = {}
         self.until: float | None = None
+        # per state, the controllable label chosen; per label, whether it is about next: looked up
+        # at every step, they depend only on the controller and the labels (an adaptation swaps both)
+        self._choices: tuple = (None, {})
+        self._about_next: tuple = (None, {})
 
     # ---- one step --------------------------------------------------------------
 
@@ -82,9 +86,8 @@ class Interpreter:
         loop = self.loops.get(state)
         if loop is not None and self._skip(loop, t0):
             return None
-        options = [a for a in self.controller.out[state] if a in self.controller.controllable]
-        if options:
-            label = choose(options)
+        label = self._choice(state)
+        if label is not None:
             self._take(label)
             layer.execute(label)
             self._charge(t0)
@@ -92,6 +95,18 @@ class Interpreter:
         self._charge(t0)
         self.vehicle.wait_event(self.until)
         return None
+
+    def _choice(self, state: int) -> str | None:
+        """The controllable label to issue in ``state`` (``choose`` among the enabled ones), or None."""
+        controller = self.controller
+        of, choices = self._choices
+        if of is not controller:
+            self._choices = (controller, choices := {})
+        label = choices.get(state, False)
+        if label is False:
+            options = [a for a in controller.out[state] if a in controller.controllable]
+            label = choices[state] = choose(options) if options else None
+        return label
 
     def _take(self, label: str) -> None:
         before = self.monitor.state
@@ -101,11 +116,16 @@ class Interpreter:
         self.log.event(self.vehicle.now(), label, before, self.monitor.state, self._where(label))
 
     def _where(self, label: str):
-        b = self.layer.labels.get(label)
-        if b is not None and (b.kind is BindingKind.SENSOR and b.about is About.NEXT
-                              or b.kind is BindingKind.ITERATOR or b.op == "go_next"):
-            return self.layer.location_info(self.layer.iterator.next)
-        return self.layer.location_info(self.layer.target)
+        layer = self.layer
+        of, about_next = self._about_next
+        if of is not layer.labels:
+            self._about_next = (layer.labels, about_next := {})
+        nxt = about_next.get(label)
+        if nxt is None:
+            b = layer.labels.get(label)
+            nxt = about_next[label] = b is not None and (b.kind is BindingKind.SENSOR and b.about is About.NEXT
+                                                          or b.kind is BindingKind.ITERATOR or b.op == "go_next")
+        return layer.location_info(layer.iterator.next if nxt else layer.target)
 
     def _skip(self, loop, t0) -> bool:
         masks = self.layer.next_sensor_masks()
