@@ -162,8 +162,9 @@ def word_length(start, end, rho: float, word: str) -> float:
 def shortest_path(start, end, rho: float, words=ALL_WORDS):
     """``(length, word, (t, p, q))`` of the shortest of ``words`` (first word wins ties)."""
     best = (math.inf, None, None)
+    problem = normalise(start, end, rho)  # the same for every word: once (the motion planner's per-visit cost)
     for word in words:
-        params = word_parameters(start, end, rho, word)
+        params = WORD_FUNCTIONS[word](*problem)
         if params is not None and rho * sum(params) < best[0]:
             best = (rho * sum(params), word, params)
     return best
