@@ -359,6 +359,8 @@ class SpatialOrder:
         dy = self.y[ids].astype(np.float64) - py
         d = np.sqrt(dx * dx + dy * dy)
         ids = ids[(d > self.radius) & (d <= radius)] if self.radius > 0.0 else ids[d <= radius]
+        if len(ids) == 0:
+            return np.empty(0, dtype=np.uint64)
         ids.sort()  # the sorter takes ascending ids
         return pack_keys(self.sorter.rank(ids, self.pose), ids)
 
