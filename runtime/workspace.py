@@ -18,7 +18,7 @@ import math
 import numpy as np
 
 from runtime.errors import InputError
-from runtime.geometry import Grid, ring_grid_mask, ring_window
+from runtime.geometry import EARTH_RADIUS, Grid, ring_grid_mask, ring_window
 from runtime.plan import Plan, Region, RegionKind, Workspace
 
 # Rows are processed in blocks of about this many cells so that float64
@@ -141,6 +141,12 @@ class Locations:
 
     def latlon(self, x, y):
         """ENU metres (about the grid origin) to (lat, lon) degrees; floats for scalars."""
+        if type(x) is float and type(y) is float:
+            # one position (every logged pose, photo and arrival): Grid.to_latlon's operations, in
+            # the same order, on plain floats, without numpy's 0-d arrays
+            g = self.grid
+            k = math.radians(1.0) * EARTH_RADIUS
+            return float(g.lat0 + y / k), float(g.lon0 + x / (k * math.cos(math.radians(g.lat0))))
         lat, lon = self.grid.to_latlon(x, y)
         if np.ndim(lat) == 0:
             return float(lat), float(lon)

@@ -154,6 +154,17 @@ def test_latlon_inverts_the_projection():
     assert lats.shape == (9,)
 
 
+def test_latlon_of_one_position_is_the_array_conversion_bit_for_bit():
+    # the plain-float path (every logged pose) must give exactly the numpy path's numbers
+    loc = Locations.from_plan(grid_plan(3, 3))
+    rng = np.random.default_rng(2)
+    xs, ys = rng.uniform(-6e4, 6e4, (2, 2000))
+    lats, lons = loc.grid.to_latlon(xs, ys)
+    for x, y, lat, lon in zip(xs.tolist(), ys.tolist(), lats.tolist(), lons.tolist()):
+        assert loc.latlon(x, y) == (lat, lon)
+        assert loc.latlon(np.float64(x), y) == (lat, lon)  # not a plain float: the numpy path
+
+
 def brute_neighbours(loc: Locations, indices):
     cells = {loc.row_col(int(i)) for i in indices}
     out = np.zeros(loc.n, dtype=bool)
