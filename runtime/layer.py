@@ -19,11 +19,12 @@ import numpy as np
 
 from .errors import InputError, MissionError
 from .iterator import Iterator
-from .motion import arrival_headings, plan_path
+from .motion import DEFAULT_HEADING_TOLERANCE, arrival_headings, plan_path
 from .plan import About, Binding, BindingKind, IteratorSettings, Plan, Sorter, Words
 from .records import Records, arrival_records, photo_records
 from .sensors import build_sensors
 from .sorters import make_sorter
+from .vehicle import Pose, wrap_pi
 from .workspace import Locations, home_pose
 
 
@@ -65,6 +66,8 @@ class HybridLayer:
         self.words = it.words.value
         self.arrival = arrival_headings(it.arrival.to_json(), self.locations.grid.heading)
         self.sorter = self._make_sorter(it, seed)
+        self._path_end: Pose | None = None   # the last go_next path's end: the target, on its arrival heading
+        self._departure: Pose | None = None  # where the next path starts, after an arrival (_start_pose)
         self.iterator = Iterator(self.locations.n, self.sorter, self._pose_tuple(), lazy=True)
         self.events: deque[str] = deque()
         self.stats = LayerStats()
@@ -111,8 +114,33 @@ class HybridLayer:
         raise LayerError(f"unknown sorter '{name}'")
 
     def _pose_tuple(self):
-        p = self.vehicle.pose()
+        p = self._start_pose()
         return (p.x, p.y, p.heading)
+
+    def _start_pose(self, target=None) -> Pose:
+        """The pose the next path starts from and the iterator sorts from.
+
+        Just after an arrival: the location reached, on the path's arrival heading (the pose the
+        sort ranked the next locations from, paper IV), while the UAV is still near it on about
+        that heading; else where the UAV is. The arrival is declared on entering the acceptance
+        circle, so the measured pose is up to a radius short of the location, a few metres aside
+        and late by however long the link and the runtime took: on a grid whose rows are 2 rho
+        apart a turn-back to the next row is a half circle when started from the location, but
+        those few metres decide between it and a 400 m loop (the sorter's length then is not the
+        length flown), and differ between aircraft (SITL, the built-in simulator) flying the same
+        plan. Planning from the location makes the choice the sorter's and the same on every vehicle;
+        the guidance joins the path from where the aircraft is (projection on the path). Sent back
+        to the location reached (``target``), the UAV flies on to it from where it is.
+        """
+        p = self.vehicle.pose()
+        d = self._departure
+        if d is None or (target is not None and math.hypot(target[0] - d.x, target[1] - d.y) < 1e-6):
+            return p
+        near = math.hypot(p.x - d.x, p.y - d.y) <= max(self.acceptance, self.rho)
+        if near and abs(wrap_pi(p.heading - d.heading)) <= DEFAULT_HEADING_TOLERANCE:
+            return d
+        self._departure = None   # the UAV has gone on (a stay, a detour): from where it is
+        return p
 
     # ---- the labels ----------------------------------------------------------
 
@@ -170,6 +198,7 @@ class HybridLayer:
             if last[0] != self._circling:
                 self.vehicle.circle((float(self.locations.x[where]), float(self.locations.y[where])))
                 self._circling = where
+                self._departure = None   # staying: the next path starts wherever the circling leaves the UAV
             period = self.plan.sensors[name].query_period
             self.vehicle.wait(max(0.0, period - (self.vehicle.now() - last[1])))
         self._last_sense[name] = (where, self.vehicle.now())
@@ -191,6 +220,8 @@ class HybridLayer:
 
     def _capability(self, op: str) -> None:
         v = self.vehicle
+        if op != "go_next":
+            self._departure = None
         if op == "takeoff":
             v.takeoff()
         elif op == "go_next":
@@ -209,7 +240,7 @@ class HybridLayer:
         xy = (float(self.locations.x[target]), float(self.locations.y[target]))
         if self.geofence is not None and not self.geofence.contains_xy(*xy):
             raise LayerError(f"refusing go_next: location {self.locations.row_col(target)} is outside the geofence")
-        path = self._plan(self.vehicle.pose(), xy, self.arrival)
+        path = self._plan(self._start_pose(xy), xy, self.arrival)
         if path is None:
             raise LayerError(f"no path round the no-fly regions reaches location {self.locations.row_col(target)}")
         self.target = target
@@ -219,6 +250,7 @@ class HybridLayer:
         self._last_sense.clear()
         self.stats.go_next += 1
         self.vehicle.go(path, xy, self.acceptance)
+        self._path_end, self._departure = path.end_pose, None
         # Sort while the UAV flies, on the pose it will have on arrival (paper IV).
         t0 = time.perf_counter()
         end = path.end_pose
@@ -304,6 +336,7 @@ class HybridLayer:
         if op == "takeoff_done":
             self.takeoff_time = self.vehicle.now()
         elif op == "arrived":
+            self._departure = self._path_end
             self.record_arrival()
 
     def regions_mask(self, name: str) -> np.ndarray:

@@ -4,9 +4,9 @@ the faults the built-in simulator tests cover (runtime killed and resumed, pilot
 loss, low battery). Each test starts its own SITL (tests/sitl.py: own instance, own work directory,
 own network namespace where possible, loopback only) and kills it afterwards.
 
-Skipped without $ITERPLAN_SITL (.ci/run sets it when the shared SITL folder exists beside the repository). Tests marked
-xfail (not strict: they depend on where the search goes) do not always hold on SITL yet (issue 10,
-item 6); the reason says why, with the figures measured. Nothing here asserts how fast anything is.
+Skipped without $ITERPLAN_SITL (.ci/run sets it when the shared SITL folder exists beside the repository).
+Every shipped task tracks as ``fly --sim`` predicts (issue 10, item 6; figures in docs/flying.md
+"Tracking"). Nothing here asserts how fast anything is.
 """
 
 from __future__ import annotations
@@ -35,19 +35,6 @@ SPEEDUP = 20.0
 FBWA, RTL, GUIDED = 5, 11, 15
 FLIGHT_TIMEOUT = 600.0   # wall seconds: a bound, never a measurement
 CI_PARAMS = Path(__file__).with_name("sitl_ci.parm")   # FS_LONG_TIMEOUT for a loaded machine (see the file)
-
-SEARCH = ("issue 10 items 6-7: on SITL search and map's greedy search follows the path actually flown: one "
-          "missed first approach (climbing out at 27 m/s before fly waited for the speed to settle) turned it "
-          "east, away from the target, until the battery ran low (40.6 km); since, 18 arrivals and 5.2 km")
-STAYS = ("issue 10 item 6: find_nemo's stays depend on when the aircraft arrives (Nemo comes and goes in time): "
-         "on SITL it reached the east Nemo while in sight, and the search order after that stay cost 14 more "
-         "turn-backs than on fly --sim (+218 s of legs): 34.5 km, 1896 s against 29.3 km, 1616 s; 1 missed "
-         "approach in 437 arrivals")
-MAPPING = ("issue 10 item 6: search and map's mapping legs (3 x 4 cells, 50 m apart, arrival along the columns) "
-           "change Dubins word on a 15 m difference in where the next cell is taken (measured: the built-in "
-           "simulator took it 0.75 s of vehicle time after the arrival, SITL at once): SITL 5.2 km, 291 s "
-           "against 3.4 km, 186 s")
-
 
 NEMO_SMALL = """pattern: find_nemo
 name: nemo_small
@@ -205,11 +192,7 @@ ALL = ["cover", "find_nemo", "fire_patrol", "ordered_patrol", "search_and_map"]
 assert sorted(p.stem for p in TASKS.glob("*.yaml")) == ALL, "a new shipped task needs its SITL entries here"
 
 
-@pytest.mark.parametrize("name", [
-    "cover", "find_nemo", "fire_patrol", "ordered_patrol",
-    # Not strict: see SEARCH. Its stays (map mode offering the cell the plane is over) are tested,
-    # deterministically, by test_stay_over_a_location.
-    pytest.param("search_and_map", marks=pytest.mark.xfail(reason=SEARCH, strict=False))])
+@pytest.mark.parametrize("name", ALL)
 def test_task_flies_to_its_end(flights, name):
     run = flights.sitl(name)
     assert run["code"] == 0, run["out"] + run["err"][-3000:]
@@ -222,12 +205,15 @@ def test_task_flies_to_its_end(flights, name):
     assert s["photos"] > 0
 
 
-@pytest.mark.parametrize("name", [
-    "cover", "fire_patrol", "ordered_patrol",
-    pytest.param("find_nemo", marks=pytest.mark.xfail(reason=STAYS, strict=False)),
-    pytest.param("search_and_map", marks=pytest.mark.xfail(reason=f"{MAPPING}; {SEARCH}", strict=False))])
+@pytest.mark.parametrize("name", ALL)
 def test_task_tracks_as_the_simulator_predicts(flights, name):
-    """At most 1 missed approach per 50 arrivals; distance and mission time within 15 % of fly --sim."""
+    """At most 1 missed approach per 50 arrivals; distance and mission time within 15 % of fly --sim.
+
+    Every path after an arrival starts from the location reached, on its arrival heading
+    (``HybridLayer._start_pose``), not from where each aircraft happened to be when it declared
+    the arrival: search and map's mapping turn-backs (rows 2 rho apart) and the order of
+    find_nemo's search after a stay no longer depend on a few metres of tracking or on timing.
+    """
     run, sim = flights.sitl(name), flights.sim(name)
     assert run["code"] == 0 and sim["code"] == 0, run["err"][-2000:] + sim["err"][-2000:]
     s, p = summary(run["rundir"]), summary(sim["rundir"])
