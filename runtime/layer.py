@@ -66,8 +66,8 @@ class HybridLayer:
         self.words = it.words.value
         self.arrival = arrival_headings(it.arrival.to_json(), self.locations.grid.heading)
         self.sorter = self._make_sorter(it, seed)
-        self._path_end: Pose | None = None   # the last go_next path's end: the target, on its arrival heading
-        self._departure: Pose | None = None  # where the next path starts, after an arrival (_start_pose)
+        self._path = None        # the last go_next path
+        self._departure = None   # that path, once arrived: the next one starts on it (_start_pose)
         self.iterator = Iterator(self.locations.n, self.sorter, self._pose_tuple(), lazy=True)
         self.events: deque[str] = deque()
         self.stats = LayerStats()
@@ -120,26 +120,27 @@ class HybridLayer:
     def _start_pose(self, target=None) -> Pose:
         """The pose the next path starts from and the iterator sorts from.
 
-        Just after an arrival: the location reached, on the path's arrival heading (the pose the
-        sort ranked the next locations from, paper IV), while the UAV is still near it on about
-        that heading; else where the UAV is. The arrival is declared on entering the acceptance
-        circle, so the measured pose is up to a radius short of the location, a few metres aside
-        and late by however long the link and the runtime took: on a grid whose rows are 2 rho
-        apart a turn-back to the next row is a half circle when started from the location, but
-        those few metres decide between it and a 400 m loop (the sorter's length then is not the
-        length flown), and differ between aircraft (SITL, the built-in simulator) flying the same
-        plan. Planning from the location makes the choice the sorter's and the same on every vehicle;
-        the guidance joins the path from where the aircraft is (projection on the path). Sent back
-        to the location reached (``target``), the UAV flies on to it from where it is.
+        Just after an arrival: the pose on the path just flown (its extension past the location
+        included) nearest the UAV, while the UAV is within the acceptance radius of that path and on
+        about its heading; else where the UAV is. The measured pose at an arrival is a few metres
+        aside and a few degrees off the path, differently on every aircraft flying the same plan
+        (SITL, the built-in simulator): on a grid whose rows are 2 rho apart a turn-back to the next
+        row is a half circle from the path, but a metre or two inside it there is none and the
+        shortest path is a 400 m loop (the sorter, which ranked from the path's end pose, did not
+        count that). Taken on the planned path, only the progress along it comes from the aircraft.
+        A path back to the location reached starts where the UAV is.
         """
         p = self.vehicle.pose()
-        d = self._departure
-        if d is None or (target is not None and math.hypot(target[0] - d.x, target[1] - d.y) < 1e-6):
+        path = self._departure
+        if path is None:
             return p
-        near = math.hypot(p.x - d.x, p.y - d.y) <= max(self.acceptance, self.rho)
-        if near and abs(wrap_pi(p.heading - d.heading)) <= DEFAULT_HEADING_TOLERANCE:
-            return d
-        self._departure = None   # the UAV has gone on (a stay, a detour): from where it is
+        end = path.end_pose
+        if target is not None and math.hypot(target[0] - end.x, target[1] - end.y) < 1e-6:
+            return p
+        on, off = path.nearest_pose(p.x, p.y, back=self.acceptance + self.rho, ahead=3.0 * self.rho)
+        if off <= self.acceptance and abs(wrap_pi(p.heading - on.heading)) <= DEFAULT_HEADING_TOLERANCE:
+            return on
+        self._departure = None   # the UAV has left the path (a stay, a detour): from where it is
         return p
 
     # ---- the labels ----------------------------------------------------------
@@ -250,7 +251,7 @@ class HybridLayer:
         self._last_sense.clear()
         self.stats.go_next += 1
         self.vehicle.go(path, xy, self.acceptance)
-        self._path_end, self._departure = path.end_pose, None
+        self._path, self._departure = path, None
         # Sort while the UAV flies, on the pose it will have on arrival (paper IV).
         t0 = time.perf_counter()
         end = path.end_pose
@@ -336,7 +337,7 @@ class HybridLayer:
         if op == "takeoff_done":
             self.takeoff_time = self.vehicle.now()
         elif op == "arrived":
-            self._departure = self._path_end
+            self._departure = self._path
             self.record_arrival()
 
     def regions_mask(self, name: str) -> np.ndarray:

@@ -88,6 +88,24 @@ class Path:
         lead = [self.end_pose.x + distance * math.cos(h), self.end_pose.y + distance * math.sin(h)]
         return np.vstack([self.waypoints, lead])
 
+    def nearest_pose(self, x: float, y: float, back: float, ahead: float) -> tuple[Pose, float]:
+        """The pose on the path nearest (x, y) and its distance, looking only at the last ``back``
+        metres before the target and ``ahead`` metres past it (on the arrival heading).
+
+        The pose's heading is the path's there (of the chord, on an arc within step / rho of it).
+        """
+        pts = self.extended(ahead)
+        seg = np.diff(pts, axis=0)
+        lens = np.hypot(seg[:, 0], seg[:, 1])
+        s_end = np.cumsum(lens)
+        keep = (s_end >= s_end[-1] - ahead - back) & (lens > 1e-9)
+        a, d, n = pts[:-1][keep], seg[keep], lens[keep]
+        u = np.clip(((x - a[:, 0]) * d[:, 0] + (y - a[:, 1]) * d[:, 1]) / (n * n), 0.0, 1.0)
+        px, py = a[:, 0] + u * d[:, 0], a[:, 1] + u * d[:, 1]
+        dist = np.hypot(px - x, py - y)
+        i = int(np.argmin(dist))
+        return Pose(float(px[i]), float(py[i]), math.atan2(float(d[i, 1]), float(d[i, 0]))), float(dist[i])
+
 
 # --------------------------------------------------------------- free arrival
 # One kernel for the free arrival: runtime.dubins (the sorter's), on one target.
