@@ -241,7 +241,10 @@ class HybridLayer:
         xy = (float(self.locations.x[target]), float(self.locations.y[target]))
         if self.geofence is not None and not self.geofence.contains_xy(*xy):
             raise LayerError(f"refusing go_next: location {self.locations.row_col(target)} is outside the geofence")
-        path = self._plan(self._start_pose(xy), xy, self.arrival)
+        start, here = self._start_pose(xy), self.vehicle.pose()
+        path = self._plan(start, xy, self.arrival)
+        if path is None and start is not here:   # the planner's margins refuse the pose on the path
+            path = self._plan(here, xy, self.arrival)
         if path is None:
             raise LayerError(f"no path round the no-fly regions reaches location {self.locations.row_col(target)}")
         self.target = target
