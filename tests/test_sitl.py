@@ -5,8 +5,8 @@ loss, low battery). Each test starts its own SITL (tests/sitl.py: own instance, 
 own network namespace where possible, loopback only) and kills it afterwards.
 
 Skipped without $ITERPLAN_SITL (.ci/run sets it when the shared SITL folder exists beside the repository).
-Every shipped task tracks as ``fly --sim`` predicts (issue 10, item 6; figures in docs/flying.md
-"Tracking"). Nothing here asserts how fast anything is.
+Every shipped task tracks as ``fly --sim`` predicts (issue 10, item 6; figures in docs/flying.md,
+"Where the next path starts"). Nothing here asserts how fast anything is.
 """
 
 from __future__ import annotations
