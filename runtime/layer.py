@@ -125,8 +125,8 @@ class HybridLayer:
         about its heading; else where the UAV is. The measured pose at an arrival is a few metres
         aside and a few degrees off the path, differently on every aircraft flying the same plan
         (SITL, the built-in simulator): on a grid whose rows are 2 rho apart a turn-back to the next
-        row is a half circle from the path, but a metre or two inside it there is none and the
-        shortest path is a 400 m loop (the sorter, which ranked from the path's end pose, did not
+        row is a half circle from the path, but from 4 m inside it there is none and the shortest
+        path is a 400 m loop (the sorter, which ranked from the path's end pose, did not
         count that). Taken on the planned path, only the progress along it comes from the aircraft.
         A path back to the location reached starts where the UAV is.
         """
