@@ -19,11 +19,12 @@ import numpy as np
 
 from .errors import InputError, MissionError
 from .iterator import Iterator
-from .motion import arrival_headings, plan_path
+from .motion import DEFAULT_HEADING_TOLERANCE, arrival_headings, plan_path
 from .plan import About, Binding, BindingKind, IteratorSettings, Plan, Sorter, Words
 from .records import Records, arrival_records, photo_records
 from .sensors import build_sensors
 from .sorters import make_sorter
+from .vehicle import Pose, wrap_pi
 from .workspace import Locations, home_pose
 
 
@@ -65,6 +66,8 @@ class HybridLayer:
         self.words = it.words.value
         self.arrival = arrival_headings(it.arrival.to_json(), self.locations.grid.heading)
         self.sorter = self._make_sorter(it, seed)
+        self._path = None        # the last go_next path
+        self._departure = None   # that path, once arrived: the next one starts on it (_start_pose)
         self.iterator = Iterator(self.locations.n, self.sorter, self._pose_tuple(), lazy=True)
         self.events: deque[str] = deque()
         self.stats = LayerStats()
@@ -111,8 +114,34 @@ class HybridLayer:
         raise LayerError(f"unknown sorter '{name}'")
 
     def _pose_tuple(self):
-        p = self.vehicle.pose()
+        p = self._start_pose()
         return (p.x, p.y, p.heading)
+
+    def _start_pose(self, target=None) -> Pose:
+        """The pose the next path starts from and the iterator sorts from.
+
+        Just after an arrival: the pose on the path just flown (its extension past the location
+        included) nearest the UAV, while the UAV is within the acceptance radius of that path and on
+        about its heading; else where the UAV is. The measured pose at an arrival is a few metres
+        aside and a few degrees off the path, differently on every aircraft flying the same plan
+        (SITL, the built-in simulator): on a grid whose rows are 2 rho apart a turn-back to the next
+        row is a half circle from the path, but from 4 m inside it there is none and the shortest
+        path is a 400 m loop (the sorter, which ranked from the path's end pose, did not
+        count that). Taken on the planned path, only the progress along it comes from the aircraft.
+        A path back to the location reached starts where the UAV is.
+        """
+        p = self.vehicle.pose()
+        path = self._departure
+        if path is None:
+            return p
+        end = path.end_pose
+        if target is not None and math.hypot(target[0] - end.x, target[1] - end.y) < 1e-6:
+            return p
+        on, off = path.nearest_pose(p.x, p.y, back=self.acceptance + self.rho, ahead=3.0 * self.rho)
+        if off <= self.acceptance and abs(wrap_pi(p.heading - on.heading)) <= DEFAULT_HEADING_TOLERANCE:
+            return on
+        self._departure = None   # the UAV has left the path (a stay, a detour): from where it is
+        return p
 
     # ---- the labels ----------------------------------------------------------
 
@@ -170,6 +199,7 @@ class HybridLayer:
             if last[0] != self._circling:
                 self.vehicle.circle((float(self.locations.x[where]), float(self.locations.y[where])))
                 self._circling = where
+                self._departure = None   # staying: the next path starts wherever the circling leaves the UAV
             period = self.plan.sensors[name].query_period
             self.vehicle.wait(max(0.0, period - (self.vehicle.now() - last[1])))
         self._last_sense[name] = (where, self.vehicle.now())
@@ -191,6 +221,8 @@ class HybridLayer:
 
     def _capability(self, op: str) -> None:
         v = self.vehicle
+        if op != "go_next":
+            self._departure = None
         if op == "takeoff":
             v.takeoff()
         elif op == "go_next":
@@ -209,7 +241,10 @@ class HybridLayer:
         xy = (float(self.locations.x[target]), float(self.locations.y[target]))
         if self.geofence is not None and not self.geofence.contains_xy(*xy):
             raise LayerError(f"refusing go_next: location {self.locations.row_col(target)} is outside the geofence")
-        path = self._plan(self.vehicle.pose(), xy, self.arrival)
+        start, here = self._start_pose(xy), self.vehicle.pose()
+        path = self._plan(start, xy, self.arrival)
+        if path is None and start is not here:   # the planner's margins refuse the pose on the path
+            path = self._plan(here, xy, self.arrival)
         if path is None:
             raise LayerError(f"no path round the no-fly regions reaches location {self.locations.row_col(target)}")
         self.target = target
@@ -219,6 +254,7 @@ class HybridLayer:
         self._last_sense.clear()
         self.stats.go_next += 1
         self.vehicle.go(path, xy, self.acceptance)
+        self._path, self._departure = path, None
         # Sort while the UAV flies, on the pose it will have on arrival (paper IV).
         t0 = time.perf_counter()
         end = path.end_pose
@@ -305,6 +341,7 @@ class HybridLayer:
         if op == "takeoff_done":
             self.takeoff_time = self.vehicle.now()
         elif op == "arrived":
+            self._departure = self._path
             self.record_arrival()
 
     def regions_mask(self, name: str) -> np.ndarray:
