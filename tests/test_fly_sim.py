@@ -286,6 +286,39 @@ def test_uplink_loss_waits_for_the_failsafe_to_end(tmp_path):
     assert set(cells(labels(rundir, "take_photo"))) == FIRE_CELLS
 
 
+def test_aircraft_landed_while_the_pilot_has_it_ends_the_mission(tmp_path):
+    # The pilot (or a GCS failsafe's RTL with RTL_AUTOLAND) lands the aircraft while the plan waits for
+    # GUIDED: fly must say so and stop, not wait for a GUIDED that can never come (it did, until its timeout).
+    task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
+    rundir = tmp_path / "run"
+    sim = start_sim()
+    done = threading.Event()
+
+    def pilot_lands():
+        sim.call(lambda ap: ap.set_mode(LOITER))
+        vehicle_seconds(sim, 5.0)
+        sim.call(lambda ap: ap._touchdown())   # on the ground; ArduPlane disarms LAND_DISARMDELAY later
+        # a fly that waits on regardless would wait for ever: end its link, so that the test fails, not hangs
+        if not until(done.is_set, timeout=60.0):
+            sim.stop()
+
+    watcher = when(lambda: len(labels(rundir, "arrived")) >= 2 and sim.autopilot.mode == GUIDED, pilot_lands)
+    try:
+        code, out, err = run_fly([str(task), "--connect", f"udpout:127.0.0.1:{sim.port}", "-o", str(rundir),
+                                  "--quiet"])
+        done.set()
+        landed_armed = sim.autopilot.armed
+    finally:
+        watcher.join(5)
+        sim.stop()
+    assert code == 1, out + err
+    assert "the pilot switched to LOITER" in err
+    assert "landed and disarmed while the pilot had the aircraft" in err, err
+    assert not landed_armed
+    summary = json.loads((rundir / "summary.json").read_text())
+    assert summary["outcome"] == "error" and "landed and disarmed" in summary["message"]
+
+
 def test_pilot_leaves_guided_pauses_until_guided_is_back(tmp_path):
     task = write_task(tmp_path, FIRE_PATROL, "fire_patrol")
     rundir = tmp_path / "run"

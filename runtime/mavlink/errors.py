@@ -43,6 +43,11 @@ class LinkLost(FlightError):
     """The link stayed down longer than the runtime waits for it."""
 
 
+class LandedWhilePaused(FlightError):
+    """The aircraft disarmed on the ground while the plan was paused: whoever had it (the pilot, a
+    failsafe's RTL, the operator) landed it, and there is nothing left to wait for."""
+
+
 class OperatorStopped(FlightError):
     """The operator stopped the runtime (MAVProxy's ``module unload``): the aircraft is left circling."""
 

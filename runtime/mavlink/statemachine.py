@@ -23,7 +23,7 @@ import re
 import time
 
 from ..vehicle import Pose, wrap_pi
-from .errors import BatteryLow, GeofenceViolation, LinkLost, OperatorStopped
+from .errors import BatteryLow, GeofenceViolation, LandedWhilePaused, LinkLost, OperatorStopped
 from .modes import AUTO, GUIDED, RTL, TAKEOFF, mavlink, mode_name
 from .phases import GUIDED_PHASES, IN_FLIGHT_PLAN, ON_GROUND, RETURNING, Phase
 
@@ -154,6 +154,8 @@ class FlightStateMachine:
             self.armed = armed
             if not armed and self.phase in RETURNING and "landed" not in self.events:
                 self._landed()
+            elif not armed and self._paused is not None and self.phase in IN_FLIGHT_PLAN:
+                self._landed_while_paused()
         if mode != self.mode:
             old, self.mode = self.mode, mode
             if old is not None:
@@ -460,3 +462,16 @@ class FlightStateMachine:
     def _landed(self) -> None:
         self.phase = Phase.LANDED
         self.events.append("landed")
+
+    # Who had the aircraft while the plan was paused (``_paused``), for the message.
+    _PAUSED_BY = {"pilot": "the pilot had the aircraft", "failsafe": "the autopilot's failsafe had the aircraft",
+                  "operator": "the operator had paused the plan", "link": "the link was down"}
+
+    def _landed_while_paused(self) -> None:
+        """Disarmed while the plan waited for GUIDED: a pilot's or a failsafe's RTL (RTL_AUTOLAND) landed
+        the aircraft. Waiting on would wait for ever; the mission stops, and ``--resume`` can go on."""
+        why = self._PAUSED_BY.get(self._paused, "the plan was paused")
+        self.phase = Phase.LANDED
+        self._paused = None
+        self._set_fault(LandedWhilePaused(f"the aircraft landed and disarmed while {why}: the mission stops "
+                                          "here (iterplan fly --resume RUNDIR goes on from where it was)"))
