@@ -69,6 +69,30 @@ def write_bytes_atomic(path, data: bytes) -> Path:
     return path
 
 
+def write_chunks_atomic(path, chunks) -> Path:
+    """Write the strings ``chunks`` (UTF-8, in order) to ``path`` through a temporary file
+    renamed over it, so a big output is never held whole in memory."""
+    path = Path(path)
+    ensure_dir(path.parent)
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+        with os.fdopen(fd, "w", encoding="utf-8", newline="", buffering=1 << 20) as fh:
+            for chunk in chunks:
+                fh.write(chunk)
+        os.replace(tmp, path)
+        tmp = None
+    except OSError as err:
+        raise output_error(err, path) from None
+    finally:
+        if tmp is not None:
+            try:
+                os.unlink(tmp)
+            except OSError:
+                pass
+    return path
+
+
 def write_text_atomic(path, text: str) -> Path:
     """Write ``text`` (UTF-8) to ``path`` through a temporary file renamed over it."""
     return write_bytes_atomic(path, text.encode("utf-8"))

@@ -18,6 +18,7 @@ from collections import deque
 import numpy as np
 
 from ..lts import LTS
+from .arraylts import ArrayLTS
 from .errors import SynthesisError
 from .game import ArrayGame, Game
 from .gr1 import INF, Ranks
@@ -113,13 +114,14 @@ def build_controller(game: Game, ranks: Ranks, name: str, permissive: bool = Fal
     return LTS(name=name, alphabet=frozenset(alphabet), trans=trans, initial=0), memory
 
 
-def build_controller_arrays(game: ArrayGame, ranks: Ranks, name: str) -> LTS:
+def build_controller_arrays(game: ArrayGame, ranks: Ranks, name: str) -> ArrayLTS:
     """``build_controller`` (no lazyness, not permissive) breadth-first on arrays.
 
     A whole BFS level of strategy states (s, j) is expanded at once: an edge is kept
     by the rules of ``kept_successors``, every edge whose target some kept edge of
     the same state reaches is copied, and new strategy states are numbered in order
-    of first discovery, which is the numbering of ``build_controller``."""
+    of first discovery, which is the numbering of ``build_controller``. The result keeps
+    the transitions as arrays (``ArrayLTS``): its dicts are built only if read."""
     n, n_g, m = game.n, len(game.guarantees), ranks.m
     r = np.asarray(ranks.r)
     g_mat, a_mat = game.guarantees, game.assumptions
@@ -147,17 +149,6 @@ def build_controller_arrays(game: ArrayGame, ranks: Ranks, name: str) -> LTS:
         dst_parts.append(dst)
         lo += level_s.size
         level_s, level_j = t[copied][first], nxt[copied][first]
-    return LTS(name=name, alphabet=frozenset(game.alphabet), initial=0,
-               trans=_transition_dicts(ids.count, game.labels, src_parts, lab_parts, dst_parts))
-
-
-def _transition_dicts(count, labels, src_parts, lab_parts, dst_parts, chunk=1 << 16):
-    """``LTS.trans`` from the transition arrays, a chunk at a time (one int object per state)."""
-    trans: list[dict[str, list[int]]] = [{} for _ in range(count)]
-    nodes = list(range(count))
-    src_all, lab_all, dst_all = (np.concatenate(x) for x in (src_parts, lab_parts, dst_parts))
-    for lo in range(0, src_all.size, chunk):
-        part = slice(lo, lo + chunk)
-        for src, lab, dst in zip(src_all[part].tolist(), lab_all[part].tolist(), dst_all[part].tolist()):
-            trans[src][labels[lab]] = [nodes[dst]]
-    return trans
+    cat = np.concatenate
+    return ArrayLTS(name, frozenset(game.alphabet), count=ids.count, labels=game.labels,
+                    src=cat(src_parts), lab=cat(lab_parts), dst=cat(dst_parts))
