@@ -47,15 +47,16 @@ def ensure_dir(path) -> Path:
     return path
 
 
-def write_bytes_atomic(path, data: bytes) -> Path:
-    """Write ``data`` to ``path`` through a temporary file renamed over it."""
+def _write_atomic(path, fill) -> Path:
+    """Let ``fill(file)`` write a temporary binary file beside ``path``, then rename it over ``path``:
+    a reader sees the old file or the whole new one, never a part (and a failure leaves no temporary)."""
     path = Path(path)
     ensure_dir(path.parent)
     tmp = None
     try:
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
+        with os.fdopen(fd, "wb", buffering=1 << 20) as fh:
+            fill(fh)
         os.replace(tmp, path)
         tmp = None
     except OSError as err:
@@ -67,30 +68,21 @@ def write_bytes_atomic(path, data: bytes) -> Path:
             except OSError:
                 pass
     return path
+
+
+def write_bytes_atomic(path, data: bytes) -> Path:
+    """Write ``data`` to ``path`` through a temporary file renamed over it."""
+    return _write_atomic(path, lambda fh: fh.write(data))
 
 
 def write_chunks_atomic(path, chunks) -> Path:
     """Write the strings ``chunks`` (UTF-8, in order) to ``path`` through a temporary file
     renamed over it, so a big output is never held whole in memory."""
-    path = Path(path)
-    ensure_dir(path.parent)
-    tmp = None
-    try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-        with os.fdopen(fd, "w", encoding="utf-8", newline="", buffering=1 << 20) as fh:
-            for chunk in chunks:
-                fh.write(chunk)
-        os.replace(tmp, path)
-        tmp = None
-    except OSError as err:
-        raise output_error(err, path) from None
-    finally:
-        if tmp is not None:
-            try:
-                os.unlink(tmp)
-            except OSError:
-                pass
-    return path
+    def fill(fh):
+        for chunk in chunks:
+            fh.write(chunk.encode("utf-8"))
+
+    return _write_atomic(path, fill)
 
 
 def write_text_atomic(path, text: str) -> Path:
