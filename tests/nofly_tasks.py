@@ -1,5 +1,6 @@
 """Tasks with no-fly regions the no-fly tests share (``tests/test_nofly.py``), each with its twin without
-the region (the overhead is measured against that), small enough to fly on the built-in simulator."""
+the region (the overhead is measured against that), small enough to fly on the built-in simulator; and
+the check of a flight's reported positions against the regions, for the built-in simulator and SITL alike."""
 
 # A cover whose field holds a no-fly pond of 2 x 3 cells: those cells are dropped, the rest covered.
 COVER = """
@@ -105,3 +106,23 @@ FIELD_GEOJSON = {"type": "Polygon", "coordinates": [[
 def without_no_fly(text: str) -> str:
     """The same task without its no-fly regions (its ``no_fly:`` line dropped)."""
     return "".join(line + "\n" for line in text.splitlines() if not line.startswith("no_fly:"))
+
+
+def positions_inside(rundir, plan) -> tuple[int, int]:
+    """(how many positions the autopilot reported in ``rundir/flight.tlog``, how many of them lie inside
+    a no-fly region of ``plan``): every GLOBAL_POSITION_INT, after the plan too, the landing included."""
+    import numpy as np
+    import shapely
+    from pymavlink import mavutil
+
+    from runtime.nofly import NoFlyMap
+
+    log = mavutil.mavlink_connection(str(rundir / "flight.tlog"))
+    lat, lon = [], []
+    while (msg := log.recv_match(type="GLOBAL_POSITION_INT")) is not None:
+        lat.append(msg.lat / 1e7)
+        lon.append(msg.lon / 1e7)
+    log.close()
+    x, y = plan.workspace.grid.to_local(np.array(lat), np.array(lon))
+    inside = shapely.contains_xy(NoFlyMap.from_plan(plan).area, x, y)
+    return len(lat), int(inside.sum())

@@ -22,7 +22,7 @@ from runtime.nofly import NoFlyMap
 from runtime.plan import Plan
 from runtime.workspace import Locations
 
-from nofly_tasks import COVER, FIELD, FIELD_GEOJSON, HOME, PATROL, without_no_fly
+from nofly_tasks import COVER, FIELD, FIELD_GEOJSON, HOME, PATROL, positions_inside, without_no_fly
 
 
 def _write(tmp_path, text, name="task"):
@@ -369,20 +369,9 @@ def _fly(run_cli, tmp_path, text, name="task"):
 
 def _assert_flight_outside(rundir):
     """Every position the autopilot reported (flight.tlog: after the plan too, the landing included)."""
-    from pymavlink import mavutil
-
-    plan = _plan(rundir)
-    nofly = NoFlyMap.from_plan(plan)
-    log = mavutil.mavlink_connection(str(rundir / "flight.tlog"))
-    lat, lon = [], []
-    while (msg := log.recv_match(type="GLOBAL_POSITION_INT")) is not None:
-        lat.append(msg.lat / 1e7)
-        lon.append(msg.lon / 1e7)
-    log.close()
-    x, y = plan.workspace.grid.to_local(np.array(lat), np.array(lon))
-    assert len(lat) > 100
-    inside = shapely.contains_xy(nofly.area, x, y)
-    assert not inside.any(), f"{int(inside.sum())} reported positions inside a no-fly region"
+    reported, inside = positions_inside(rundir, _plan(rundir))
+    assert reported > 100
+    assert inside == 0, f"{inside} reported positions inside a no-fly region"
 
 
 def test_fly_sim_covers_round_a_pond(run_cli, tmp_path):

@@ -26,6 +26,7 @@ from iterplan_compiler.compile import compile_task_file
 
 import sitl as sitl_mod
 from conftest import TASKS, iterplan_exe
+from fly_sim_helpers import events
 from lossy_link import Mangler
 from small_tasks import ORDERED
 
@@ -89,18 +90,6 @@ def setup_vehicle(s: sitl_mod.Sitl, task: Path) -> subprocess.CompletedProcess:
 
 def fly_args(s: sitl_mod.Sitl, task: Path, rundir: Path, url: str | None = None) -> list:
     return ["fly", task, "--connect", url or s.url, "--speedup", SPEEDUP, "-o", rundir, "--quiet"]
-
-
-def events(rundir: Path) -> list[dict]:
-    path = rundir / "events.jsonl"
-    out = []
-    if path.exists():
-        for line in path.read_text().splitlines():
-            try:
-                out.append(json.loads(line))
-            except json.JSONDecodeError:
-                pass   # a line being written
-    return out
 
 
 def arrived(rundir: Path) -> list[tuple[int, int]]:

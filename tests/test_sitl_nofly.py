@@ -6,16 +6,13 @@ from __future__ import annotations
 
 import json
 
-import numpy as np
 import pytest
-import shapely
 
-from runtime.nofly import NoFlyMap
 from runtime.plan import Plan
 
 import sitl as sitl_mod
 from conftest import iterplan_exe
-from nofly_tasks import COVER, HOME
+from nofly_tasks import COVER, HOME, positions_inside
 
 pytestmark = pytest.mark.skipif(sitl_mod.skip_reason() is not None, reason=sitl_mod.skip_reason() or "")
 
@@ -25,8 +22,6 @@ TIMEOUT = 900.0   # wall seconds: a bound, never a measurement
 
 @pytest.mark.parametrize("name, text, photos", [("cover_home", HOME, 9), ("cover_pond", COVER, None)])
 def test_sitl_flies_round_no_fly_regions(tmp_path, name, text, photos):
-    from pymavlink import mavutil
-
     from test_sitl import CI_PARAMS, task_home
 
     task = tmp_path / f"{name}.yaml"
@@ -46,15 +41,6 @@ def test_sitl_flies_round_no_fly_regions(tmp_path, name, text, photos):
     assert summary["outcome"] == "done"
     # every cell offered is photographed, but those skipped as unreachable (reported)
     assert summary["photos"] == (photos if photos is not None else 96 - 6 - summary["unreachable"])
-    plan = Plan.load(rundir / f"{name}.plan.json")
-    nofly = NoFlyMap.from_plan(plan)
-    log = mavutil.mavlink_connection(str(rundir / "flight.tlog"))
-    lat, lon = [], []
-    while (msg := log.recv_match(type="GLOBAL_POSITION_INT")) is not None:
-        lat.append(msg.lat / 1e7)
-        lon.append(msg.lon / 1e7)
-    log.close()
-    x, y = plan.workspace.grid.to_local(np.array(lat), np.array(lon))
-    assert len(lat) > 100
-    inside = shapely.contains_xy(nofly.area, x, y)
-    assert not inside.any(), f"{int(inside.sum())} reported positions inside the no-fly block"
+    reported, inside = positions_inside(rundir, Plan.load(rundir / f"{name}.plan.json"))
+    assert reported > 100
+    assert inside == 0, f"{inside} reported positions inside the no-fly block"
